@@ -1,0 +1,474 @@
+"""The one wrapper around a pybullet client: the only module that imports pybullet.
+
+Conventions: metres, seconds, radians; quaternions (x, y, z, w) as pybullet;
+world frame z up with the Panda base at the origin. Bodies are addressed by
+name. Time is simulated time (``Sim.time``), advanced only by ``step``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pybullet
+import pybullet_data
+from pybullet_utils.bullet_client import BulletClient
+
+TIMESTEP = 1.0 / 240.0  # [s] fixed stepping, pybullet's default and the paper-era standard
+
+
+class SimError(RuntimeError):
+    """A simulation request that cannot be carried out (unknown body, bad shape...)."""
+
+
+@dataclass(frozen=True)
+class Shape:
+    """One primitive of a compound body, in the body frame.
+
+    kind: "box" (size = half extents x, y, z), "cylinder" (size = radius,
+    length along the local z axis), "capsule" (radius, length of the
+    cylindrical part), "sphere" (radius,) or "mesh" (vertices, indices
+    given in ``mesh``). ``pos`` [m] and ``quat`` (x, y, z, w) place the
+    primitive; ``rgba`` colours it.
+    """
+
+    kind: str
+    size: tuple[float, ...]
+    pos: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    quat: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)
+    rgba: tuple[float, float, float, float] = (0.7, 0.7, 0.7, 1.0)
+    mesh: tuple[tuple[tuple[float, float, float], ...], tuple[int, ...]] | None = None
+
+    def volume(self) -> float:
+        """Approximate volume [m^3], used to share a body's mass among its shapes."""
+        if self.kind == "box":
+            return 8.0 * self.size[0] * self.size[1] * self.size[2]
+        if self.kind == "cylinder":
+            return np.pi * self.size[0] ** 2 * self.size[1]
+        if self.kind == "capsule":
+            r, length = self.size
+            return np.pi * r**2 * length + 4.0 / 3.0 * np.pi * r**3
+        if self.kind == "sphere":
+            return 4.0 / 3.0 * np.pi * self.size[0] ** 3
+        if self.kind == "mesh":
+            verts = np.asarray(self.mesh[0])
+            ext = verts.max(axis=0) - verts.min(axis=0)
+            return float(np.prod(np.maximum(ext, 1e-3))) * 0.5
+        raise SimError(f"unknown shape kind {self.kind!r}; use box, cylinder, capsule, sphere, mesh")
+
+
+@dataclass(frozen=True)
+class Contact:
+    """One contact point between two bodies (world frame)."""
+
+    link_a: int
+    link_b: int
+    position: tuple[float, float, float]
+    normal_force: float  # [N]
+    distance: float  # [m], negative = penetration
+
+
+@dataclass(frozen=True)
+class JointInfo:
+    index: int
+    name: str
+    kind: str  # "revolute", "prismatic", "fixed", ...
+    lower: float
+    upper: float
+    max_force: float
+    max_velocity: float
+    link_name: str
+
+
+_JOINT_KINDS = {
+    pybullet.JOINT_REVOLUTE: "revolute",
+    pybullet.JOINT_PRISMATIC: "prismatic",
+    pybullet.JOINT_FIXED: "fixed",
+    pybullet.JOINT_SPHERICAL: "spherical",
+    pybullet.JOINT_PLANAR: "planar",
+}
+
+
+class Sim:
+    """A pybullet physics client: DIRECT by default, GUI on request.
+
+    Use as a context manager so that the client always disconnects::
+
+        with Sim() as sim:
+            sim.load_urdf("plane", "plane.urdf")
+            sim.step(240)
+    """
+
+    def __init__(self, gui: bool = False, gravity: float = -9.81) -> None:
+        self.gui = gui
+        self._client: BulletClient | None = BulletClient(
+            connection_mode=pybullet.GUI if gui else pybullet.DIRECT
+        )
+        self._bodies: dict[str, int] = {}
+        self._steps = 0
+        c = self.client
+        c.setAdditionalSearchPath(pybullet_data.getDataPath())
+        c.setGravity(0.0, 0.0, gravity)
+        c.setTimeStep(TIMESTEP)
+        c.setPhysicsEngineParameter(numSolverIterations=150, deterministicOverlappingPairs=1)
+        if gui:
+            c.configureDebugVisualizer(pybullet.COV_ENABLE_GUI, 0)
+
+    # ------------------------------------------------------------ lifecycle
+    @property
+    def client(self) -> BulletClient:
+        if self._client is None:
+            raise SimError("the simulation is closed")
+        return self._client
+
+    def close(self) -> None:
+        if self._client is not None:
+            self._client.disconnect()
+            self._client = None
+
+    def __enter__(self) -> Sim:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __del__(self) -> None:  # last resort; ``with`` is the contract
+        try:
+            self.close()
+        except Exception:  # noqa: BLE001 - interpreter shutdown
+            pass
+
+    # ------------------------------------------------------------ time
+    @property
+    def time(self) -> float:
+        """Simulated time since creation [s]."""
+        return self._steps * TIMESTEP
+
+    def step(self, n: int = 1) -> None:
+        """Advance the simulation ``n`` fixed steps of 1/240 s."""
+        for _ in range(n):
+            self.client.stepSimulation()
+        self._steps += n
+
+    # ------------------------------------------------------------ bodies
+    @property
+    def names(self) -> list[str]:
+        return list(self._bodies)
+
+    def body_id(self, name: str) -> int:
+        try:
+            return self._bodies[name]
+        except KeyError:
+            raise SimError(f"no body named {name!r}; bodies: {sorted(self._bodies)}") from None
+
+    def name_of(self, body_id: int) -> str | None:
+        for name, bid in self._bodies.items():
+            if bid == body_id:
+                return name
+        return None
+
+    def _register(self, name: str, body_id: int) -> int:
+        if name in self._bodies:
+            raise SimError(f"a body named {name!r} exists already")
+        if body_id < 0:
+            raise SimError(f"pybullet failed to create body {name!r}")
+        self._bodies[name] = body_id
+        return body_id
+
+    def load_urdf(
+        self,
+        name: str,
+        path: str | Path,
+        pos: Sequence[float] = (0.0, 0.0, 0.0),
+        quat: Sequence[float] = (0.0, 0.0, 0.0, 1.0),
+        fixed: bool = False,
+    ) -> int:
+        """Load a URDF (absolute, or relative to pybullet_data) as body ``name``."""
+        flags = pybullet.URDF_USE_SELF_COLLISION_EXCLUDE_PARENT | pybullet.URDF_ENABLE_CACHED_GRAPHICS_SHAPES
+        bid = self.client.loadURDF(
+            str(path), list(pos), list(quat), useFixedBase=fixed, flags=flags
+        )
+        return self._register(name, bid)
+
+    def add_box(
+        self,
+        name: str,
+        half_extents: Sequence[float],
+        pos: Sequence[float],
+        rgba: Sequence[float] = (0.6, 0.6, 0.6, 1.0),
+        mass: float = 0.0,
+        friction: float = 0.8,
+    ) -> int:
+        """A single box body (mass 0 = static), e.g. the table."""
+        shape = Shape("box", tuple(half_extents), rgba=tuple(rgba))
+        return self.add_compound(name, [shape], mass=mass, pos=pos, friction=friction)
+
+    def add_compound(
+        self,
+        name: str,
+        shapes: Sequence[Shape],
+        mass: float,
+        pos: Sequence[float] = (0.0, 0.0, 0.0),
+        quat: Sequence[float] = (0.0, 0.0, 0.0, 1.0),
+        friction: float = 0.8,
+        spinning_friction: float = 0.001,
+        rolling_friction: float = 0.0005,
+    ) -> int:
+        """One rigid multibody from primitives: the first shape is the base, the
+        others are links on fixed joints, so each keeps its own colour.
+
+        The body frame is the frame the shapes are given in; ``mass`` [kg] is
+        shared among the shapes by volume (mass 0 makes a static body).
+        """
+        if not shapes:
+            raise SimError(f"body {name!r} needs at least one shape")
+        c = self.client
+        vols = np.array([s.volume() for s in shapes])
+        masses = mass * vols / vols.sum() if mass > 0 else np.zeros(len(shapes))
+        cols, vis = [], []
+        for i, s in enumerate(shapes):
+            # The base shape carries its own offset; link shapes sit at their link frame.
+            offset = (s.pos, s.quat) if i == 0 else ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0))
+            cols.append(self._collision_shape(s, *offset))
+            vis.append(self._visual_shape(s, *offset))
+        n = len(shapes) - 1
+        base = shapes[0]
+        bid = c.createMultiBody(
+            baseMass=float(masses[0]),
+            baseCollisionShapeIndex=cols[0],
+            baseVisualShapeIndex=vis[0],
+            basePosition=list(pos),
+            baseOrientation=list(quat),
+            baseInertialFramePosition=list(base.pos),
+            baseInertialFrameOrientation=[0.0, 0.0, 0.0, 1.0],
+            linkMasses=[float(m) for m in masses[1:]],
+            linkCollisionShapeIndices=cols[1:],
+            linkVisualShapeIndices=vis[1:],
+            linkPositions=[list(s.pos) for s in shapes[1:]],
+            linkOrientations=[list(s.quat) for s in shapes[1:]],
+            linkInertialFramePositions=[[0.0, 0.0, 0.0]] * n,
+            linkInertialFrameOrientations=[[0.0, 0.0, 0.0, 1.0]] * n,
+            linkParentIndices=[0] * n,
+            linkJointTypes=[pybullet.JOINT_FIXED] * n,
+            linkJointAxis=[[0.0, 0.0, 1.0]] * n,
+        )
+        self._register(name, bid)
+        for link in range(-1, n):
+            c.changeDynamics(
+                bid,
+                link,
+                lateralFriction=friction,
+                spinningFriction=spinning_friction,
+                rollingFriction=rolling_friction,
+                restitution=0.0,
+                linearDamping=0.04,
+                angularDamping=0.04,
+            )
+        return bid
+
+    def _collision_shape(self, s: Shape, pos: Sequence[float], quat: Sequence[float]) -> int:
+        frame = {"collisionFramePosition": list(pos), "collisionFrameOrientation": list(quat)}
+        return self._make_shape(self.client.createCollisionShape, s, frame, "height")
+
+    def _visual_shape(self, s: Shape, pos: Sequence[float], quat: Sequence[float]) -> int:
+        frame = {
+            "visualFramePosition": list(pos),
+            "visualFrameOrientation": list(quat),
+            "rgbaColor": list(s.rgba),
+        }
+        return self._make_shape(self.client.createVisualShape, s, frame, "length")
+
+    @staticmethod
+    def _make_shape(create, s: Shape, frame: dict, length_key: str) -> int:  # noqa: ANN001
+        if s.kind == "box":
+            return create(pybullet.GEOM_BOX, halfExtents=list(s.size), **frame)
+        if s.kind == "sphere":
+            return create(pybullet.GEOM_SPHERE, radius=s.size[0], **frame)
+        if s.kind in ("cylinder", "capsule"):
+            geom = pybullet.GEOM_CYLINDER if s.kind == "cylinder" else pybullet.GEOM_CAPSULE
+            return create(geom, radius=s.size[0], **{length_key: s.size[1]}, **frame)
+        if s.kind == "mesh":
+            if s.mesh is None:
+                raise SimError("a mesh shape needs vertices and indices")
+            verts, idx = s.mesh
+            # Collision meshes become convex hulls (stable contacts); visuals keep the mesh.
+            return create(
+                pybullet.GEOM_MESH, vertices=[list(v) for v in verts], indices=list(idx), **frame
+            )
+        raise SimError(f"unknown shape kind {s.kind!r}; use box, cylinder, capsule, sphere, mesh")
+
+    def remove(self, name: str) -> None:
+        self.client.removeBody(self.body_id(name))
+        del self._bodies[name]
+
+    # ------------------------------------------------------------ state
+    def pose(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """Base position [m] and quaternion (x, y, z, w) in the world frame."""
+        pos, quat = self.client.getBasePositionAndOrientation(self.body_id(name))
+        return np.array(pos), np.array(quat)
+
+    def set_pose(self, name: str, pos: Sequence[float], quat: Sequence[float]) -> None:
+        bid = self.body_id(name)
+        self.client.resetBasePositionAndOrientation(bid, list(pos), list(quat))
+        self.client.resetBaseVelocity(bid, [0, 0, 0], [0, 0, 0])
+
+    def velocity(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """Linear [m/s] and angular [rad/s] base velocity."""
+        lin, ang = self.client.getBaseVelocity(self.body_id(name))
+        return np.array(lin), np.array(ang)
+
+    def aabb(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """World axis-aligned bounds (min, max) over all links of the body."""
+        bid = self.body_id(name)
+        lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
+        for link in range(-1, self.client.getNumJoints(bid)):
+            a, b = self.client.getAABB(bid, link)
+            lo, hi = np.minimum(lo, a), np.maximum(hi, b)
+        return lo, hi
+
+    def contacts(self, name_a: str, name_b: str | None = None) -> list[Contact]:
+        """Contact points of body ``name_a`` (with ``name_b`` only, if given)."""
+        kwargs = {"bodyA": self.body_id(name_a)}
+        if name_b is not None:
+            kwargs["bodyB"] = self.body_id(name_b)
+        return [
+            Contact(pt[3], pt[4], tuple(pt[6]), pt[9], pt[8])
+            for pt in self.client.getContactPoints(**kwargs)
+        ]
+
+    def closest_distance(self, name_a: str, name_b: str, max_distance: float = 0.05) -> float:
+        """Smallest signed distance between two bodies [m] (negative = penetration),
+        or ``max_distance`` when farther apart."""
+        pts = self.client.getClosestPoints(self.body_id(name_a), self.body_id(name_b), max_distance)
+        return min((pt[8] for pt in pts), default=max_distance)
+
+    def set_friction(self, name: str, link: int, lateral: float, spinning: float = 0.001) -> None:
+        self.client.changeDynamics(
+            self.body_id(name), link, lateralFriction=lateral, spinningFriction=spinning
+        )
+
+    # ------------------------------------------------------------ joints
+    def joints(self, name: str) -> list[JointInfo]:
+        bid = self.body_id(name)
+        out = []
+        for j in range(self.client.getNumJoints(bid)):
+            info = self.client.getJointInfo(bid, j)
+            out.append(
+                JointInfo(
+                    index=j,
+                    name=info[1].decode(),
+                    kind=_JOINT_KINDS.get(info[2], "other"),
+                    lower=info[8],
+                    upper=info[9],
+                    max_force=info[10],
+                    max_velocity=info[11],
+                    link_name=info[12].decode(),
+                )
+            )
+        return out
+
+    def joint_positions(self, name: str, indices: Sequence[int]) -> np.ndarray:
+        states = self.client.getJointStates(self.body_id(name), list(indices))
+        return np.array([s[0] for s in states])
+
+    def joint_velocities(self, name: str, indices: Sequence[int]) -> np.ndarray:
+        states = self.client.getJointStates(self.body_id(name), list(indices))
+        return np.array([s[1] for s in states])
+
+    def reset_joints(self, name: str, indices: Sequence[int], positions: Sequence[float]) -> None:
+        bid = self.body_id(name)
+        for j, q in zip(indices, positions, strict=True):
+            self.client.resetJointState(bid, j, float(q), 0.0)
+
+    def set_joint_targets(
+        self,
+        name: str,
+        indices: Sequence[int],
+        positions: Sequence[float],
+        forces: Sequence[float],
+        velocities: Sequence[float] | None = None,
+        position_gain: float = 0.3,
+        velocity_gain: float = 1.0,
+    ) -> None:
+        """Position control of the given joints towards ``positions``."""
+        n = len(indices)
+        self.client.setJointMotorControlArray(
+            self.body_id(name),
+            list(indices),
+            pybullet.POSITION_CONTROL,
+            targetPositions=list(positions),
+            targetVelocities=list(velocities) if velocities is not None else [0.0] * n,
+            forces=list(forces),
+            positionGains=[position_gain] * n,
+            velocityGains=[velocity_gain] * n,
+        )
+
+    def link_pose(self, name: str, link: int) -> tuple[np.ndarray, np.ndarray]:
+        """World pose of a link frame (forward kinematics of the current state)."""
+        st = self.client.getLinkState(self.body_id(name), link, computeForwardKinematics=True)
+        return np.array(st[4]), np.array(st[5])
+
+    def inverse_kinematics(
+        self,
+        name: str,
+        link: int,
+        pos: Sequence[float],
+        quat: Sequence[float],
+        lower: Sequence[float],
+        upper: Sequence[float],
+        ranges: Sequence[float],
+        rest: Sequence[float],
+        damping: Sequence[float],
+        max_iterations: int = 200,
+        threshold: float = 1e-5,
+    ) -> np.ndarray:
+        """pybullet's damped IK with joint limits and a rest pose; all movable joints."""
+        q = self.client.calculateInverseKinematics(
+            self.body_id(name),
+            link,
+            list(pos),
+            list(quat),
+            lowerLimits=list(lower),
+            upperLimits=list(upper),
+            jointRanges=list(ranges),
+            restPoses=list(rest),
+            jointDamping=list(damping),
+            maxNumIterations=max_iterations,
+            residualThreshold=threshold,
+        )
+        return np.array(q)
+
+    # ------------------------------------------------------------ rendering
+    def render(
+        self,
+        width: int,
+        height: int,
+        view_matrix: np.ndarray,
+        projection_matrix: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Render with TinyRenderer (works headless).
+
+        ``view_matrix`` and ``projection_matrix`` are 4x4 OpenGL matrices
+        (row-major numpy; transposed here to pybullet's column-major lists).
+        Returns RGB uint8 [H, W, 3], the raw z-buffer float [H, W] in [0, 1]
+        and the segmentation int [H, W] of body ids (-1 = nothing).
+        """
+        _, _, rgba, zbuf, seg = self.client.getCameraImage(
+            width,
+            height,
+            viewMatrix=np.asarray(view_matrix, dtype=float).T.reshape(-1).tolist(),
+            projectionMatrix=np.asarray(projection_matrix, dtype=float).T.reshape(-1).tolist(),
+            renderer=pybullet.ER_TINY_RENDERER,
+            shadow=0,
+            lightDirection=[0.3, 0.2, 1.0],
+        )
+        rgba = np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)
+        zbuf = np.asarray(zbuf, dtype=np.float32).reshape(height, width)
+        seg = np.asarray(seg, dtype=np.int64).reshape(height, width)
+        seg = np.where(seg >= 0, seg & ((1 << 24) - 1), -1)
+        return rgba[..., :3].copy(), zbuf, seg
+
+    def body_ids(self) -> Iterator[tuple[str, int]]:
+        yield from self._bodies.items()
