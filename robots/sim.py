@@ -305,14 +305,24 @@ class Sim:
 
     # ------------------------------------------------------------ state
     def pose(self, name: str) -> tuple[np.ndarray, np.ndarray]:
-        """Base position [m] and quaternion (x, y, z, w) in the world frame."""
-        pos, quat = self.client.getBasePositionAndOrientation(self.body_id(name))
+        """Position [m] and quaternion (x, y, z, w) of the body frame (the frame its
+        shapes were given in, not pybullet's centre-of-mass frame) in the world."""
+        c = self.client
+        bid = self.body_id(name)
+        com_pos, com_quat = c.getBasePositionAndOrientation(bid)
+        local_pos, local_quat = c.getDynamicsInfo(bid, -1)[3:5]
+        inv_pos, inv_quat = c.invertTransform(local_pos, local_quat)
+        pos, quat = c.multiplyTransforms(com_pos, com_quat, inv_pos, inv_quat)
         return np.array(pos), np.array(quat)
 
     def set_pose(self, name: str, pos: Sequence[float], quat: Sequence[float]) -> None:
+        """Place the body frame at ``pos``, ``quat`` (x, y, z, w) and stop the body."""
+        c = self.client
         bid = self.body_id(name)
-        self.client.resetBasePositionAndOrientation(bid, list(pos), list(quat))
-        self.client.resetBaseVelocity(bid, [0, 0, 0], [0, 0, 0])
+        local_pos, local_quat = c.getDynamicsInfo(bid, -1)[3:5]
+        com_pos, com_quat = c.multiplyTransforms(list(pos), list(quat), local_pos, local_quat)
+        c.resetBasePositionAndOrientation(bid, com_pos, com_quat)
+        c.resetBaseVelocity(bid, [0, 0, 0], [0, 0, 0])
 
     def velocity(self, name: str) -> tuple[np.ndarray, np.ndarray]:
         """Linear [m/s] and angular [rad/s] base velocity."""
@@ -423,8 +433,14 @@ class Sim:
         damping: Sequence[float],
         max_iterations: int = 200,
         threshold: float = 1e-5,
+        current: Sequence[float] | None = None,
     ) -> np.ndarray:
-        """pybullet's damped IK with joint limits and a rest pose; all movable joints."""
+        """pybullet's damped IK with joint limits and a rest pose; all movable joints.
+
+        ``current`` (optional, one value per movable joint) is the joint state
+        the solver starts from instead of the body's present state (an IK seed).
+        """
+        seed = {} if current is None else {"currentPositions": [float(v) for v in current]}
         q = self.client.calculateInverseKinematics(
             self.body_id(name),
             link,
@@ -437,6 +453,7 @@ class Sim:
             jointDamping=list(damping),
             maxNumIterations=max_iterations,
             residualThreshold=threshold,
+            **seed,
         )
         return np.array(q)
 
