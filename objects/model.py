@@ -65,6 +65,7 @@ class ObjectInstance:
     params: dict[str, float]
     color: str
     body: Body
+    bands: dict[str, int] = field(default_factory=dict)  # band / variant index per parameter
 
 
 @dataclass(frozen=True)
@@ -79,7 +80,7 @@ class Category:
         s = Sampler(rng, split, self.palette)
         body = self.build(s)
         validate_body(self.name, body)
-        return ObjectInstance(self.name, split, dict(s.params), s.color_name, body)
+        return ObjectInstance(self.name, split, dict(s.params), s.color_name, body, dict(s.bands))
 
 
 class Sampler:
@@ -94,6 +95,7 @@ class Sampler:
         self.rng = rng
         self.split = split
         self.params: dict[str, float] = {}
+        self.bands: dict[str, int] = {}
         self._palette = palette
         self.color_name = ""
         self._rgb: tuple[float, float, float] | None = None
@@ -105,6 +107,7 @@ class Sampler:
         width = (hi - lo) / N_BANDS
         v = lo + width * (band + self.rng.uniform(0.0, 1.0))
         self.params[name] = float(v)
+        self.bands[name] = band
         return float(v)
 
     def choice(self, name: str, n: int) -> int:
@@ -112,6 +115,7 @@ class Sampler:
         idx = [i for i in range(n) if i % 2 == (0 if self.split == "train" else 1)]
         k = int(self.rng.choice(idx))
         self.params[name] = float(k)
+        self.bands[name] = k
         return k
 
     def color(self, alpha: float = 1.0) -> tuple[float, float, float, float]:
@@ -120,7 +124,7 @@ class Sampler:
             k = self.choice("color", len(self._palette))
             self.color_name, rgb = self._palette[k]
             jitter = self.rng.uniform(-0.03, 0.03, size=3)
-            self._rgb = tuple(float(np.clip(c + j, 0.0, 1.0)) for c, j in zip(rgb, jitter, strict=True))
+            self._rgb = tuple(float(v) for v in np.clip(np.asarray(rgb) + jitter, 0.0, 1.0))
         return (*self._rgb, alpha)
 
 
@@ -174,7 +178,8 @@ def rod(kind: str, radius: float, length: float, start: Sequence[float], end_xy:
 
 def box(half: Sequence[float], pos: Sequence[float], rgba: tuple[float, float, float, float],
         yaw: float = 0.0) -> Shape:
-    return Shape("box", tuple(float(v) for v in half), tuple(float(v) for v in pos), quat_z(yaw), rgba)
+    size = tuple(float(v) for v in half)
+    return Shape("box", size, tuple(float(v) for v in pos), quat_z(yaw), rgba)
 
 
 # ---------------------------------------------------------------- registry

@@ -108,7 +108,8 @@ class Scene:
         for o in self.objects:
             if o.name == name:
                 return o
-        raise SceneError(f"no object {name!r} in the scene; objects: {[o.name for o in self.objects]}")
+        names = [o.name for o in self.objects]
+        raise SceneError(f"no object {name!r} in the scene; objects: {names}")
 
     @property
     def categories(self) -> list[str]:
@@ -152,8 +153,8 @@ def build_scene(sim: Sim, rng: np.random.Generator, config: SceneConfig,
             return Scene(config, objects, attempt)
         for o in objects:
             sim.remove(o.name)
-    raise SceneError(f"no valid layout for {cats} ({config.arrangement}) in {max_attempts} attempts;"
-                     f" last problem: {problem}")
+    raise SceneError(f"no valid layout for {cats} ({config.arrangement}) in {max_attempts}"
+                     f" attempts; last problem: {problem}")
 
 
 def _place(sim: Sim, rng: np.random.Generator, config: SceneConfig,
