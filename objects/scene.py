@@ -17,8 +17,8 @@ from objects.model import ObjectError, ObjectInstance, categories, get_category,
 from robots.sim import Sim
 
 TABLE_NAME = "table"
-TABLE_HALF = (0.35, 0.45, 0.02)  # [m] top at z = 0, x in [0.15, 0.85], y in [-0.45, 0.45]
-TABLE_CENTER = (0.5, 0.0, -0.02)
+TABLE_HALF = (0.35, 0.45, 0.05)  # [m] top at z = 0, x in [0.15, 0.85], y in [-0.45, 0.45]
+TABLE_CENTER = (0.5, 0.0, -0.05)
 TABLE_RGBA = (0.78, 0.72, 0.62, 1.0)  # light wood
 # Where objects are placed: inside the camera's view and the Panda's top-down reach.
 WORKSPACE_X = (0.35, 0.65)

@@ -16,6 +16,8 @@ import pybullet
 import pybullet_data
 from pybullet_utils.bullet_client import BulletClient
 
+SHAPE_KINDS = ("box", "cylinder", "capsule", "sphere", "mesh")
+SHAPES_PER_ARRAY = 16  # pybullet's shape arrays truncate (collision) or crash (visual) beyond
 TIMESTEP = 1.0 / 240.0  # [s] fixed stepping, pybullet's default and the paper-era standard
 
 
@@ -56,7 +58,7 @@ class Shape:
             verts = np.asarray(self.mesh[0])
             ext = verts.max(axis=0) - verts.min(axis=0)
             return float(np.prod(np.maximum(ext, 1e-3))) * 0.5
-        raise SimError(f"unknown shape kind {self.kind!r}; use box, cylinder, capsule, sphere, mesh")
+        raise SimError(f"unknown shape kind {self.kind!r}; use {', '.join(SHAPE_KINDS)}")
 
 
 @dataclass(frozen=True)
@@ -186,7 +188,8 @@ class Sim:
         fixed: bool = False,
     ) -> int:
         """Load a URDF (absolute, or relative to pybullet_data) as body ``name``."""
-        flags = pybullet.URDF_USE_SELF_COLLISION_EXCLUDE_PARENT | pybullet.URDF_ENABLE_CACHED_GRAPHICS_SHAPES
+        flags = (pybullet.URDF_USE_SELF_COLLISION_EXCLUDE_PARENT
+                 | pybullet.URDF_ENABLE_CACHED_GRAPHICS_SHAPES)
         bid = self.client.loadURDF(
             str(path), list(pos), list(quat), useFixedBase=fixed, flags=flags
         )
@@ -216,40 +219,61 @@ class Sim:
         spinning_friction: float = 0.001,
         rolling_friction: float = 0.0005,
     ) -> int:
-        """One rigid multibody from primitives: the first shape is the base, the
-        others are links on fixed joints, so each keeps its own colour.
+        """One rigid body from primitives, each with its own colour.
 
-        The body frame is the frame the shapes are given in; ``mass`` [kg] is
-        shared among the shapes by volume (mass 0 makes a static body).
+        Primitives form compound shapes (a collision and a multi-colour visual
+        shape array: 5-20x cheaper to simulate than a link per part); pybullet
+        takes at most ``SHAPES_PER_ARRAY`` shapes per array (it truncates
+        collision arrays and crashes on visual ones beyond), so the first 16
+        make the base and each further 16 a fixed link. Mesh shapes, which
+        shape arrays cannot take from vertices, become fixed links with their
+        own collision hull. The body frame is the frame the
+        shapes are given in; ``mass`` [kg] is shared by volume (0 = static).
         """
         if not shapes:
             raise SimError(f"body {name!r} needs at least one shape")
         c = self.client
+        prims = [s for s in shapes if s.kind != "mesh"]
+        meshes = [s for s in shapes if s.kind == "mesh"]
+        zero, ident = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]
+        links: list[tuple[float, int, int, Sequence[float], Sequence[float]]] = []
         vols = np.array([s.volume() for s in shapes])
-        masses = mass * vols / vols.sum() if mass > 0 else np.zeros(len(shapes))
-        cols, vis = [], []
-        for i, s in enumerate(shapes):
-            # The base shape carries its own offset; link shapes sit at their link frame.
-            offset = (s.pos, s.quat) if i == 0 else ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0))
-            cols.append(self._collision_shape(s, *offset))
-            vis.append(self._visual_shape(s, *offset))
-        n = len(shapes) - 1
-        base = shapes[0]
+        density = mass / vols.sum() if mass > 0 else 0.0
+        if prims:
+            chunks = [prims[i:i + SHAPES_PER_ARRAY] for i in range(0, len(prims), SHAPES_PER_ARRAY)]
+            col, vis = self._collision_array(chunks[0]), self._visual_array(chunks[0])
+            for chunk in chunks[1:]:  # further parts: fixed links at the body frame
+                cv = np.array([s.volume() for s in chunk])
+                links.append((density * cv.sum(), self._collision_array(chunk),
+                              self._visual_array(chunk), zero, ident))
+            pv = np.array([s.volume() for s in chunks[0]])
+            base_mass = density * pv.sum()
+            centroid = (pv[:, None] * np.array([s.pos for s in chunks[0]])).sum(0) / pv.sum()
+        else:
+            first, meshes = meshes[0], meshes[1:]
+            col = self._collision_shape(first, first.pos, first.quat)
+            vis = self._visual_shape(first, first.pos, first.quat)
+            base_mass = density * first.volume()
+            centroid = np.array(first.pos)
+        for m in meshes:
+            links.append((density * m.volume(), self._collision_shape(m, zero, ident),
+                          self._visual_shape(m, zero, ident), m.pos, m.quat))
+        n = len(links)
         bid = c.createMultiBody(
-            baseMass=float(masses[0]),
-            baseCollisionShapeIndex=cols[0],
-            baseVisualShapeIndex=vis[0],
+            baseMass=float(base_mass),
+            baseCollisionShapeIndex=col,
+            baseVisualShapeIndex=vis,
             basePosition=list(pos),
             baseOrientation=list(quat),
-            baseInertialFramePosition=list(base.pos),
-            baseInertialFrameOrientation=[0.0, 0.0, 0.0, 1.0],
-            linkMasses=[float(m) for m in masses[1:]],
-            linkCollisionShapeIndices=cols[1:],
-            linkVisualShapeIndices=vis[1:],
-            linkPositions=[list(s.pos) for s in shapes[1:]],
-            linkOrientations=[list(s.quat) for s in shapes[1:]],
-            linkInertialFramePositions=[[0.0, 0.0, 0.0]] * n,
-            linkInertialFrameOrientations=[[0.0, 0.0, 0.0, 1.0]] * n,
+            baseInertialFramePosition=centroid.tolist(),
+            baseInertialFrameOrientation=ident,
+            linkMasses=[float(link[0]) for link in links],
+            linkCollisionShapeIndices=[link[1] for link in links],
+            linkVisualShapeIndices=[link[2] for link in links],
+            linkPositions=[list(link[3]) for link in links],
+            linkOrientations=[list(link[4]) for link in links],
+            linkInertialFramePositions=[zero] * n,
+            linkInertialFrameOrientations=[ident] * n,
             linkParentIndices=[0] * n,
             linkJointTypes=[pybullet.JOINT_FIXED] * n,
             linkJointAxis=[[0.0, 0.0, 1.0]] * n,
@@ -267,6 +291,37 @@ class Sim:
                 angularDamping=0.04,
             )
         return bid
+
+    _GEOMS = {"box": pybullet.GEOM_BOX, "cylinder": pybullet.GEOM_CYLINDER,
+              "capsule": pybullet.GEOM_CAPSULE, "sphere": pybullet.GEOM_SPHERE}
+
+    def _array_args(self, prims: Sequence[Shape], frame: str) -> dict:
+        kinds, half, radii, lengths = [], [], [], []
+        for s in prims:
+            kinds.append(self._GEOMS[s.kind])
+            half.append(list(s.size) if s.kind == "box" else [0.0, 0.0, 0.0])
+            radii.append(0.0 if s.kind == "box" else float(s.size[0]))
+            lengths.append(float(s.size[1]) if s.kind in ("cylinder", "capsule") else 0.0)
+        return {"shapeTypes": kinds, "halfExtents": half, "radii": radii, "lengths": lengths,
+                f"{frame}FramePositions": [list(s.pos) for s in prims],
+                f"{frame}FrameOrientations": [list(s.quat) for s in prims]}
+
+    def _collision_array(self, prims: Sequence[Shape]) -> int:
+        """One compound collision shape of up to ``SHAPES_PER_ARRAY`` primitives."""
+        if len(prims) > SHAPES_PER_ARRAY:
+            raise SimError(f"at most {SHAPES_PER_ARRAY} shapes per shape array")
+        col = self.client.createCollisionShapeArray(**self._array_args(prims, "collision"))
+        if col < 0:
+            raise SimError("pybullet could not create the compound collision shape")
+        return col
+
+    def _visual_array(self, prims: Sequence[Shape]) -> int:
+        """One multi-colour visual shape of up to ``SHAPES_PER_ARRAY`` primitives."""
+        vis = self.client.createVisualShapeArray(
+            rgbaColors=[list(s.rgba) for s in prims], **self._array_args(prims, "visual"))
+        if vis < 0:
+            raise SimError("pybullet could not create the compound visual shape")
+        return vis
 
     def _collision_shape(self, s: Shape, pos: Sequence[float], quat: Sequence[float]) -> int:
         frame = {"collisionFramePosition": list(pos), "collisionFrameOrientation": list(quat)}
@@ -420,6 +475,18 @@ class Sim:
         st = self.client.getLinkState(self.body_id(name), link, computeForwardKinematics=True)
         return np.array(st[4]), np.array(st[5])
 
+    def add_gear(self, name: str, link_a: int, link_b: int, ratio: float = -1.0,
+                 max_force: float = 50.0, erp: float = 0.1) -> int:
+        """Couple two joints of body ``name`` (by their child links) with a gear
+        constraint, as a mechanical linkage would: ``ratio`` = -1 for the Panda's
+        fingers makes them move symmetrically. ``max_force`` [N]. Returns the id."""
+        bid = self.body_id(name)
+        c = self.client.createConstraint(bid, link_a, bid, link_b, jointType=pybullet.JOINT_GEAR,
+                                         jointAxis=[1, 0, 0], parentFramePosition=[0, 0, 0],
+                                         childFramePosition=[0, 0, 0])
+        self.client.changeConstraint(c, gearRatio=ratio, erp=erp, maxForce=max_force)
+        return c
+
     def inverse_kinematics(
         self,
         name: str,
@@ -433,14 +500,8 @@ class Sim:
         damping: Sequence[float],
         max_iterations: int = 200,
         threshold: float = 1e-5,
-        current: Sequence[float] | None = None,
     ) -> np.ndarray:
-        """pybullet's damped IK with joint limits and a rest pose; all movable joints.
-
-        ``current`` (optional, one value per movable joint) is the joint state
-        the solver starts from instead of the body's present state (an IK seed).
-        """
-        seed = {} if current is None else {"currentPositions": [float(v) for v in current]}
+        """pybullet's damped IK with joint limits and a rest pose; all movable joints."""
         q = self.client.calculateInverseKinematics(
             self.body_id(name),
             link,
@@ -453,7 +514,6 @@ class Sim:
             jointDamping=list(damping),
             maxNumIterations=max_iterations,
             residualThreshold=threshold,
-            **seed,
         )
         return np.array(q)
 
