@@ -414,6 +414,10 @@ class Sim:
             self.body_id(name), link, lateralFriction=lateral, spinningFriction=spinning
         )
 
+    def set_friction_anchor(self, name: str, link: int, enabled: bool) -> None:
+        """Turn pybullet's friction anchors (sticky lateral contacts) on or off for a link."""
+        self.client.changeDynamics(self.body_id(name), link, frictionAnchor=int(enabled))
+
     # ------------------------------------------------------------ joints
     def joints(self, name: str) -> list[JointInfo]:
         bid = self.body_id(name)

@@ -1,0 +1,134 @@
+"""Training augmentation of a scene: flips, 90-degree turns, small shifts, colour jitter.
+
+Pure numpy + OpenCV. The geometric steps move the image, its object mask and
+its grasps together: grasp centres go through the same pixel map as the
+image (continuous coordinates, pixel (i, j) covers [i, i+1) x [j, j+1)),
+``theta`` turns with the image and is wrapped to [-90, 90), ``w`` and ``h``
+stay. Shifts are limited so every grasp centre stays inside the image, so
+no grasp is lost. Colour jitter touches the image only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+
+@dataclass(frozen=True)
+class AugmentConfig:
+    """Probabilities and ranges: flips each with ``flip_p``; a turn by k * 90 degrees with
+    k uniform in 0..3 when ``rotate``; a shift of up to ``max_shift`` [px] per axis;
+    brightness, contrast and saturation factors in 1 +- the given amount."""
+
+    flip_p: float = 0.5
+    rotate: bool = True
+    max_shift: int = 16
+    brightness: float = 0.15
+    contrast: float = 0.15
+    saturation: float = 0.15
+
+
+def transform_grasps(grasps: np.ndarray, affine: np.ndarray) -> np.ndarray:
+    """Grasps [N, 5] (x, y, theta, w, h) under the pixel map ``affine`` [2, 3] (a rotation,
+    reflection and/or translation): centres mapped, theta turned and wrapped."""
+    g = np.asarray(grasps, np.float64).reshape(-1, 5).copy()
+    if not len(g):
+        return g
+    lin, t = affine[:, :2], affine[:, 2]
+    g[:, :2] = g[:, :2] @ lin.T + t
+    rad = np.radians(g[:, 2])
+    d = np.stack([np.cos(rad), np.sin(rad)], axis=1) @ lin.T
+    g[:, 2] = (np.degrees(np.arctan2(d[:, 1], d[:, 0])) + 90.0) % 180.0 - 90.0
+    return g
+
+
+def flip_horizontal(image: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray,
+                                                                  np.ndarray]:
+    """Mirror left-right: x -> W - x. Returns image, mask and the [2, 3] pixel map."""
+    w = image.shape[1]
+    return image[:, ::-1], mask[:, ::-1], np.array([[-1.0, 0.0, w], [0.0, 1.0, 0.0]])
+
+
+def flip_vertical(image: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray,
+                                                                np.ndarray]:
+    """Mirror top-bottom: y -> H - y."""
+    h = image.shape[0]
+    return image[::-1], mask[::-1], np.array([[1.0, 0.0, 0.0], [0.0, -1.0, h]])
+
+
+def rotate90(image: np.ndarray, mask: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray,
+                                                                   np.ndarray]:
+    """Turn by k quarter turns as ``np.rot90`` (counter-clockwise on screen):
+    one turn maps (x, y) -> (y, W - x)."""
+    affine = np.eye(3)
+    for _ in range(k % 4):
+        w = image.shape[1]
+        affine = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, w], [0.0, 0.0, 1.0]]) @ affine
+        image, mask = np.rot90(image), np.rot90(mask)
+    return image, mask, affine[:2]
+
+
+def _then(step: np.ndarray, affine: np.ndarray) -> np.ndarray:
+    """The 3 x 3 map of ``affine`` [3, 3] followed by ``step`` [2, 3]."""
+    return np.vstack([step, [0.0, 0.0, 1.0]]) @ affine
+
+
+def shift(image: np.ndarray, mask: np.ndarray, dx: int, dy: int) -> tuple[np.ndarray,
+                                                                          np.ndarray, np.ndarray]:
+    """Translate by whole pixels (x -> x + dx, y -> y + dy), edges replicated."""
+    h, w = mask.shape
+    m = np.array([[1.0, 0.0, dx], [0.0, 1.0, dy]])
+    warp = dict(flags=cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE)
+    return (cv2.warpAffine(np.ascontiguousarray(image), m, (w, h), **warp),
+            cv2.warpAffine(np.ascontiguousarray(mask), m, (w, h), **warp), m)
+
+
+def _draw_shift(rng: np.random.Generator, centres: np.ndarray, size: int, limit: int) -> int:
+    """A whole-pixel shift in [-limit, limit] that keeps every centre inside [0, size)."""
+    lo, hi = (centres.min(), centres.max()) if len(centres) else (size / 2, size / 2)
+    a = max(-limit, int(np.ceil(-lo)))
+    b = min(limit, int(np.floor(size - 1e-3 - hi)))
+    return int(rng.integers(a, b + 1)) if a <= b else 0
+
+
+def jitter_colour(image: np.ndarray, rng: np.random.Generator,
+                  config: AugmentConfig) -> np.ndarray:
+    """Brightness, contrast and saturation jitter of an RGB uint8 image."""
+    img = image.astype(np.float32)
+    img *= rng.uniform(1 - config.brightness, 1 + config.brightness)
+    mean = img.mean()
+    img = (img - mean) * rng.uniform(1 - config.contrast, 1 + config.contrast) + mean
+    gray = img @ np.array([0.299, 0.587, 0.114], np.float32)
+    img = gray[..., None] + (img - gray[..., None]) * rng.uniform(1 - config.saturation,
+                                                                  1 + config.saturation)
+    return np.clip(np.round(img), 0, 255).astype(np.uint8)
+
+
+def augment(image: np.ndarray, mask: np.ndarray, grasps: np.ndarray, rng: np.random.Generator,
+            config: AugmentConfig | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A random augmentation of (RGB [H, W, 3], mask [H, W], grasps [N, 5]).
+
+    Returns the new image and mask (contiguous) and grasps; the random draws
+    come from ``rng`` in a fixed order, so a seeded generator repeats them.
+    """
+    config = config or AugmentConfig()
+    affine = np.eye(3)
+    if rng.random() < config.flip_p:
+        image, mask, step = flip_horizontal(image, mask)
+        affine = _then(step, affine)
+    if rng.random() < config.flip_p:
+        image, mask, step = flip_vertical(image, mask)
+        affine = _then(step, affine)
+    image, mask, step = rotate90(image, mask, int(rng.integers(4)) if config.rotate else 0)
+    affine = _then(step, affine)
+    g = transform_grasps(grasps, affine[:2])
+    if config.max_shift > 0:
+        h, w = mask.shape
+        dx = _draw_shift(rng, g[:, 0], w, config.max_shift)
+        dy = _draw_shift(rng, g[:, 1], h, config.max_shift)
+        image, mask, step = shift(image, mask, dx, dy)
+        g = transform_grasps(g, step)
+    image = jitter_colour(image, rng, config)
+    return np.ascontiguousarray(image), np.ascontiguousarray(mask), g

@@ -1,0 +1,354 @@
+"""Generate the command-grasp dataset: the paper's VMRD+C, reproduced in simulation.
+
+    python -m cgnet.data.generate --out DIR [--scenes N] [--workers W] [--seed S]
+                                  [--split train|test|both] [--test-share F]
+
+Each scene: 1 to 8 objects of the 31 categories on the table (scattered, or
+with one object on top of / partly covered by another), rendered by the
+top-down camera, with every object's visible ground-truth grasps. Its
+samples: per object with at least one visible grasp, a command naming it
+(a random template of the split and a random alias); plus one no-target
+command naming a category absent from the scene. Train scenes use train
+instances and train templates; test scenes use unseen instances and the
+held-out templates.
+
+Deterministic per seed: scene ``i`` of a split draws everything from
+``numpy.random.default_rng([seed, split_id, i])`` in a fresh simulation, so
+the files do not depend on the worker count. An interrupted run resumes:
+finished scenes (in ``journal.jsonl``, images on disk) are skipped and the
+index is rebuilt from the journal. Layout and record format: ``records.py``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ctypes
+import hashlib
+import json
+import multiprocessing as mp
+import os
+import sys
+import time
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+from tqdm import tqdm
+
+from cgnet.commands import (
+    TEMPLATES_FILE,
+    Aliases,
+    registry_aliases,
+    sample_absent,
+    sample_command,
+    training_vocabulary,
+)
+from cgnet.data.records import (
+    FORMAT_VERSION,
+    JOURNAL,
+    META,
+    SPLIT_IDS,
+    SPLITS,
+    VOCAB,
+    DataError,
+    dumps,
+    image_path,
+    mask_path,
+    read_jsonl,
+    read_meta,
+    scene_id,
+    write_atomic,
+    write_index,
+)
+from objects.grasps import Grasp, wrap_theta
+from objects.ground_truth import visible_grasps
+from objects.scene import SceneConfig, SceneError, build_scene
+from robots.camera import Camera
+from robots.sim import Sim
+
+DEFAULT_SCENES = 5000
+DEFAULT_TEST_SHARE = 0.1  # the paper: 1,852 of 19,239 samples are test samples
+# Objects per scene asked for, 1..8, mean 3.7. Crowded layouts fail and are redrawn more
+# often, so scenes hold fewer (about 3.3 with a visible grasp on 3): about a quarter of the
+# samples are no-target ones, as in VMRD+C.
+N_OBJECTS_P = (0.08, 0.20, 0.24, 0.18, 0.12, 0.08, 0.06, 0.04)
+# Arrangements of scenes with two or more objects.
+ARRANGEMENT_P = {"scatter": 0.6, "on_top": 0.2, "covered": 0.2}
+INSTANCE_SPLIT = {"train": "train", "test": "unseen"}  # dataset split -> object instances
+TEMPLATE_SPLIT = {"train": "train", "test": "test"}  # dataset split -> templates
+# A scene whose objects find no valid layout in LAYOUT_ATTEMPTS tries is drawn afresh
+# (other objects), up to MAX_ATTEMPTS times.
+LAYOUT_ATTEMPTS = 5
+MAX_ATTEMPTS = 10
+UNDER_DZ = 0.005  # [m] a touching object whose bottom is this much higher rests on it
+
+
+@dataclass(frozen=True)
+class SceneTask:
+    root: str
+    split: str
+    index: int
+    seed: int
+
+
+@dataclass(frozen=True)
+class Report:
+    root: str
+    seed: int
+    scenes: dict[str, int]  # per split, in the index
+    samples: dict[str, int]
+    no_target: dict[str, int]
+    generated: int  # scenes made by this run (the rest were already there)
+    seconds: float
+
+    @property
+    def scenes_per_second(self) -> float:
+        return self.generated / self.seconds if self.seconds > 0 else 0.0
+
+
+def scene_seed(seed: int, split: str, index: int) -> list[int]:
+    return [int(seed), SPLIT_IDS[split], int(index)]
+
+
+def plan(n_scenes: int, split: str = "both", test_share: float = DEFAULT_TEST_SHARE
+         ) -> dict[str, int]:
+    """Scenes per split: ``n_scenes`` of one split, or shared by ``test_share``."""
+    if n_scenes < 0:
+        raise DataError(f"--scenes must be >= 0, got {n_scenes}")
+    if split == "both":
+        if not 0.0 <= test_share <= 1.0:
+            raise DataError(f"--test-share must be in [0, 1], got {test_share}")
+        n_test = int(round(n_scenes * test_share))
+        return {"train": n_scenes - n_test, "test": n_test}
+    if split not in SPLITS:
+        raise DataError(f"unknown split {split!r}; use one of {(*SPLITS, 'both')}")
+    return {split: n_scenes}
+
+
+def sample_config(rng: np.random.Generator, split: str, names: Sequence[str]) -> SceneConfig:
+    """The scene's object count, arrangement and (for stacked arrangements) target."""
+    n = int(rng.choice(len(N_OBJECTS_P), p=N_OBJECTS_P)) + 1
+    arrangement = "scatter"
+    if n >= 2:
+        kinds = list(ARRANGEMENT_P)
+        arrangement = kinds[int(rng.choice(len(kinds), p=list(ARRANGEMENT_P.values())))]
+    target = None if arrangement == "scatter" else names[int(rng.integers(len(names)))]
+    return SceneConfig(kind="clutter", n_objects=n, target=target, split=INSTANCE_SPLIT[split],
+                       arrangement=arrangement)
+
+
+def _round_grasp(g: Grasp) -> list[float]:
+    """(x, y, theta, w, h) to 0.01, theta kept in [-90, 90) after rounding."""
+    theta = round(wrap_theta(g.theta), 2)
+    theta = theta - 180.0 if theta >= 90.0 else theta
+    return [round(g.x, 2), round(g.y, 2), theta, round(g.w, 2), round(g.h, 2)]
+
+
+def render_scene(sim: Sim, camera: Camera, rng: np.random.Generator, split: str,
+                 aliases: Aliases) -> tuple[dict, np.ndarray, np.ndarray]:
+    """Build, render and label one scene in ``sim``.
+
+    Returns the record fields that describe the scene (objects, grasps, owner,
+    samples, arrangement), the RGB image [H, W, 3] and the object mask [H, W]
+    (uint8, 0 = background, i + 1 = object i).
+    """
+    config = sample_config(rng, split, sorted(aliases))
+    scene = build_scene(sim, rng, config, max_attempts=LAYOUT_ATTEMPTS)
+    frame = camera.capture(sim)
+    gts = visible_grasps(sim, camera, frame, scene)
+    mask = np.zeros(frame.seg.shape, np.uint8)
+    for i, obj in enumerate(scene.objects):
+        mask[frame.seg == sim.body_id(obj.name)] = i + 1
+    under = _resting_under(sim, [o.name for o in scene.objects])
+    objects, grasps, owner, samples = [], [], [], []
+    for i, obj in enumerate(scene.objects):
+        objects.append({"name": obj.name, "category": obj.category,
+                        "color": obj.instance.color, "pixels": int((mask == i + 1).sum()),
+                        "annotations": len(obj.instance.body.grasps), "under": under[i]})
+        for g in gts[obj.name]:
+            grasps.append(_round_grasp(g))
+            owner.append(i)
+    for i, obj in enumerate(scene.objects):
+        if gts[obj.name]:
+            cmd = sample_command(rng, obj.category, aliases, TEMPLATE_SPLIT[split])
+            samples.append({"text": cmd.text, "target": i, "category": obj.category,
+                            "alias": cmd.alias, "template_id": cmd.template_id})
+    absent = sample_absent(rng, scene.categories, aliases)
+    cmd = sample_command(rng, absent, aliases, TEMPLATE_SPLIT[split])
+    samples.append({"text": cmd.text, "target": -1, "category": absent, "alias": cmd.alias,
+                    "template_id": cmd.template_id})
+    stacked = -1 if scene.target is None else scene.objects.index(scene.target)
+    fields = {"arrangement": config.arrangement, "arrangement_target": stacked,
+              "objects": objects, "grasps": grasps,
+              "owner": owner, "samples": samples}
+    return fields, frame.rgb, mask
+
+
+def _resting_under(sim: Sim, names: Sequence[str]) -> list[bool]:
+    """Per object: does another object rest on it (touching, with its bottom higher)?"""
+    bottoms = [float(sim.aabb(n)[0][2]) for n in names]
+    under = [False] * len(names)
+    for i, a in enumerate(names):
+        for j, b in enumerate(names):
+            if i != j and bottoms[j] > bottoms[i] + UNDER_DZ and sim.contacts(a, b):
+                under[i] = True
+    return under
+
+
+def make_scene(task: SceneTask) -> dict:
+    """Generate scene ``task.index`` of ``task.split``, write its PNGs, return its record."""
+    aliases = registry_aliases()
+    camera = Camera()
+    base = scene_seed(task.seed, task.split, task.index)
+    problem = None
+    for attempt in range(MAX_ATTEMPTS):
+        rng = np.random.default_rng(base + [attempt] if attempt else base)
+        with _quiet_stdout():
+            sim = Sim()
+        with sim:
+            try:
+                fields, rgb, mask = render_scene(sim, camera, rng, task.split, aliases)
+            except SceneError as e:
+                problem = e
+                continue
+        root = Path(task.root)
+        img, msk = image_path(task.split, task.index), mask_path(task.split, task.index)
+        write_atomic(root / img, _png(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)))
+        write_atomic(root / msk, _png(mask))
+        h, w = mask.shape
+        return {"scene_id": scene_id(task.split, task.index), "split": task.split,
+                "index": task.index, "seed": base, "attempt": attempt, "image": img,
+                "mask": msk, "width": int(w), "height": int(h), **fields}
+    raise DataError(f"scene {task.split} {task.index} (seed {base}): no valid layout in "
+                    f"{MAX_ATTEMPTS} attempts; last: {problem}")
+
+
+@contextmanager
+def _quiet_stdout() -> Iterator[None]:
+    """Send the process's C-level stdout to /dev/null (pybullet prints "argv[0]=" on every
+    connect, which would garble the progress bar and the JSON report)."""
+    sys.stdout.flush()
+    libc = ctypes.CDLL(None)
+    saved, devnull = os.dup(1), os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        yield
+    finally:
+        libc.fflush(None)
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
+
+
+def _png(image: np.ndarray) -> bytes:
+    ok, buf = cv2.imencode(".png", image)
+    if not ok:
+        raise DataError("PNG encoding failed")
+    return buf.tobytes()
+
+
+def templates_sha() -> str:
+    return hashlib.sha256(TEMPLATES_FILE.read_bytes()).hexdigest()[:16]
+
+
+def _prepare(root: Path, seed: int) -> dict[str, dict]:
+    """Create ``root``, check/write meta and vocab, and return the finished records by id
+    (a journal with a torn last line is rewritten without it)."""
+    root.mkdir(parents=True, exist_ok=True)
+    for split in SPLITS:
+        (root / split).mkdir(exist_ok=True)
+    meta = read_meta(root)
+    if meta and (meta.get("seed") != seed or meta.get("format") != FORMAT_VERSION):
+        raise DataError(f"{root} holds a dataset of seed {meta.get('seed')} (format "
+                        f"{meta.get('format')}); use --seed {meta.get('seed')} or a new --out")
+    if meta and meta.get("templates_sha") != templates_sha():
+        raise DataError(f"{root} was made with other templates; use a new --out")
+    if not meta:
+        meta = {"format": FORMAT_VERSION, "seed": seed, "templates_sha": templates_sha(),
+                "camera": asdict(Camera().config)}
+        write_atomic(root / META, (json.dumps(meta, indent=1) + "\n").encode())
+        vocab = training_vocabulary(registry_aliases())
+        write_atomic(root / VOCAB, (json.dumps(vocab.to_dict()) + "\n").encode())
+    done = {r["scene_id"]: r for r in read_jsonl(root / JOURNAL)
+            if (root / r["image"]).exists() and (root / r["mask"]).exists()}
+    write_atomic(root / JOURNAL, "".join(dumps(r) + "\n" for r in done.values()).encode())
+    return done
+
+
+def _run(tasks: list[SceneTask], workers: int) -> Iterator[dict]:
+    if workers <= 1 or len(tasks) <= 1:
+        yield from map(make_scene, tasks)
+        return
+    ctx = mp.get_context("spawn")  # a fresh interpreter per worker: no inherited clients
+    with ctx.Pool(workers) as pool:
+        yield from pool.imap_unordered(make_scene, tasks, chunksize=2)
+
+
+def generate(root: str | Path, n_scenes: int = DEFAULT_SCENES, workers: int = 1,
+             seed: int = 0, split: str = "both", test_share: float = DEFAULT_TEST_SHARE,
+             progress: bool = True) -> Report:
+    """Generate (or finish) the dataset in ``root``; see the module docstring."""
+    root = Path(root)
+    counts = plan(n_scenes, split, test_share)
+    done = _prepare(root, seed)
+    tasks = [SceneTask(str(root), s, i, seed) for s, n in counts.items() for i in range(n)
+             if scene_id(s, i) not in done]
+    t0 = time.perf_counter()
+    try:
+        with (root / JOURNAL).open("a") as journal, \
+                tqdm(total=len(tasks), unit="scene", disable=not progress, desc="scenes") as bar:
+            for record in _run(tasks, workers):
+                journal.write(dumps(record) + "\n")
+                journal.flush()
+                done[record["scene_id"]] = record
+                bar.update()
+    finally:  # an interrupted run leaves a usable index of what it finished
+        write_index(root, done.values())
+    seconds = time.perf_counter() - t0
+    report = _report(root, seed, list(done.values()), len(tasks), seconds)
+    meta = read_meta(root)
+    meta["counts"] = {"scenes": report.scenes, "samples": report.samples,
+                      "no_target": report.no_target}
+    write_atomic(root / META, (json.dumps(meta, indent=1) + "\n").encode())
+    return report
+
+
+def _report(root: Path, seed: int, records: list[dict], generated: int, seconds: float) -> Report:
+    scenes = {s: 0 for s in SPLITS}
+    samples = {s: 0 for s in SPLITS}
+    no_target = {s: 0 for s in SPLITS}
+    for r in records:
+        scenes[r["split"]] += 1
+        samples[r["split"]] += len(r["samples"])
+        no_target[r["split"]] += sum(s["target"] < 0 for s in r["samples"])
+    return Report(str(root), seed, scenes, samples, no_target, generated, seconds)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m cgnet.data.generate", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--out", required=True, help="dataset directory (created; resumed if there)")
+    p.add_argument("--scenes", type=int, default=DEFAULT_SCENES,
+                   help=f"scenes in all (default {DEFAULT_SCENES})")
+    p.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--split", choices=(*SPLITS, "both"), default="both")
+    p.add_argument("--test-share", type=float, default=DEFAULT_TEST_SHARE,
+                   help="share of the scenes in the test split with --split both")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    args = p.parse_args(argv)
+    try:
+        report = generate(args.out, args.scenes, args.workers, args.seed, args.split,
+                          args.test_share, progress=not args.quiet)
+    except DataError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    print(json.dumps({**asdict(report), "scenes_per_second": round(report.scenes_per_second, 3)}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,188 @@
+"""Evaluate CGNet on the test split: R@k, P@k, no-target success, FPS, a table and images.
+
+    python -m cgnet.evaluate [--checkpoint PATH] [--data DIR] --json FILE
+                             [--markdown FILE] [--images DIR] [--max-samples N]
+
+Defaults: the shipped weights (``cgnet/weights/cgnet_small.pt``) and the
+dataset at ``data/cgnet`` in the project (``python -m cgnet.data.generate
+--out data/cgnet`` makes it). Metrics as ``cgnet.metrics``; FPS is the whole
+``model.predict`` (tokenising, resizing and normalising, the network, the
+rejection rule, NMS, building the ``Grasp`` list) on one image and one
+command at a time, ``--threads`` torch threads (default 2). The JSON holds the
+metrics as fractions, the FPS and the paper's numbers; the markdown table
+sets them side by side in percent.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+from collections.abc import Iterable
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+
+from cgnet.checkpoint import DEFAULT_WEIGHTS, CheckpointError, load_checkpoint
+from cgnet.metrics import KS, grasp_metrics
+from cgnet.model import CGNet
+from cgnet.vocab import Vocabulary
+from objects.grasps import draw_grasps
+
+DEFAULT_DATA_DIR = Path(__file__).resolve().parents[1] / "data" / "cgnet"
+# Chen et al. 2021 on VMRD+C (GPU); None = not reported.
+PAPER = {"R@1": 0.749, "R@3": None, "R@5": 0.910, "R@10": None, "P@1": 0.761, "P@3": None,
+         "P@5": None, "P@10": None, "no_target_success": 0.650, "fps": 8.7}
+
+
+def sample_targets(item: dict) -> list[np.ndarray]:
+    """Per command of a scene item, its target's grasps [N, 5] ([0, 5] for no target)."""
+    grasps, owner = item["grasps"].numpy(), item["owner"].numpy()
+    return [grasps[owner == t] if t >= 0 else np.zeros((0, 5), np.float32)
+            for t in item["target"].tolist()]
+
+
+def predict_scenes(model: CGNet, scenes: Iterable[dict], max_samples: int | None = None,
+                   keep_images: int = 0) -> list[dict]:
+    """One record per (scene, command): scene_id, text, target, ``pred`` [K, 6] (x, y, theta,
+    w, h, score) ranked, ``gt`` [N, 5] and ``image`` (uint8 [3, H, W] for the first
+    ``keep_images`` scenes, else None); one network pass per scene serves all its commands.
+    Stops after the scene that reaches ``max_samples``."""
+    records: list[dict] = []
+    for n, item in enumerate(scenes):
+        dets = model.detect([item["image"]], [item["commands"]], [item["lengths"]])[0]
+        image = item["image"] if n < keep_images else None
+        for c, gt in enumerate(sample_targets(item)):
+            records.append({"scene_id": item["scene_id"], "text": item["texts"][c],
+                            "target": int(item["target"][c]), "pred": dets[c].numpy(),
+                            "gt": gt, "image": image})
+        if max_samples is not None and len(records) >= max_samples:
+            break
+    return records
+
+
+def evaluate_scenes(model: CGNet, scenes: Iterable[dict],
+                    max_samples: int | None = None) -> dict[str, float | int | None]:
+    """The ``cgnet.metrics.grasp_metrics`` of the model on scene items."""
+    records = predict_scenes(model, scenes, max_samples)
+    return grasp_metrics([r["pred"] for r in records], [r["gt"] for r in records])
+
+
+def measure_fps(model: CGNet, vocab: Vocabulary, image: np.ndarray, text: str,
+                iters: int = 20, warmup: int = 3, threads: int = 2) -> dict[str, float]:
+    """Frames per second of ``model.predict`` (batch 1, one command) with ``threads`` torch
+    threads: 1 / median time, plus the median and fastest times [s]."""
+    previous = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        for _ in range(warmup):
+            model.predict(image, text, vocab)
+        times = []
+        for _ in range(iters):
+            t0 = time.perf_counter()
+            model.predict(image, text, vocab)
+            times.append(time.perf_counter() - t0)
+    finally:
+        torch.set_num_threads(previous)
+    med = statistics.median(times)
+    return {"fps": 1.0 / med, "median_s": med, "min_s": min(times), "iters": iters,
+            "threads": threads}
+
+
+def markdown_table(metrics: dict, fps: float | None, label: str) -> str:
+    """The paper's layout: R@k, P@k, no-target success [%] and FPS, paper row first."""
+    cols = [f"R@{k}" for k in KS] + [f"P@{k}" for k in KS] + ["no_target_success"]
+    head = "| Method | " + " | ".join(c.replace("no_target_success", "No-target") for c in cols)
+    lines = [head + " | FPS |", "|---" * (len(cols) + 2) + "|"]
+
+    def pct(v: float | None) -> str:
+        return "—" if v is None else f"{100 * v:.1f}"
+
+    lines.append("| CGNet (paper, VMRD+C, GPU) | " + " | ".join(pct(PAPER[c]) for c in cols)
+                 + f" | {PAPER['fps']} |")
+    fps_s = "—" if fps is None else f"{fps:.1f}"
+    lines.append(f"| {label} | " + " | ".join(pct(metrics.get(c)) for c in cols)
+                 + f" | {fps_s} |")
+    return "\n".join(lines) + "\n"
+
+
+def save_sample_images(records: list[dict], out_dir: Path, n: int, top_k: int = 5) -> list[Path]:
+    """Annotated PNGs of the top-k grasps (best in red) over the ground truth (grey) for the
+    first ``n`` records with a target and the first no-target one (records with images)."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with_image = [r for r in records if r["image"] is not None]
+    chosen = [r for r in with_image if r["target"] >= 0][:n]
+    chosen += [r for r in with_image if r["target"] < 0][:1]
+    paths = []
+    for i, r in enumerate(chosen):
+        img = r["image"].permute(1, 2, 0).numpy()
+        img = draw_grasps(img, list(r["gt"]), color=(170, 170, 170))
+        img = draw_grasps(img, list(r["pred"][:top_k, :5]), color=(0, 220, 0), highlight=0)
+        canvas = cv2.copyMakeBorder(img, 0, 22, 0, 0, cv2.BORDER_CONSTANT, value=(255, 255, 255))
+        note = f"{r['text']}  ({len(r['pred'])} out)"
+        cv2.putText(canvas, note[:60], (3, canvas.shape[0] - 7), cv2.FONT_HERSHEY_SIMPLEX, 0.4,
+                    (0, 0, 0), 1, cv2.LINE_AA)
+        path = out_dir / f"{i:02d}_{r['scene_id']}.png"
+        cv2.imwrite(str(path), cv2.cvtColor(canvas, cv2.COLOR_RGB2BGR))
+        paths.append(path)
+    return paths
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--checkpoint", type=Path, default=None,
+                   help=f"model checkpoint (default: the shipped {DEFAULT_WEIGHTS.name})")
+    p.add_argument("--data", type=Path, default=DEFAULT_DATA_DIR,
+                   help=f"dataset directory (default {DEFAULT_DATA_DIR})")
+    p.add_argument("--split", default="test")
+    p.add_argument("--json", type=Path, required=True, help="metrics JSON to write")
+    p.add_argument("--markdown", type=Path, default=None, help="table (default: JSON's .md)")
+    p.add_argument("--images", type=Path, default=None,
+                   help="annotated top-k images (default: JSON's dir / eval_images)")
+    p.add_argument("--n-images", type=int, default=8)
+    p.add_argument("--top-k", type=int, default=5, help="grasps drawn per image")
+    p.add_argument("--max-samples", type=int, default=None)
+    p.add_argument("--threads", type=int, default=2, help="torch threads (FPS and the run)")
+    p.add_argument("--fps-iters", type=int, default=20)
+    args = p.parse_args(argv)
+    from cgnet.data.dataset import CommandGraspDataset
+    from cgnet.data.records import DataError
+
+    torch.set_num_threads(args.threads)
+    try:
+        ckpt = load_checkpoint(args.checkpoint or DEFAULT_WEIGHTS)
+        data = CommandGraspDataset(args.data, args.split, vocab=ckpt.vocab, augment=False)
+    except (CheckpointError, DataError) as e:
+        print(f"cgnet.evaluate: {e}", file=sys.stderr)
+        return 2
+    if len(data) == 0:
+        print(f"cgnet.evaluate: no {args.split} scenes in {args.data}", file=sys.stderr)
+        return 2
+    model = ckpt.model
+    records = predict_scenes(model, (data[i] for i in range(len(data))), args.max_samples,
+                             keep_images=args.n_images)
+    metrics = grasp_metrics([r["pred"] for r in records], [r["gt"] for r in records])
+    first = records[0]
+    fps = measure_fps(model, ckpt.vocab, first["image"].permute(1, 2, 0).numpy(),
+                      first["text"], iters=args.fps_iters, threads=args.threads)
+    images = save_sample_images(records, args.images or args.json.parent / "eval_images",
+                                args.n_images, args.top_k)
+    label = f"this ({model.config.backbone}, sim, CPU {args.threads} threads)"
+    table = markdown_table(metrics, fps["fps"], label)
+    result = {"metrics": metrics, "fps": fps, "paper": PAPER,
+              "checkpoint": str(args.checkpoint or DEFAULT_WEIGHTS), "data": str(args.data),
+              "split": args.split, "config": model.config.to_dict(),
+              "images": [str(x) for x in images]}
+    args.json.parent.mkdir(parents=True, exist_ok=True)
+    args.json.write_text(json.dumps(result, indent=2) + "\n")
+    (args.markdown or args.json.with_suffix(".md")).write_text(table)
+    print(table)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

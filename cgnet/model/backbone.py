@@ -1,0 +1,223 @@
+"""Image encoders (stride 16) and per-ROI heads: ResNet-50 as in the paper, and a small CPU net.
+
+ResNet-50 (torchvision's v1.5 layout and parameter names): ``ResNet50Encoder``
+holds conv1, bn1, layer1-3 (1024 channels at stride 16) and
+``ResNet50RoiHead`` holds layer4, run on each 14 x 14 ROI and globally
+average-pooled to D_I = 2048. ``load_resnet50_weights`` copies a torchvision
+``resnet50`` state dict (ImageNet weights a user has on disk; nothing is ever
+downloaded) into the two.
+
+Small: three strided conv stages and two residual blocks to stride 16
+(``backbone_widths[3]`` channels); its ROI head runs one more residual block
+once on the whole map (to ``backbone_widths[4]`` channels), ROI-aligns a
+7 x 7 grid from it and maps that through two FC layers to D_I. The per-ROI
+work is two small matrix products, which is what lets the whole model run at
+>= 20 FPS on two CPU cores.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import torch
+from torch import Tensor, nn
+
+from cgnet.model.config import CGNetConfig
+from cgnet.model.roi_align import roi_align
+
+RESNET50_ENCODER_KEYS = ("conv1", "bn1", "layer1", "layer2", "layer3")
+RESNET50_HEAD_KEYS = ("layer4",)
+
+
+class FrozenBatchNorm2d(nn.Module):
+    """BatchNorm with fixed statistics and affine parameters (buffers, torchvision's names)."""
+
+    def __init__(self, n: int, eps: float = 1e-5) -> None:
+        super().__init__()
+        self.eps = eps
+        self.register_buffer("weight", torch.ones(n))
+        self.register_buffer("bias", torch.zeros(n))
+        self.register_buffer("running_mean", torch.zeros(n))
+        self.register_buffer("running_var", torch.ones(n))
+
+    def _load_from_state_dict(self, state_dict, prefix, *args, **kwargs) -> None:  # noqa: ANN001
+        state_dict.pop(prefix + "num_batches_tracked", None)
+        super()._load_from_state_dict(state_dict, prefix, *args, **kwargs)
+
+    def forward(self, x: Tensor) -> Tensor:
+        scale = self.weight * (self.running_var + self.eps).rsqrt()
+        shift = self.bias - self.running_mean * scale
+        return x * scale.view(1, -1, 1, 1) + shift.view(1, -1, 1, 1)
+
+
+def make_norm(kind: str, channels: int) -> nn.Module:
+    """``frozen_bn`` or ``group`` (8 groups, or fewer when channels are not divisible)."""
+    if kind == "frozen_bn":
+        return FrozenBatchNorm2d(channels)
+    return nn.GroupNorm(math.gcd(8, channels), channels)
+
+
+def conv_norm_relu(cin: int, cout: int, stride: int, norm: str) -> nn.Sequential:
+    """3 x 3 conv, norm, ReLU."""
+    return nn.Sequential(nn.Conv2d(cin, cout, 3, stride, 1, bias=False), make_norm(norm, cout),
+                         nn.ReLU(inplace=True))
+
+
+class Bottleneck(nn.Module):
+    """ResNet-50 bottleneck (1x1, 3x3 with the stride, 1x1 x4), torchvision's names."""
+
+    expansion = 4
+
+    def __init__(self, cin: int, width: int, stride: int, norm: str) -> None:
+        super().__init__()
+        cout = width * self.expansion
+        self.conv1 = nn.Conv2d(cin, width, 1, bias=False)
+        self.bn1 = make_norm(norm, width)
+        self.conv2 = nn.Conv2d(width, width, 3, stride, 1, bias=False)
+        self.bn2 = make_norm(norm, width)
+        self.conv3 = nn.Conv2d(width, cout, 1, bias=False)
+        self.bn3 = make_norm(norm, cout)
+        self.relu = nn.ReLU(inplace=True)
+        self.downsample = None
+        if stride != 1 or cin != cout:
+            self.downsample = nn.Sequential(nn.Conv2d(cin, cout, 1, stride, bias=False),
+                                            make_norm(norm, cout))
+
+    def forward(self, x: Tensor) -> Tensor:
+        idt = x if self.downsample is None else self.downsample(x)
+        y = self.relu(self.bn1(self.conv1(x)))
+        y = self.relu(self.bn2(self.conv2(y)))
+        return self.relu(self.bn3(self.conv3(y)) + idt)
+
+
+class BasicBlock(nn.Module):
+    """Two 3 x 3 convs with a shortcut (1 x 1 projection when the shape changes)."""
+
+    def __init__(self, cin: int, cout: int, stride: int, norm: str) -> None:
+        super().__init__()
+        self.conv1 = nn.Conv2d(cin, cout, 3, stride, 1, bias=False)
+        self.bn1 = make_norm(norm, cout)
+        self.conv2 = nn.Conv2d(cout, cout, 3, 1, 1, bias=False)
+        self.bn2 = make_norm(norm, cout)
+        self.relu = nn.ReLU(inplace=True)
+        self.downsample = None
+        if stride != 1 or cin != cout:
+            self.downsample = nn.Sequential(nn.Conv2d(cin, cout, 1, stride, bias=False),
+                                            make_norm(norm, cout))
+
+    def forward(self, x: Tensor) -> Tensor:
+        idt = x if self.downsample is None else self.downsample(x)
+        y = self.relu(self.bn1(self.conv1(x)))
+        return self.relu(self.bn2(self.conv2(y)) + idt)
+
+
+def _res_layer(cin: int, width: int, blocks: int, stride: int, norm: str) -> nn.Sequential:
+    layers = [Bottleneck(cin, width, stride, norm)]
+    layers += [Bottleneck(width * 4, width, 1, norm) for _ in range(blocks - 1)]
+    return nn.Sequential(*layers)
+
+
+class ResNet50Encoder(nn.Module):
+    """Images [B, 3, H, W] -> features [B, 1024, H/16, W/16] (ResNet-50 base + layer1-3)."""
+
+    out_channels = 1024
+
+    def __init__(self, norm: str) -> None:
+        super().__init__()
+        self.conv1 = nn.Conv2d(3, 64, 7, 2, 3, bias=False)
+        self.bn1 = make_norm(norm, 64)
+        self.relu = nn.ReLU(inplace=True)
+        self.maxpool = nn.MaxPool2d(3, 2, 1)
+        self.layer1 = _res_layer(64, 64, 3, 1, norm)
+        self.layer2 = _res_layer(256, 128, 4, 2, norm)
+        self.layer3 = _res_layer(512, 256, 6, 2, norm)
+
+    def forward(self, x: Tensor) -> Tensor:
+        x = self.maxpool(self.relu(self.bn1(self.conv1(x))))
+        return self.layer3(self.layer2(self.layer1(x)))
+
+
+class ResNet50RoiHead(nn.Module):
+    """Features [B, 1024, h, w] + ROIs [K, 5] -> [K, 2048]: 14 x 14 ROI align, layer4, GAP."""
+
+    def __init__(self, norm: str, output_size: int, sampling_ratio: int, stride: int) -> None:
+        super().__init__()
+        self.layer4 = _res_layer(1024, 512, 3, 2, norm)
+        self.output_size, self.sampling_ratio, self.stride = output_size, sampling_ratio, stride
+        self.out_dim = 2048
+
+    def forward(self, features: Tensor, rois: Tensor) -> Tensor:
+        x = roi_align(features, rois, self.output_size, 1.0 / self.stride, self.sampling_ratio)
+        return self.layer4(x).mean(dim=(2, 3))
+
+
+class SmallEncoder(nn.Module):
+    """Images [B, 3, H, W] -> features [B, widths[3], H/16, W/16]."""
+
+    def __init__(self, widths: tuple[int, ...], norm: str) -> None:
+        super().__init__()
+        w0, w1, w2, w3 = widths[:4]
+        self.stem = nn.Sequential(conv_norm_relu(3, w0, 2, norm), conv_norm_relu(w0, w1, 2, norm))
+        self.stage8 = BasicBlock(w1, w2, 2, norm)
+        self.stage16 = nn.Sequential(BasicBlock(w2, w3, 2, norm), BasicBlock(w3, w3, 1, norm))
+        self.out_channels = w3
+
+    def forward(self, x: Tensor) -> Tensor:
+        return self.stage16(self.stage8(self.stem(x)))
+
+
+class SmallRoiHead(nn.Module):
+    """Features [B, C, h, w] + ROIs [K, 5] -> [K, D_I]: one residual block on the whole map,
+    then ROI align (P x P) and two FC + ReLU layers."""
+
+    def __init__(self, cin: int, map_channels: int, out_dim: int, norm: str, output_size: int,
+                 sampling_ratio: int, stride: int) -> None:
+        super().__init__()
+        self.map_block = BasicBlock(cin, map_channels, 1, norm)
+        self.fc = nn.Sequential(nn.Linear(map_channels * output_size**2, out_dim),
+                                nn.ReLU(inplace=True), nn.Linear(out_dim, out_dim),
+                                nn.ReLU(inplace=True))
+        self.output_size, self.sampling_ratio, self.stride = output_size, sampling_ratio, stride
+        self.out_dim = out_dim
+
+    def forward(self, features: Tensor, rois: Tensor) -> Tensor:
+        m = self.map_block(features)
+        x = roi_align(m, rois, self.output_size, 1.0 / self.stride, self.sampling_ratio)
+        return self.fc(x.flatten(1))
+
+
+def build_backbone(config: CGNetConfig) -> tuple[nn.Module, nn.Module]:
+    """(image encoder with ``out_channels``, per-ROI head with ``out_dim`` = D_I)."""
+    norm, sr, stride = config.backbone_norm, config.roi_sampling_ratio, config.backbone_stride
+    if config.backbone == "resnet50":
+        head = ResNet50RoiHead(norm, config.roi_output_size, sr, stride)
+        encoder: nn.Module = ResNet50Encoder(norm)
+    else:
+        encoder = SmallEncoder(config.backbone_widths, norm)
+        head = SmallRoiHead(encoder.out_channels, config.backbone_widths[4],
+                            config.roi_feature_dim, norm, config.roi_output_size, sr, stride)
+    if head.out_dim != config.roi_feature_dim:
+        raise ValueError(f"{config.backbone} gives D_I = {head.out_dim}, "
+                         f"config.roi_feature_dim = {config.roi_feature_dim}")
+    return encoder, head
+
+
+def load_resnet50_weights(encoder: ResNet50Encoder, roi_head: ResNet50RoiHead,
+                          weights: dict[str, Tensor] | str | Path) -> list[str]:
+    """Copy a torchvision ``resnet50`` state dict (a dict or a ``.pth`` path) into the encoder
+    (conv1, bn1, layer1-3) and the ROI head (layer4). Returns the keys not used (``fc.*``).
+    Raises ``KeyError`` when a needed parameter is missing or shaped differently."""
+    if not isinstance(encoder, ResNet50Encoder) or not isinstance(roi_head, ResNet50RoiHead):
+        raise TypeError("load_resnet50_weights needs the resnet50 config's encoder and ROI head")
+    sd = weights if isinstance(weights, dict) else torch.load(weights, map_location="cpu",
+                                                              weights_only=True)
+    parts = {RESNET50_ENCODER_KEYS: encoder, RESNET50_HEAD_KEYS: roi_head}
+    used: set[str] = set()
+    for prefixes, module in parts.items():
+        sub = {k: v for k, v in sd.items() if k.split(".")[0] in prefixes}
+        missing, _ = module.load_state_dict(sub, strict=False)
+        if missing:
+            raise KeyError(f"the resnet50 state dict lacks {missing[:5]} ({len(missing)} keys)")
+        used |= set(sub)
+    return sorted(set(sd) - used)

@@ -1,0 +1,144 @@
+"""CGNet: the five-stage pipeline and the predict API.
+
+    images, grasps = transform(images, grasps)
+    features = backbone(images.tensors)
+    y_cmd = command_encoder(tokens, lengths)
+    proposals, rpn_losses = rpn(images, features, grasp_bounds)
+    detections, head_losses = grasp_head(features, proposals, y_cmd, targets)
+
+Every stage is built from the config unless passed in. ``forward`` returns
+``(grasps, losses)`` always: with targets the losses (and no grasps), without
+them the ranked grasps per image per command (and no losses).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import torch
+from torch import Tensor, nn
+
+from cgnet.model import box_ops
+from cgnet.model.backbone import build_backbone, load_resnet50_weights
+from cgnet.model.command_encoder import CommandEncoder
+from cgnet.model.config import CGNetConfig
+from cgnet.model.grasp_head import GraspHead
+from cgnet.model.rpn import GraspRPN
+from cgnet.model.transform import GraspTransform, scale_grasps
+from objects.grasps import Grasp
+
+
+def scene_inputs(items: Sequence[dict]) -> tuple[list[Tensor], list[Tensor], list[Tensor],
+                                                  list[dict[str, Tensor]]]:
+    """(images, tokens, lengths, targets) for ``CGNet.forward`` from dataset scene items
+    (``cgnet.data.dataset.CommandGraspDataset``: image, grasps, owner, commands, lengths,
+    target)."""
+    return ([it["image"] for it in items], [it["commands"] for it in items],
+            [it["lengths"] for it in items],
+            [{"grasps": it["grasps"], "owner": it["owner"], "target": it["target"]}
+             for it in items])
+
+
+class CGNet(nn.Module):
+    """Language-conditioned grasp detector (Chen, Xu, Lin, Vela 2021).
+
+    ``vocab_size`` = ``len(vocabulary)`` (ids 0 = ``<pad>``, 1 = ``<unk>``).
+    """
+
+    def __init__(self, config: CGNetConfig, vocab_size: int,
+                 transform: nn.Module | None = None, backbone: nn.Module | None = None,
+                 command_encoder: nn.Module | None = None, rpn: nn.Module | None = None,
+                 grasp_head: nn.Module | None = None) -> None:
+        super().__init__()
+        self.config = config
+        self.vocab_size = vocab_size
+        if backbone is None or grasp_head is None:
+            default_backbone, roi_features = build_backbone(config)
+            backbone = backbone or default_backbone
+            grasp_head = grasp_head or GraspHead(roi_features, config)
+        self.transform = transform or GraspTransform(config.image_size, config.image_mean,
+                                                     config.image_std, config.backbone_stride)
+        self.backbone = backbone
+        self.command_encoder = command_encoder or CommandEncoder(
+            vocab_size, config.cmd_embed_dim, config.cmd_lstm_dims, config.cmd_dim,
+            config.cmd_word_dropout)
+        self.rpn = rpn or GraspRPN(backbone.out_channels, config)
+        self.grasp_head = grasp_head
+
+    def forward(self, images: list[Tensor], tokens: list[Tensor], lengths: list[Tensor],
+                targets: list[dict[str, Tensor]] | None = None
+                ) -> tuple[list[list[Tensor]], dict[str, Tensor]]:
+        """Images uint8 [3, H_i, W_i]; per image its commands' ids [C_i, L_i] (0-padded) and
+        lengths [C_i]; targets per image {"grasps": [N, 5] (x, y, theta, w, h) image px,
+        "owner": [N] object index, "target": [C_i] object index or -1 (no target)}.
+
+        Returns (grasps, losses): without targets, per image per command the ranked grasps
+        [G, 6] (x, y, theta, w, h, score) in image px and ``{}``; with targets, ``[]`` and
+        the four losses (``loss_rpn_*``, ``loss_grasp_*``)."""
+        if not (len(images) == len(tokens) == len(lengths)):
+            raise ValueError(f"{len(images)} images need as many token and length tensors, "
+                             f"got {len(tokens)} and {len(lengths)}")
+        gt = None if targets is None else [t["grasps"] for t in targets]
+        batch, gt = self.transform(images, gt)
+        features = self.backbone(batch.tensors)
+        y_cmd = self._encode_commands(tokens, lengths)
+        bounds = None if gt is None else [box_ops.grasp_bounds(g) for g in gt]
+        proposals, rpn_losses = self.rpn(batch, features, bounds)
+        head_targets = None
+        if targets is not None:
+            head_targets = [{"grasps": g, "owner": t["owner"], "target": t["target"]}
+                            for g, t in zip(gt, targets, strict=True)]
+        detections, head_losses = self.grasp_head(features, proposals, y_cmd, head_targets)
+        detections = [[scale_grasps(d, 1.0 / s) for d in per_image]
+                      for per_image, s in zip(detections, batch.scales, strict=False)]
+        return detections, {**rpn_losses, **head_losses}
+
+    def _encode_commands(self, tokens: list[Tensor], lengths: list[Tensor]) -> list[Tensor]:
+        """One LSTM pass over every command of the batch; y_cmd [C_i, 512] per image."""
+        counts = [t.shape[0] for t in tokens]
+        width = max(1, max(t.shape[1] for t in tokens))
+        ids = torch.cat([nn.functional.pad(t, (0, width - t.shape[1])) for t in tokens])
+        y = self.command_encoder(ids, torch.cat(lengths))
+        return list(torch.split(y, counts))
+
+    @torch.no_grad()
+    def detect(self, images: list[Tensor], tokens: list[Tensor],
+               lengths: list[Tensor]) -> list[list[Tensor]]:
+        """Ranked grasps [G, 6] (x, y, theta, w, h, score) per image per command, in eval
+        mode (the module's mode is restored)."""
+        was_training = self.training
+        self.eval()
+        try:
+            return self(images, tokens, lengths)[0]
+        finally:
+            self.train(was_training)
+
+    def predict_many(self, image: np.ndarray, texts: Sequence[str], vocab: object
+                     ) -> list[list[Grasp]]:
+        """Ranked grasps per command for one RGB image uint8 [H, W, 3]; [] where the network
+        finds the commanded object absent. ``vocab`` is a ``cgnet.vocab.Vocabulary``."""
+        image = np.asarray(image)
+        if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
+            raise ValueError(f"predict needs an RGB uint8 image [H, W, 3], got "
+                             f"{image.dtype} {image.shape}")
+        ids, lengths = vocab.encode_batch(list(texts))
+        img = torch.from_numpy(np.ascontiguousarray(image.transpose(2, 0, 1)))
+        out = self.detect([img], [torch.from_numpy(ids)], [torch.from_numpy(lengths)])[0]
+        return [[Grasp(*map(float, row[:5]), score=float(row[5])) for row in d] for d in out]
+
+    def predict(self, image: np.ndarray, text: str, vocab: object) -> list[Grasp]:
+        """Ranked grasps on the object ``text`` asks for in an RGB uint8 image [H, W, 3];
+        the empty list = the object is not there."""
+        return self.predict_many(image, [text], vocab)[0]
+
+    def load_imagenet(self, weights: dict[str, Tensor] | str) -> list[str]:
+        """Load torchvision ResNet-50 ImageNet weights (resnet50 config); the unused keys."""
+        return load_resnet50_weights(self.backbone, self.grasp_head.roi_features, weights)
+
+    def losses(self, items: Sequence[dict]) -> dict[str, Tensor]:
+        """The training losses of a batch of dataset scene items (see ``scene_inputs``)."""
+        return self(*scene_inputs(items))[1]
+
+    def num_parameters(self) -> int:
+        return sum(p.numel() for p in self.parameters())

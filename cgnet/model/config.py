@@ -1,0 +1,156 @@
+"""The one frozen hyperparameter record of the network (CGNet, Chen et al. 2021).
+
+Fields are grouped by stage prefix as in torchvision's detectors: ``image_*``
+(transform), ``backbone_*`` / ``roi_*`` (image encoder and per-ROI head),
+``cmd_*`` (command encoder), ``rpn_*`` (grasp proposals) and ``box_*`` (the
+fused grasp head). ``CGNetConfig.resnet50()`` is the paper's network;
+``CGNetConfig.small()`` changes only what a 2-core CPU needs changed (the
+backbone, the per-ROI head and its feature size ``D_I``). Training settings
+(learning rate, steps) live in ``cgnet.train``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+
+from objects.grasps import N_ORIENT  # 19 orientation classes over 180 degrees
+
+BG_CLASS = N_ORIENT  # 19: background, nothing graspable in the ROI
+NT_CLASS = N_ORIENT + 1  # 20: a grasp, but not on the commanded object
+N_CLASSES = N_ORIENT + 2  # 21 logits of the classification branch
+
+BACKBONES = ("resnet50", "small")
+NORMS = ("frozen_bn", "group")
+
+
+class ConfigError(ValueError):
+    """A configuration that cannot build a network (the message lists what is allowed)."""
+
+
+@dataclass(frozen=True)
+class CGNetConfig:
+    """Hyperparameters of CGNet; defaults are the paper's (ResNet-50, 320 px images).
+
+    Image: ``image_size`` is the longer side [px] the transform resizes to;
+    ``image_mean`` / ``image_std`` normalise RGB in [0, 1] (ImageNet's).
+
+    Backbone: ``backbone`` in ``BACKBONES``; ``backbone_norm`` in ``NORMS``
+    (``frozen_bn`` for ImageNet weights, ``group`` for training from scratch at
+    batch 1); ``backbone_widths`` are the small backbone's stage widths
+    (stem, stride 4, 8, 16, head map), unused by ResNet-50.
+
+    Per-ROI head: ``roi_output_size`` is the ROI-align grid (ResNet-50: 14,
+    then layer4 halves it and global average pooling gives ``roi_feature_dim``
+    = D_I = 2048); ``roi_sampling_ratio`` the bilinear samples per bin side.
+
+    Command encoder: ``cmd_embed_dim`` D_E, ``cmd_lstm_dims`` (256, 512),
+    ``cmd_dim`` (FC + ReLU, = the fused size), ``cmd_word_dropout`` p of
+    replacing a word by ``<unk>`` in training.
+
+    RPN over grasp regions: anchors of ``rpn_anchor_sizes`` [px at
+    ``image_size``] x ``rpn_aspect_ratios`` (h / w) per stride-16 cell, matched
+    to the axis-aligned bounds of the ground-truth grasp rectangles.
+
+    Grasp head: ``box_*`` as torchvision's ``roi_heads`` plus
+    ``box_fusion_min_negatives`` (the fusion sees the sampled positives plus as
+    many negatives, at least this many) and ``box_test_rois`` (proposals scored
+    at test, the paper's 300).
+    """
+
+    image_size: int = 320
+    image_mean: tuple[float, float, float] = (0.485, 0.456, 0.406)
+    image_std: tuple[float, float, float] = (0.229, 0.224, 0.225)
+
+    backbone: str = "resnet50"
+    backbone_norm: str = "frozen_bn"
+    backbone_widths: tuple[int, ...] = ()
+    backbone_stride: int = 16
+
+    roi_output_size: int = 14
+    roi_sampling_ratio: int = 2
+    roi_feature_dim: int = 2048
+
+    cmd_embed_dim: int = 128
+    cmd_lstm_dims: tuple[int, int] = (256, 512)
+    cmd_dim: int = 512
+    cmd_word_dropout: float = 0.1
+
+    rpn_anchor_sizes: tuple[float, ...] = (16.0, 26.0, 40.0)
+    rpn_aspect_ratios: tuple[float, ...] = (0.4, 1.0, 2.5)
+    rpn_fg_iou_thresh: float = 0.5
+    rpn_bg_iou_thresh: float = 0.3
+    rpn_batch_size_per_image: int = 128
+    rpn_positive_fraction: float = 0.5
+    rpn_pre_nms_top_n_train: int = 2000
+    rpn_post_nms_top_n_train: int = 1000
+    rpn_pre_nms_top_n_test: int = 1000
+    rpn_post_nms_top_n_test: int = 300
+    rpn_nms_thresh: float = 0.7
+    rpn_min_size: float = 2.0
+
+    box_fg_iou_thresh: float = 0.5
+    box_bg_iou_thresh: float = 0.5
+    box_batch_size_per_image: int = 128
+    box_positive_fraction: float = 0.25
+    box_fusion_min_negatives: int = 16
+    box_score_thresh: float = 0.0
+    box_nms_thresh: float = 0.3
+    box_detections_per_command: int = 100
+
+    def __post_init__(self) -> None:
+        if self.backbone not in BACKBONES:
+            raise ConfigError(f"backbone {self.backbone!r} unknown; use one of {BACKBONES}")
+        if self.backbone_norm not in NORMS:
+            raise ConfigError(f"backbone_norm {self.backbone_norm!r} unknown; use one of {NORMS}")
+        if self.backbone == "small" and len(self.backbone_widths) != 5:
+            raise ConfigError("the small backbone needs 5 backbone_widths "
+                              f"(stem, stride 4, 8, 16, head map), got {self.backbone_widths}")
+        if self.backbone_stride != 16:
+            raise ConfigError(f"backbone_stride is 16 for every backbone, "
+                              f"got {self.backbone_stride}")
+        if self.image_size % self.backbone_stride or self.image_size < 32:
+            raise ConfigError(f"image_size must be a multiple of 16 and >= 32, "
+                              f"got {self.image_size}")
+        if not 0.0 <= self.cmd_word_dropout < 1.0:
+            raise ConfigError(f"cmd_word_dropout must be in [0, 1), got {self.cmd_word_dropout}")
+        if self.roi_sampling_ratio < 1:
+            raise ConfigError(f"roi_sampling_ratio must be >= 1, got {self.roi_sampling_ratio}")
+
+    @classmethod
+    def resnet50(cls, **overrides: object) -> CGNetConfig:
+        """The paper's network: ResNet-50 (ImageNet-initialised), D_I = 2048."""
+        return cls(**overrides)
+
+    @classmethod
+    def small(cls, **overrides: object) -> CGNetConfig:
+        """A CPU network (>= 20 FPS at 320 px on 2 cores): 5 light stages, 7 x 7 ROIs -> MLP."""
+        base = dict(backbone="small", backbone_norm="group",
+                    backbone_widths=(24, 32, 64, 128, 128),
+                    roi_output_size=7, roi_feature_dim=512)
+        base.update(overrides)
+        return cls(**base)
+
+    @classmethod
+    def named(cls, name: str, **overrides: object) -> CGNetConfig:
+        """``"small"`` or ``"resnet50"``."""
+        if name not in BACKBONES:
+            raise ConfigError(f"config {name!r} unknown; use one of {BACKBONES}")
+        return getattr(cls, name)(**overrides)
+
+    @property
+    def n_anchors(self) -> int:
+        """Anchors per feature-map cell."""
+        return len(self.rpn_anchor_sizes) * len(self.rpn_aspect_ratios)
+
+    def to_dict(self) -> dict:
+        """Plain dict (lists for tuples) that ``torch.load(weights_only=True)`` accepts."""
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> CGNetConfig:
+        """Inverse of ``to_dict``; unknown keys are an error (a checkpoint from another model)."""
+        names = {f.name for f in fields(cls)}
+        unknown = sorted(set(d) - names)
+        if unknown:
+            raise ConfigError(f"unknown config keys {unknown}; known: {sorted(names)}")
+        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})

@@ -1,0 +1,168 @@
+"""The fused grasp head: ROI features, the command fusion, location and classification.
+
+For ROI r and command c (the paper's Fig. 2): y_img[r] = roi_features(ROI r)
+in R^{D_I}; y_M[c, r] = f_red(y_img[r]) (.) y_cmd[c] (Hadamard product); the
+location branch regresses (x, y, w, h) deltas per orientation class from
+y_img alone; the classification branch scores 19 orientations + BG + NT from
+y_M (21 logits).
+
+Training: proposals (plus the ground-truth grasp bounds) are matched to the
+grasp bounds (IoU >= 0.5 positive, else negative) and 128 are sampled per
+image (at most a quarter positive). The location loss covers the positives
+(each regressed in its matched grasp's orientation class, whatever the
+command: the branch never sees it). Only the positives plus as many negatives
+(at least ``box_fusion_min_negatives``) go through the fusion; labels are BG
+for a negative ROI, NT for a positive one on an object other than the
+command's target, else the matched grasp's orientation class.
+
+Test: for each command and ROI the winning orientation class k* gives the
+grasp (its deltas, theta = the class centre, score = p(k*)); a candidate is
+rejected when max(p(BG), p(NT)) > p(k*); NMS on the grasps' bounds; ranked by
+score.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor, nn
+from torch.nn import functional
+
+from cgnet.model import box_ops
+from cgnet.model.config import BG_CLASS, N_CLASSES, N_ORIENT, NT_CLASS, CGNetConfig
+from cgnet.model.sampling import BalancedPositiveNegativeSampler, Matcher
+from objects import grasps as geometry
+
+
+def orientation_class(theta: Tensor) -> Tensor:
+    """Orientation class [N] (int64 in [0, 19)) of angles [N] [deg] (``objects.grasps``')."""
+    k = geometry.orientation_class(theta.detach().cpu().numpy().reshape(-1))
+    return torch.as_tensor(k, dtype=torch.int64, device=theta.device)
+
+
+def class_theta(k: Tensor) -> Tensor:
+    """Centre angle [N] [deg] of orientation classes [N] (``objects.grasps``')."""
+    t = geometry.class_theta(k.detach().cpu().numpy().reshape(-1))
+    return torch.as_tensor(t, dtype=torch.float32, device=k.device)
+
+
+def assign_grasp_labels(matched: Tensor, owner: Tensor, grasp_class: Tensor,
+                        target: Tensor) -> Tensor:
+    """Labels [C, R] for ROIs matched to grasps ``matched`` [R] (grasp index, < 0 = negative)
+    under commands asking for objects ``target`` [C] (-1 = no target): BG for a negative ROI,
+    NT for one on a grasp whose ``owner`` [N] is not the target, else ``grasp_class`` [N]."""
+    c, r = target.shape[0], matched.shape[0]
+    labels = torch.full((c, r), BG_CLASS, dtype=torch.int64, device=matched.device)
+    pos = matched >= 0
+    if owner.numel() == 0 or not bool(pos.any()):
+        return labels
+    m = matched.clamp(min=0)
+    on_target = owner[m][None, :] == target[:, None]  # [C, R]
+    fg = torch.where(on_target, grasp_class[m][None, :].expand(c, r),
+                     torch.full_like(labels, NT_CLASS))
+    return torch.where(pos[None, :], fg, labels)
+
+
+def reject(probs: Tensor) -> Tensor:
+    """Mask [...] of candidates to drop: max(p(BG), p(NT)) beats the best orientation score.
+
+    ``probs`` [..., 21]: 19 orientations, BG, NT (softmax or any monotone scores)."""
+    best = probs[..., :N_ORIENT].max(dim=-1).values
+    return torch.maximum(probs[..., BG_CLASS], probs[..., NT_CLASS]) > best
+
+
+class GraspHead(nn.Module):
+    """ROI features + commands -> per-command ranked grasps (and losses given targets)."""
+
+    def __init__(self, roi_features: nn.Module, config: CGNetConfig) -> None:
+        super().__init__()
+        d_i, d_m = config.roi_feature_dim, config.cmd_dim
+        self.config = config
+        self.roi_features = roi_features
+        self.loc = nn.Linear(d_i, 4 * N_ORIENT)
+        self.f_red = nn.Linear(d_i, d_m)
+        self.cls = nn.Linear(d_m, N_CLASSES)
+        nn.init.normal_(self.loc.weight, std=0.001)
+        nn.init.zeros_(self.loc.bias)
+        self.coder = box_ops.GraspCoder()
+        self.matcher = Matcher(config.box_fg_iou_thresh, config.box_bg_iou_thresh)
+        self.sampler = BalancedPositiveNegativeSampler(config.box_batch_size_per_image,
+                                                       config.box_positive_fraction)
+
+    def forward(self, features: Tensor, proposals: list[Tensor], commands: list[Tensor],
+                targets: list[dict[str, Tensor]] | None = None
+                ) -> tuple[list[list[Tensor]], dict[str, Tensor]]:
+        """``features`` [B, C_f, h, w]; ``proposals`` [K_i, 4] per image; ``commands`` y_cmd
+        [C_i, 512] per image; ``targets`` per image {"grasps": [N, 5] (network px), "owner":
+        [N], "target": [C_i]}. Without targets: grasps per image per command [G, 6] (x, y,
+        theta, w, h, score) best first, network px, and no losses; with targets: the losses
+        ``loss_grasp_classifier``, ``loss_grasp_box_reg`` and no grasps."""
+        if targets is None:
+            return self._detect(features, proposals, commands), {}
+        return [], self._losses(features, proposals, commands, targets)
+
+    def _roi_feats(self, features: Tensor, boxes: list[Tensor]) -> Tensor:
+        rois = torch.cat([torch.cat([b.new_full((b.shape[0], 1), i), b], dim=1)
+                          for i, b in enumerate(boxes)])
+        return self.roi_features(features, rois)
+
+    def _detect(self, features: Tensor, proposals: list[Tensor],
+                commands: list[Tensor]) -> list[list[Tensor]]:
+        y_img = self._roi_feats(features, proposals)
+        out, start = [], 0
+        for props, y_cmd in zip(proposals, commands, strict=True):
+            y = y_img[start:start + props.shape[0]]
+            start += props.shape[0]
+            deltas = self.loc(y).view(-1, N_ORIENT, 4)
+            fused = self.f_red(y)[None] * y_cmd[:, None]  # y_M [C, K, 512]
+            probs = functional.softmax(self.cls(fused), dim=-1)  # [C, K, 21]
+            out.append([self._select(p, deltas, props) for p in probs])
+        return out
+
+    def _select(self, probs: Tensor, deltas: Tensor, props: Tensor) -> Tensor:
+        """Grasps [G, 6] of one command from class probabilities [K, 21]."""
+        score, k = probs[:, :N_ORIENT].max(dim=1)
+        keep = torch.where(~reject(probs) & (score > self.config.box_score_thresh))[0]
+        d = deltas[keep, k[keep]]
+        grasps = self.coder.decode(d, props[keep], class_theta(k[keep]))
+        score = score[keep]
+        order = box_ops.nms(box_ops.grasp_bounds(grasps), score, self.config.box_nms_thresh,
+                            max_keep=self.config.box_detections_per_command)
+        return torch.cat([grasps[order], score[order, None]], dim=1)
+
+    def _losses(self, features: Tensor, proposals: list[Tensor], commands: list[Tensor],
+                targets: list[dict[str, Tensor]]) -> dict[str, Tensor]:
+        cfg = self.config
+        boxes, matches, n_pos, grasp_class = [], [], [], []
+        for props, t in zip(proposals, targets, strict=True):
+            bounds = box_ops.grasp_bounds(t["grasps"])
+            cand = torch.cat([props, bounds])
+            matched = self.matcher(box_ops.box_iou(bounds, cand))
+            pos, neg = self.sampler(matched)
+            neg = neg[: max(pos.numel(), cfg.box_fusion_min_negatives)]
+            idx = torch.cat([pos, neg])
+            boxes.append(cand[idx])
+            matches.append(matched[idx])
+            n_pos.append(pos.numel())
+            grasp_class.append(orientation_class(t["grasps"][:, 2]))
+        y_img = self._roi_feats(features, boxes)
+        cls_terms, reg_terms, start = [], [], 0
+        for i, t in enumerate(targets):
+            y = y_img[start:start + boxes[i].shape[0]]
+            start += boxes[i].shape[0]
+            labels = assign_grasp_labels(matches[i], t["owner"], grasp_class[i], t["target"])
+            logits = self.cls(self.f_red(y)[None] * commands[i][:, None])  # [C, R, 21]
+            cls_terms.append(
+                functional.cross_entropy(logits.reshape(-1, N_CLASSES), labels.reshape(-1))
+                if labels.numel() else logits.sum() * 0.0)
+            p = n_pos[i]
+            if p:
+                gi = matches[i][:p]
+                deltas = self.loc(y[:p]).view(p, N_ORIENT, 4)[torch.arange(p), grasp_class[i][gi]]
+                target = self.coder.encode(t["grasps"][gi], boxes[i][:p])
+                reg = functional.smooth_l1_loss(deltas, target, beta=1 / 9, reduction="sum")
+                reg_terms.append(reg / max(1, y.shape[0]))
+            else:
+                reg_terms.append(self.loc(y).sum() * 0.0)
+        b = len(targets)
+        return {"loss_grasp_classifier": torch.stack(cls_terms).sum() / b,
+                "loss_grasp_box_reg": torch.stack(reg_terms).sum() / b}

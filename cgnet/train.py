@@ -1,0 +1,311 @@
+"""Train CGNet on a generated command-grasp dataset (or tiny synthetic scenes).
+
+    python -m cgnet.train --data DIR --out RUN_DIR [--config small|resnet50] [--steps N]
+                          [--resume] [--seed S] [--tiny] [--lr LR] [--batch B] [--threads T]
+
+A step is one Adam update on ``--batch`` scenes (default 1, the paper's batch),
+each scene with all its commands (one backbone pass per scene). The loss is
+the sum of the four stage losses. RUN_DIR gets::
+
+    log.jsonl   one line per --log-every steps (losses, lr, steps/s) and per validation
+    loss.png    the losses and the validation R@1 / no-target success against the step
+    last.pt     the training state every --ckpt-every steps (model, optimizer, step, rng)
+    model.pt    the final weights-only checkpoint (float16), for cgnet.evaluate / the demo
+
+``--resume`` continues from RUN_DIR/last.pt (same data order, augmentation and
+random state); without it an existing run is an error. Validation: R@1 and
+no-target success on the first --val-samples samples of the test split. ``--tiny``
+trains the small net at 128 px on synthetic scenes for a few steps (tests).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import torch
+from tqdm import tqdm
+
+from cgnet.checkpoint import CheckpointError, read_checkpoint, save_checkpoint
+from cgnet.data.records import DataError
+from cgnet.evaluate import evaluate_scenes
+from cgnet.model import CGNet, CGNetConfig
+from cgnet.vocab import Vocabulary
+
+DEFAULT_LR = {"resnet50": 1e-4, "small": 1e-3}  # paper; the small net learns from scratch
+LAST, FINAL, LOG, PLOT = "last.pt", "model.pt", "log.jsonl", "loss.png"
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Optimisation and bookkeeping of one run (the network's own settings: CGNetConfig).
+
+    ``lr`` None = ``DEFAULT_LR`` of the network; ``warmup`` steps ramp the lr linearly
+    from 0; ``clip_norm`` caps the gradient norm (0 = off)."""
+
+    steps: int = 20000
+    lr: float | None = None
+    batch: int = 1
+    warmup: int = 200
+    clip_norm: float = 10.0
+    seed: int = 0
+    threads: int = 2
+    log_every: int = 20
+    ckpt_every: int = 500
+    val_every: int = 1000
+    val_samples: int = 300
+
+    def learning_rate(self, config: CGNetConfig) -> float:
+        return self.lr if self.lr is not None else DEFAULT_LR[config.backbone]
+
+
+class Scenes:
+    """Scene items by index, with ``set_epoch`` for augmentation (a dataset or a list)."""
+
+    def __init__(self, get: Callable[[int], dict], n: int,
+                 set_epoch: Callable[[int], None] | None = None) -> None:
+        self.get, self.n, self._set_epoch = get, n, set_epoch
+
+    def set_epoch(self, epoch: int) -> None:
+        if self._set_epoch is not None:
+            self._set_epoch(epoch)
+
+    def __len__(self) -> int:
+        return self.n
+
+    def head(self, max_samples: int) -> list[dict]:
+        """The first scenes holding ``max_samples`` samples (commands) together."""
+        out, count = [], 0
+        for i in range(self.n):
+            if count >= max_samples:
+                break
+            out.append(self.get(i))
+            count += len(out[-1]["texts"])
+        return out
+
+
+def scene_order(n: int, seed: int, epoch: int) -> list[int]:
+    """The permutation of ``n`` scenes used in ``epoch`` (a function of seed and epoch only,
+    so a resumed run sees the same order)."""
+    g = torch.Generator().manual_seed(seed * 1_000_003 + epoch)
+    return torch.randperm(n, generator=g).tolist()
+
+
+def batch_at(scenes: Scenes, step: int, batch: int, seed: int) -> list[dict]:
+    """The scenes of training step ``step`` (0-based)."""
+    out = []
+    for j in range(step * batch, (step + 1) * batch):
+        epoch, pos = divmod(j, len(scenes))
+        scenes.set_epoch(epoch)
+        out.append(scenes.get(scene_order(len(scenes), seed, epoch)[pos]))
+    return out
+
+
+def lr_at(step: int, base: float, warmup: int) -> float:
+    return base * min(1.0, (step + 1) / warmup) if warmup > 0 else base
+
+
+def open_data(data: Path | None, tiny: bool, seed: int) -> tuple[Scenes, Scenes | None,
+                                                                 Vocabulary]:
+    """(train scenes, test scenes or None, vocabulary) of a dataset dir or the tiny set."""
+    if tiny and data is None:
+        from cgnet.synthetic import synthetic_scenes, synthetic_vocabulary
+
+        train = synthetic_scenes(8, seed=seed)
+        test = synthetic_scenes(4, seed=seed + 1)
+        return (Scenes(train.__getitem__, len(train)), Scenes(test.__getitem__, len(test)),
+                synthetic_vocabulary())
+    from cgnet.data.dataset import CommandGraspDataset
+
+    ds = CommandGraspDataset(data, "train", seed=seed)
+    try:
+        test_ds = CommandGraspDataset(data, "test", vocab=ds.vocab, augment=False)
+        test = Scenes(test_ds.__getitem__, len(test_ds)) if len(test_ds) else None
+    except DataError:
+        test = None
+    return Scenes(ds.__getitem__, len(ds), ds.set_epoch), test, ds.vocab
+
+
+def read_log(path: Path) -> list[dict]:
+    if not path.exists():
+        return []
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
+def plot_log(records: Sequence[dict], path: Path) -> None:
+    """loss.png: each loss and the total against the step; validation on a second panel."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    train = [r for r in records if "loss" in r]
+    val = [r for r in records if "val" in r]
+    fig, (ax, bx) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    if train:
+        steps = [r["step"] for r in train]
+        for key in ["loss", *sorted(k for k in train[-1] if k.startswith("loss_"))]:
+            ax.plot(steps, [r.get(key) for r in train], label=key, lw=1)
+        ax.set_yscale("log")
+        ax.legend(fontsize=7)
+    ax.set_ylabel("loss")
+    if val:
+        steps = [r["step"] for r in val]
+        for key in ("R@1", "no_target_success"):
+            bx.plot(steps, [r["val"].get(key) for r in val], marker="o", label=key)
+        bx.legend(fontsize=7)
+    bx.set_xlabel("step")
+    bx.set_ylabel("validation")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def validate(model: CGNet, test: Scenes | None, max_samples: int) -> dict | None:
+    if test is None:
+        return None
+    metrics = evaluate_scenes(model, test.head(max_samples))
+    return {k: metrics[k] for k in ("R@1", "R@5", "P@1", "no_target_success", "n_samples")}
+
+
+def train(out: Path, config: CGNetConfig, cfg: TrainConfig, data: Path | None = None,
+          tiny: bool = False, resume: bool = False, imagenet: Path | None = None,
+          progress: bool = True) -> Path:
+    """Run (or resume) training into ``out``; returns the final weights path."""
+    torch.set_num_threads(cfg.threads)
+    out.mkdir(parents=True, exist_ok=True)
+    last, log_path = out / LAST, out / LOG
+    train_scenes, test_scenes, vocab = open_data(data, tiny, cfg.seed)
+    start = 0
+    if last.exists() and not resume:
+        raise CheckpointError(f"{out} already holds a run ({LAST}); pass --resume or use "
+                              "another --out")
+    if last.exists():
+        payload = read_checkpoint(last)
+        config = CGNetConfig.from_dict(payload["config"])
+        if Vocabulary.from_dict(payload["vocab"]) != vocab:
+            raise CheckpointError(f"{last} was trained with another vocabulary than {data}")
+    torch.manual_seed(cfg.seed)
+    model = CGNet(config, len(vocab))
+    base_lr = cfg.learning_rate(config)
+    opt = torch.optim.Adam(model.parameters(), lr=base_lr)
+    if last.exists():
+        state = payload["train"]
+        model.load_state_dict({k: v.float() if v.is_floating_point() else v
+                               for k, v in payload["model"].items()})
+        opt.load_state_dict(state["optimizer"])
+        torch.set_rng_state(state["torch_rng"])
+        start = int(state["step"])
+        log = [r for r in read_log(log_path) if r["step"] <= start]
+        log_path.write_text("".join(json.dumps(r) + "\n" for r in log))
+    elif imagenet is not None:
+        model.load_imagenet(str(imagenet))
+    model.train()
+    run_args = {"train": asdict(cfg), "data": None if data is None else str(data),
+                "tiny": tiny}
+    (out / "config.json").write_text(json.dumps({"model": config.to_dict(), **run_args},
+                                                indent=2) + "\n")
+
+    def checkpoint(step: int) -> None:
+        save_checkpoint(last, model, vocab, train={
+            "step": step, "optimizer": opt.state_dict(), "torch_rng": torch.get_rng_state(),
+            "args": json.dumps(run_args)})
+        plot_log(read_log(log_path), out / PLOT)
+
+    sums: dict[str, float] = {}
+    t_last, n_last = time.perf_counter(), 0
+    bar = tqdm(range(start, cfg.steps), initial=start, total=cfg.steps, disable=not progress,
+               desc="train", dynamic_ncols=True)
+    with log_path.open("a") as log:
+        for step in bar:
+            lr = lr_at(step, base_lr, cfg.warmup)
+            for group in opt.param_groups:
+                group["lr"] = lr
+            losses = model.losses(batch_at(train_scenes, step, cfg.batch, cfg.seed))
+            loss = sum(losses.values())
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            if cfg.clip_norm > 0:
+                torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.clip_norm)
+            opt.step()
+            for k, v in {"loss": loss, **losses}.items():
+                sums[k] = sums.get(k, 0.0) + float(v.detach())
+            n_last += 1
+            done = step + 1
+            if done % cfg.log_every == 0 or done == cfg.steps:
+                now = time.perf_counter()
+                rec = {"step": done, **{k: v / n_last for k, v in sums.items()}, "lr": lr,
+                       "steps_per_s": n_last / (now - t_last)}
+                log.write(json.dumps(rec) + "\n")
+                log.flush()
+                bar.set_postfix(loss=f"{rec['loss']:.3f}")
+                sums, t_last, n_last = {}, now, 0
+            if done % cfg.val_every == 0 or done == cfg.steps:
+                val = validate(model, test_scenes, cfg.val_samples)
+                if val is not None:
+                    log.write(json.dumps({"step": done, "val": val}) + "\n")
+                    log.flush()
+                    bar.set_postfix(loss=f"{loss.item():.3f}", r1=f"{val['R@1']}")
+            if done % cfg.ckpt_every == 0 or done == cfg.steps:
+                checkpoint(done)
+    final = save_checkpoint(out / FINAL, model, vocab, half=True)
+    plot_log(read_log(log_path), out / PLOT)
+    return final
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--data", type=Path, default=None, help="dataset directory (cgnet.data)")
+    p.add_argument("--out", type=Path, required=True, help="run directory")
+    p.add_argument("--config", choices=("small", "resnet50"), default="small")
+    p.add_argument("--steps", type=int, default=None, help="total steps (default 20000; "
+                   "--tiny: 30)")
+    p.add_argument("--resume", action="store_true")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--tiny", action="store_true",
+                   help="small net at 128 px on synthetic scenes unless --data is given")
+    p.add_argument("--lr", type=float, default=None,
+                   help=f"Adam learning rate (default {DEFAULT_LR})")
+    p.add_argument("--batch", type=int, default=1, help="scenes per step")
+    p.add_argument("--warmup", type=int, default=None, help="linear lr warm-up steps")
+    p.add_argument("--threads", type=int, default=2, help="torch threads")
+    p.add_argument("--log-every", type=int, default=None)
+    p.add_argument("--ckpt-every", type=int, default=None)
+    p.add_argument("--val-every", type=int, default=None)
+    p.add_argument("--val-samples", type=int, default=300)
+    p.add_argument("--image-size", type=int, default=None, help="network input size [px]")
+    p.add_argument("--imagenet", type=Path, default=None,
+                   help="torchvision resnet50 ImageNet state dict (.pth) for --config resnet50")
+    p.add_argument("--no-progress", action="store_true")
+    args = p.parse_args(argv)
+    if args.data is None and not args.tiny:
+        p.error("--data DIR is needed (or --tiny)")
+    tiny = args.tiny
+    defaults = ({"steps": 30, "warmup": 5, "log_every": 5, "ckpt_every": 10, "val_every": 10}
+                if tiny else {"steps": 20000, "warmup": 200, "log_every": 20,
+                              "ckpt_every": 500, "val_every": 1000})
+    chosen = {k: getattr(args, k) if getattr(args, k) is not None else v
+              for k, v in defaults.items()}
+    cfg = TrainConfig(lr=args.lr, batch=args.batch, seed=args.seed, threads=args.threads,
+                      val_samples=args.val_samples, **chosen)
+    overrides = {}
+    if args.image_size or tiny:
+        overrides["image_size"] = args.image_size or 128
+    config = CGNetConfig.named(args.config, **overrides)
+    try:
+        final = train(args.out, config, cfg, args.data, tiny, args.resume, args.imagenet,
+                      progress=not args.no_progress)
+    except (CheckpointError, DataError) as e:
+        print(f"cgnet.train: {e}", file=sys.stderr)
+        return 2
+    print(f"weights: {final}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,425 @@
+"""From a 5D image grasp to a handover: the gripper pose, the pick, the handover.
+
+1. ``grasp_to_pose``: an image grasp ``(x, y, theta, w, h)`` [px, px, deg, px, px]
+   plus the depth image -> a top-down ``GraspPose`` (TCP position [m], closing
+   yaw [rad], opening [m]) in the world frame.
+2. ``pick_and_handover``: the primitive. Pre-grasp above, straight descent,
+   close, straight lift, hold 3 s, move to the ``HandoverPose``, hold, release
+   over the ``ReceiverZone``. It moves the robot only through the ``Motion``
+   functions and judges each stage only through the ``Sense`` functions it is
+   given, so it runs against fakes in tests; ``sim_motion`` and ``sim_sense``
+   build both for the simulated Panda.
+
+Stages are read from the simulation, never from the plan: grasped = both
+fingers touch the object; execution = the object rose >= 0.1 m and is still
+held (both fingers) 3 s of simulated time later (the paper's "picked up and
+held for 3 seconds"); handover = still held at the handover pose, then after
+release it lies inside the receiver zone.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from robots.camera import Camera
+from robots.panda import (
+    FINGERTIP_BELOW_TCP,
+    HOME,
+    MAX_OPENING,
+    PALM_ABOVE_TCP,
+    Panda,
+    RobotError,
+    Unreachable,
+)
+from robots.sim import TIMESTEP, Shape, Sim
+from robots.trajectory import (
+    PANDA_LIMITS,
+    JointLimits,
+    TrajectoryError,
+    cartesian_line,
+    execute,
+    point_to_point,
+)
+
+OUTCOMES = ("handed_over", "unreachable", "grasp_failed", "dropped")
+
+# Grasp pose from the depth image
+TOP_PERCENTILE = 80.0  # of heights in the grasp rectangle: the object's top
+JAW_PERCENTILE = 95.0  # of heights under each jaw: what the fingertips must clear
+JAW_ZONE = 0.006  # [m] strip at each end of the rectangle along w where a fingertip lands
+GRASP_DEPTH = 0.025  # [m] TCP below the object's top (fingers centred on its upper part)
+TIP_CLEARANCE = 0.002  # [m] fingertips above the table / whatever is under the jaws
+PALM_CLEARANCE = 0.005  # [m] palm above the object's top
+OPENING_MARGIN = 0.01  # [m] added to the image opening (which holds finger room already)
+MIN_OPENING = 0.01  # [m]
+TABLE_Z = 0.0  # [m] the table top
+
+
+class ImageGrasp(Protocol):
+    """What ``grasp_to_pose`` reads of a grasp (``objects.grasps.Grasp`` has it)."""
+
+    x: float  # [px] centre, right
+    y: float  # [px] centre, down
+    theta: float  # [deg] of the w axis (closing direction) from image x
+    w: float  # [px] opening
+    h: float  # [px] jaw extent
+
+
+@dataclass(frozen=True)
+class GraspPose:
+    """A top-down grasp in the world: TCP ``position`` [m] at grasp height, closing
+    direction ``yaw`` [rad] (defined mod pi), ``opening`` [m] before closing, and the
+    object's ``top`` [m] seen under the grasp."""
+
+    position: tuple[float, float, float]
+    yaw: float
+    opening: float
+    top: float
+
+
+@dataclass(frozen=True)
+class HandoverPose:
+    """Where the object is handed over: the TCP ``position`` [m] in front of the robot at
+    a person's chest height (the table top is z = 0, about 0.75 m above the floor),
+    gripper pointing down, fingers closing along ``yaw`` [rad] (mod pi)."""
+
+    position: tuple[float, float, float] = (0.35, -0.55, 0.45)
+    yaw: float = 0.0
+
+
+@dataclass(frozen=True)
+class ReceiverZone:
+    """An open tray held out beside the table, under the handover pose: a floor whose
+    top is at ``floor_z`` [m] and walls ``wall`` [m] high around an inner area of half
+    extents ``half`` [m] centred on ``center`` (x, y) [m]."""
+
+    center: tuple[float, float] = (0.35, -0.55)
+    floor_z: float = 0.25
+    half: tuple[float, float] = (0.16, 0.16)
+    wall: float = 0.06
+    thickness: float = 0.01
+    rgba: tuple[float, float, float, float] = (0.25, 0.45, 0.75, 1.0)
+
+    def shapes(self) -> list[Shape]:
+        """Floor and four walls, in a body frame at (center, floor_z)."""
+        hx, hy, t, hw = self.half[0], self.half[1], self.thickness / 2, self.wall / 2
+        return [
+            Shape("box", (hx + 2 * t, hy + 2 * t, t), (0.0, 0.0, -t), rgba=self.rgba),
+            Shape("box", (t, hy + 2 * t, hw), (hx + t, 0.0, hw), rgba=self.rgba),
+            Shape("box", (t, hy + 2 * t, hw), (-hx - t, 0.0, hw), rgba=self.rgba),
+            Shape("box", (hx, t, hw), (0.0, hy + t, hw), rgba=self.rgba),
+            Shape("box", (hx, t, hw), (0.0, -hy - t, hw), rgba=self.rgba),
+        ]
+
+    def spawn(self, sim: Sim, name: str = "receiver") -> str:
+        """Add the tray as a static body; returns its name."""
+        sim.add_compound(name, self.shapes(), mass=0.0,
+                         pos=(self.center[0], self.center[1], self.floor_z), friction=0.9)
+        return name
+
+    def contains(self, point: Sequence[float]) -> bool:
+        """Whether a world point [m] is inside the tray (above its floor, below its rim)."""
+        x, y, z = (float(v) for v in point)
+        return (abs(x - self.center[0]) <= self.half[0] and abs(y - self.center[1]) <= self.half[1]
+                and self.floor_z - 0.005 <= z <= self.floor_z + self.wall)
+
+
+@dataclass(frozen=True)
+class PickConfig:
+    """Distances [m], speeds [m/s] and waits [s] of the pick and handover."""
+
+    pre_grasp_height: float = 0.12  # TCP above the grasp before the descent
+    min_pre_grasp_z: float = 0.15  # ... and at least this high
+    lift_height: float = 0.2  # TCP rise after closing...
+    carry_z: float = 0.4  # ... to at least this height, above the receiver's rim
+    descent_speed: float = 0.08
+    lift_speed: float = 0.15
+    min_lift: float = 0.1  # the object must rise this much (the paper's pick-up)
+    hold_s: float = 3.0  # held this long after the lift (the paper's execution test)
+    handover_hold_s: float = 1.0  # still held this long at the handover pose
+    release_wait_s: float = 1.5  # after opening, for the object to land
+    speed_scale: float = 0.5  # of the Panda's joint limits for free moves
+
+
+@dataclass(frozen=True)
+class Motion:
+    """The functions a primitive moves the robot with (positions [m], yaw [rad])."""
+
+    move_to: Callable[[Sequence[float], float], None]  # joint-space move to a top-down TCP
+    move_line: Callable[[Sequence[float], float, float], None]  # straight TCP line, speed
+    open_gripper: Callable[[float], None]  # to an opening [m], waits until done
+    close_gripper: Callable[[], None]  # with the force limit, waits until the fingers stop
+    wait: Callable[[float], None]  # simulated seconds, holding still
+    best_yaw: Callable[[Sequence[float], float], float]  # the same grasp, the wrist's choice
+    go_home: Callable[[], None]
+
+
+@dataclass(frozen=True)
+class Sense:
+    """The functions a primitive judges the stages with, reading the simulation."""
+
+    finger_contacts: Callable[[], tuple[bool, bool]]  # on the target object
+    object_position: Callable[[], np.ndarray]  # [3] m, the target's centre
+    in_receiver: Callable[[], bool]
+    sim_time: Callable[[], float]  # [s]
+
+
+@dataclass(frozen=True)
+class ExecutionResult:
+    """What happened to one pick and handover.
+
+    outcome: one of ``OUTCOMES``; stages: grasped, lifted, held (the
+    execution test), at_handover, released (into the receiver zone), each
+    True/False, or None when not reached; execution and handover are the
+    trial record's stages; sim_time [s] of simulated time per phase.
+    """
+
+    outcome: str
+    stages: dict[str, bool | None]
+    detail: str | None = None
+    yaw: float | None = None
+    sim_time: dict[str, float] = field(default_factory=dict)
+    wall_time: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def execution(self) -> bool | None:
+        return self.stages.get("held")
+
+    @property
+    def handover(self) -> bool | None:
+        """Handed over into the receiver; None when the execution did not succeed."""
+        if self.stages.get("held") is not True:
+            return None
+        return bool(self.stages.get("released"))
+
+
+STAGES = ("grasped", "lifted", "held", "at_handover", "released")
+
+
+# ---------------------------------------------------------------- grasp -> pose
+def rectangle_mask(shape: tuple[int, int], grasp: ImageGrasp,
+                   along: tuple[float, float] | None = None) -> np.ndarray:
+    """Pixels [H, W] (bool) whose centres lie in the grasp rectangle; with ``along`` =
+    (a0, a1) [px] only the part between a0 and a1 along the w axis (0 = centre)."""
+    v, u = np.mgrid[0:shape[0], 0:shape[1]]
+    t = np.radians(grasp.theta)
+    du, dv = u + 0.5 - grasp.x, v + 0.5 - grasp.y
+    a = du * np.cos(t) + dv * np.sin(t)  # along w (closing)
+    b = -du * np.sin(t) + dv * np.cos(t)  # along h (jaws)
+    mask = (np.abs(a) <= grasp.w / 2) & (np.abs(b) <= grasp.h / 2)
+    if along is not None:
+        mask &= (np.abs(a) >= along[0]) & (np.abs(a) <= along[1])
+    return mask
+
+
+def grasp_to_pose(grasp: ImageGrasp, depth: np.ndarray, camera: Camera,
+                  table_z: float = TABLE_Z) -> GraspPose:
+    """The top-down gripper pose of an image grasp.
+
+    Heights come from the depth image [m along the optical axis]: the
+    object's top is the ``TOP_PERCENTILE`` of heights in the rectangle, what
+    lies under the jaws the ``JAW_PERCENTILE`` at its two ends. The TCP goes
+    ``GRASP_DEPTH`` below the top, but keeps the fingertips above the table
+    and anything under the jaws and the palm above the top. (x, y) is where
+    the ray through the grasp centre meets that height; yaw is the image
+    angle in the world (mod pi); the opening is w at that height plus
+    ``OPENING_MARGIN``, within [0.01, 0.08] m.
+    """
+    shape = depth.shape
+    h, w = shape
+    if not (0 <= grasp.x < w and 0 <= grasp.y < h):
+        raise RobotError(f"grasp centre ({grasp.x:.1f}, {grasp.y:.1f}) px outside the "
+                         f"{w} x {h} image")
+    v, u = np.mgrid[0:h, 0:w]
+    heights = camera.pixel_to_world(u + 0.5, v + 0.5, depth)[..., 2]
+    region = rectangle_mask(shape, grasp)
+    if not region.any():  # a sub-pixel rectangle: its centre pixel
+        region = np.zeros(shape, bool)
+        region[int(grasp.y), int(grasp.x)] = True
+    top = max(float(np.percentile(heights[region], TOP_PERCENTILE)), table_z)
+    mpp = camera.config.metres_per_pixel(top)
+    jaw_px = JAW_ZONE / mpp
+    jaws = rectangle_mask(shape, grasp, (grasp.w / 2 - jaw_px, grasp.w / 2))
+    under_jaws = float(np.percentile(heights[jaws], JAW_PERCENTILE)) if jaws.any() else table_z
+    floor = max(table_z, min(under_jaws, top))
+    z = max(top - GRASP_DEPTH, floor + FINGERTIP_BELOW_TCP + TIP_CLEARANCE,
+            top - PALM_ABOVE_TCP + PALM_CLEARANCE)
+    x, y, _ = camera.pixel_to_plane(grasp.x, grasp.y, z)
+    opening = grasp.w * camera.config.metres_per_pixel(z) + OPENING_MARGIN
+    opening = float(np.clip(opening, MIN_OPENING, MAX_OPENING))
+    yaw = camera.image_theta_to_world_yaw(grasp.theta)
+    return GraspPose((float(x), float(y), float(z)), yaw, opening, top)
+
+
+# ---------------------------------------------------------------- the primitive
+def pick_and_handover(pose: GraspPose, motion: Motion, sense: Sense,
+                      handover: HandoverPose = HandoverPose(),
+                      config: PickConfig = PickConfig()) -> ExecutionResult:
+    """Pick the object at ``pose``, hold it 3 s, hand it over, release it into the receiver.
+
+    Never raises for a robot failure: an unreachable pose gives outcome
+    ``unreachable``, an empty or lost grip ``grasp_failed`` (before the
+    lift) or ``dropped`` (after it), both with a ``detail``.
+    """
+    stages: dict[str, bool | None] = dict.fromkeys(STAGES)
+    clock = _Clock(sense.sim_time)
+
+    def result(outcome: str, detail: str | None = None, yaw: float | None = None
+               ) -> ExecutionResult:
+        clock.lap("end")
+        return ExecutionResult(outcome, stages, detail, yaw, clock.sim, clock.wall)
+
+    grasp_at = np.asarray(pose.position, float)
+    pre = grasp_at.copy()
+    pre[2] = max(grasp_at[2] + config.pre_grasp_height, config.min_pre_grasp_z)
+    lift = grasp_at.copy()
+    lift[2] = max(grasp_at[2] + config.lift_height, config.carry_z)
+    try:
+        yaw = motion.best_yaw(grasp_at, pose.yaw)
+        motion.open_gripper(pose.opening)
+        motion.move_to(pre, yaw)
+        motion.move_line(grasp_at, yaw, config.descent_speed)
+    except (Unreachable, TrajectoryError) as e:
+        _retreat(motion)
+        return result("unreachable", str(e))
+    start = sense.object_position()
+    motion.close_gripper()
+    stages["grasped"] = all(sense.finger_contacts())
+    clock.lap("pick")
+    try:
+        motion.move_line(lift, yaw, config.lift_speed)
+    except (Unreachable, TrajectoryError) as e:
+        _retreat(motion)
+        return result("unreachable", f"lift: {e}", yaw)
+    rise = float(sense.object_position()[2] - start[2])
+    stages["lifted"] = bool(rise >= config.min_lift and all(sense.finger_contacts()))
+    clock.lap("lift")
+    if not stages["lifted"]:
+        _retreat(motion)
+        what = "no contact on both fingers" if not stages["grasped"] else (
+            f"object rose {rise:.3f} m (needs {config.min_lift} m) or slipped out")
+        return result("grasp_failed", what, yaw)
+    motion.wait(config.hold_s)
+    rise = float(sense.object_position()[2] - start[2])
+    stages["held"] = bool(rise >= config.min_lift and all(sense.finger_contacts()))
+    clock.lap("hold")
+    if not stages["held"]:
+        _retreat(motion)
+        return result("dropped", f"lost during the {config.hold_s:.0f} s hold", yaw)
+    try:
+        motion.move_to(handover.position, motion.best_yaw(handover.position, handover.yaw))
+    except (Unreachable, TrajectoryError) as e:
+        _retreat(motion)
+        return result("unreachable", f"handover pose: {e}", yaw)
+    motion.wait(config.handover_hold_s)
+    stages["at_handover"] = all(sense.finger_contacts())
+    clock.lap("transfer")
+    if not stages["at_handover"]:
+        _retreat(motion)
+        return result("dropped", "lost on the way to the handover pose", yaw)
+    motion.open_gripper(MAX_OPENING)
+    motion.wait(config.release_wait_s)
+    stages["released"] = bool(sense.in_receiver())
+    clock.lap("release")
+    _retreat(motion)
+    if not stages["released"]:
+        return result("dropped", "released, but the object missed the receiver zone", yaw)
+    return result("handed_over", None, yaw)
+
+
+def _retreat(motion: Motion) -> None:
+    """Open and go home; a failure to get home is not the trial's outcome."""
+    try:
+        motion.open_gripper(MAX_OPENING)
+        motion.go_home()
+    except (Unreachable, TrajectoryError):
+        pass
+
+
+class _Clock:
+    """Simulated and wall time per phase [s]."""
+
+    def __init__(self, sim_time: Callable[[], float]) -> None:
+        self._sim_time = sim_time
+        self._t_sim, self._t_wall = sim_time(), time.perf_counter()
+        self.sim: dict[str, float] = {}
+        self.wall: dict[str, float] = {}
+
+    def lap(self, name: str) -> None:
+        t_sim, t_wall = self._sim_time(), time.perf_counter()
+        self.sim[name] = round(t_sim - self._t_sim, 4)
+        self.wall[name] = round(t_wall - self._t_wall, 4)
+        self._t_sim, self._t_wall = t_sim, t_wall
+
+
+# ---------------------------------------------------------------- the simulated robot
+def sim_motion(sim: Sim, panda: Panda, speed_scale: float = 0.5,
+               limits: JointLimits = PANDA_LIMITS) -> Motion:
+    """``Motion`` for the simulated Panda: ruckig trajectories played in simulated time."""
+    free = limits.scaled(speed_scale)
+    bounds = (panda.lower, panda.upper)
+
+    def play(trajectory) -> None:  # noqa: ANN001 - a JointTrajectory
+        execute(trajectory, panda.set_arm_targets, sim.step)
+        settle_arm(trajectory.at_time(trajectory.duration)[0])
+
+    def settle_arm(q: np.ndarray, max_s: float = 0.5) -> None:
+        panda.hold_arm(q)
+        for _ in range(int(max_s / TIMESTEP)):
+            sim.step()
+            if np.abs(panda.qd()).max() < 0.01 and np.abs(panda.q() - q).max() < 2e-3:
+                break
+
+    def move_to(position: Sequence[float], yaw: float) -> None:
+        q = panda.ik(position, yaw)
+        play(point_to_point(panda.q(), q, free, bounds))
+
+    def move_line(position: Sequence[float], yaw: float, speed: float) -> None:
+        start = panda.tcp_pose()[:3, 3]
+
+        def ik(p: np.ndarray, seed: np.ndarray) -> np.ndarray:
+            return panda.ik(p, yaw, seeds=[seed, *panda.default_seeds(p)])
+
+        play(cartesian_line(ik, panda.q(), start, position, speed=speed, limits=limits))
+
+    def wait_fingers(max_s: float = 1.5, min_s: float = 0.1) -> None:
+        for k in range(int(max_s / TIMESTEP)):
+            sim.step()
+            if k * TIMESTEP >= min_s and panda.finger_speed() < 1e-3:
+                break
+
+    def open_gripper(opening: float) -> None:
+        panda.set_gripper(opening)
+        wait_fingers()
+
+    def close_gripper() -> None:
+        panda.set_gripper(0.0)
+        wait_fingers()
+
+    def wait(seconds: float) -> None:
+        sim.step(int(round(seconds / TIMESTEP)))
+
+    def go_home() -> None:
+        play(point_to_point(panda.q(), HOME, free, bounds))
+
+    return Motion(move_to, move_line, open_gripper, close_gripper, wait, panda.best_yaw, go_home)
+
+
+def sim_sense(sim: Sim, panda: Panda, body: str, receiver: ReceiverZone) -> Sense:
+    """``Sense`` for one target body in the simulation."""
+
+    def centre() -> np.ndarray:
+        lo, hi = sim.aabb(body)
+        return (lo + hi) / 2.0
+
+    return Sense(
+        finger_contacts=lambda: panda.finger_contacts(body),
+        object_position=centre,
+        in_receiver=lambda: receiver.contains(centre()),
+        sim_time=lambda: sim.time,
+    )

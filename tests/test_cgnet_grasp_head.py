@@ -1,0 +1,80 @@
+"""Target assignment (BG / NT / orientation class), the rejection rule and the head's output."""
+
+from __future__ import annotations
+
+import torch
+
+from cgnet.model import CGNetConfig
+from cgnet.model.backbone import build_backbone
+from cgnet.model.config import BG_CLASS, N_CLASSES, N_ORIENT, NT_CLASS
+from cgnet.model.grasp_head import (
+    GraspHead,
+    assign_grasp_labels,
+    class_theta,
+    orientation_class,
+    reject,
+)
+from objects import grasps as geometry
+
+BG, NT = BG_CLASS, NT_CLASS
+
+
+def test_labels_bg_nt_and_orientation_class():
+    # grasps 0, 1 on object 0 (classes 3, 7), grasp 2 on object 1 (class 12)
+    owner = torch.tensor([0, 0, 1])
+    grasp_class = torch.tensor([3, 7, 12])
+    matched = torch.tensor([0, -1, 2, 1, -1])  # ROI -> grasp index, -1 = negative
+    target = torch.tensor([0, 1, -1])  # commands: object 0, object 1, absent object
+    labels = assign_grasp_labels(matched, owner, grasp_class, target)
+    assert labels.tolist() == [[3, BG, NT, 7, BG],
+                               [NT, BG, 12, NT, BG],
+                               [NT, BG, NT, NT, BG]]
+
+
+def test_labels_without_ground_truth_are_background():
+    labels = assign_grasp_labels(torch.tensor([-1, -1]), torch.zeros(0, dtype=torch.int64),
+                                 torch.zeros(0, dtype=torch.int64), torch.tensor([0, -1]))
+    assert labels.tolist() == [[BG, BG], [BG, BG]]
+    empty = assign_grasp_labels(torch.zeros(0, dtype=torch.int64), torch.tensor([0]),
+                                torch.tensor([4]), torch.tensor([0]))
+    assert empty.shape == (1, 0)
+
+
+def test_orientation_classes_match_objects_grasps():
+    theta = torch.tensor([-90.0, -80.6, 0.0, 45.0, 89.9])
+    assert orientation_class(theta).tolist() == list(geometry.orientation_class(theta.numpy()))
+    k = torch.arange(N_ORIENT)
+    assert torch.allclose(class_theta(k), torch.tensor(geometry.class_theta(k.numpy()),
+                                                       dtype=torch.float32))
+
+
+def test_reject_when_bg_or_nt_beats_best_orientation():
+    def probs(orient: float, bg: float, nt: float) -> torch.Tensor:
+        p = torch.zeros(N_CLASSES)
+        p[5], p[BG], p[NT] = orient, bg, nt
+        return p
+
+    batch = torch.stack([probs(0.5, 0.3, 0.2), probs(0.3, 0.6, 0.1), probs(0.3, 0.1, 0.6),
+                         probs(0.4, 0.4, 0.2)])
+    assert reject(batch).tolist() == [False, True, True, False]
+
+
+def test_head_rejects_everything_when_nt_dominates():
+    config = CGNetConfig.small(image_size=64)
+    _, roi_features = build_backbone(config)
+    head = GraspHead(roi_features, config).eval()
+    with torch.no_grad():
+        head.cls.weight.zero_()
+        head.cls.bias.zero_()
+        head.cls.bias[NT] = 5.0
+        feats = torch.randn(1, config.backbone_widths[3], 4, 4)
+        props = [torch.tensor([[4.0, 4, 30, 20], [20.0, 20, 50, 40]])]
+        out, losses = head(feats, props, [torch.ones(2, config.cmd_dim)])
+        assert losses == {} and [o.shape for o in out[0]] == [(0, 6), (0, 6)]
+        head.cls.bias[NT] = 0.0
+        head.cls.bias[2] = 5.0  # orientation class 2 wins everywhere
+        out, _ = head(feats, props, [torch.ones(1, config.cmd_dim)])
+        g = out[0][0]
+        assert g.shape[1] == 6 and g.shape[0] >= 1
+        assert torch.allclose(g[:, 2], class_theta(torch.tensor([2])).expand(g.shape[0]))
+        assert (g[:-1, 5] >= g[1:, 5]).all()  # ranked by score

@@ -1,0 +1,268 @@
+"""Image grasp -> gripper pose, the pick-and-handover primitive (fakes and the real sim)."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from objects.grasps import Grasp
+from robots.camera import Camera
+from robots.grasping import (
+    GRASP_DEPTH,
+    OPENING_MARGIN,
+    OUTCOMES,
+    TIP_CLEARANCE,
+    GraspPose,
+    HandoverPose,
+    Motion,
+    PickConfig,
+    ReceiverZone,
+    Sense,
+    grasp_to_pose,
+    pick_and_handover,
+    rectangle_mask,
+    sim_motion,
+    sim_sense,
+)
+from robots.panda import FINGERTIP_BELOW_TCP, HOME, MAX_OPENING, Panda, RobotError, Unreachable
+from robots.sim import Shape, Sim
+
+CAM = Camera()
+
+
+def depth_of(heights: np.ndarray) -> np.ndarray:
+    """The depth image [m along the optical axis] of a height map [m] (camera straight down)."""
+    return (CAM.config.eye[2] - heights).astype(np.float32)
+
+
+def flat(height: float = 0.0) -> np.ndarray:
+    return np.full((CAM.config.height, CAM.config.width), height)
+
+
+def block(heights: np.ndarray, u0: int, u1: int, v0: int, v1: int, z: float) -> np.ndarray:
+    out = heights.copy()
+    out[v0:v1, u0:u1] = z
+    return out
+
+
+# ---------------------------------------------------------------- grasp -> pose
+def test_rectangle_mask_area_is_w_times_h() -> None:
+    for theta in (0.0, 30.0, -75.0):
+        g = Grasp(160.0, 150.0, theta, 40.0, 12.0)
+        assert rectangle_mask((320, 320), g).sum() == pytest.approx(40 * 12, rel=0.1)
+
+
+def test_pose_of_a_box_top() -> None:
+    heights = block(flat(), 150, 170, 140, 160, 0.05)  # a 5 cm block under the grasp
+    g = Grasp(160.0, 150.0, 0.0, 30.0, 10.0)
+    pose = grasp_to_pose(g, depth_of(heights), CAM)
+    assert pose.top == pytest.approx(0.05, abs=1e-4)
+    assert pose.position[2] == pytest.approx(0.05 - GRASP_DEPTH, abs=1e-4)
+    ray = CAM.pixel_to_plane(160.0, 150.0, pose.position[2])
+    np.testing.assert_allclose(pose.position, ray, atol=1e-9)
+    assert pose.yaw == pytest.approx(CAM.image_theta_to_world_yaw(0.0))
+    mpp = CAM.config.metres_per_pixel(pose.position[2])
+    assert pose.opening == pytest.approx(30.0 * mpp + OPENING_MARGIN)
+
+
+def test_flat_object_keeps_the_fingertips_off_the_table() -> None:
+    heights = block(flat(), 150, 170, 140, 160, 0.008)
+    pose = grasp_to_pose(Grasp(160.0, 150.0, 0.0, 30.0, 10.0), depth_of(heights), CAM)
+    assert pose.position[2] == pytest.approx(FINGERTIP_BELOW_TCP + TIP_CLEARANCE, abs=1e-6)
+
+
+def test_something_under_a_jaw_raises_the_grasp() -> None:
+    heights = block(flat(), 150, 170, 140, 160, 0.06)  # the object
+    g = Grasp(160.0, 150.0, 0.0, 40.0, 10.0)
+    free = grasp_to_pose(g, depth_of(heights), CAM)
+    blocked = grasp_to_pose(g, depth_of(block(heights, 176, 181, 140, 160, 0.045)), CAM)
+    assert blocked.position[2] == pytest.approx(0.045 + FINGERTIP_BELOW_TCP + TIP_CLEARANCE,
+                                                abs=1e-4)
+    assert blocked.position[2] > free.position[2]
+
+
+def test_opening_is_clamped_to_the_gripper() -> None:
+    wide = grasp_to_pose(Grasp(160.0, 150.0, 0.0, 120.0, 10.0), depth_of(flat()), CAM)
+    assert wide.opening == MAX_OPENING
+
+
+def test_grasp_outside_the_image_is_refused() -> None:
+    with pytest.raises(RobotError, match="outside"):
+        grasp_to_pose(Grasp(400.0, 10.0, 0.0, 20.0, 10.0), depth_of(flat()), CAM)
+
+
+def test_receiver_zone_contains_its_inside_only() -> None:
+    zone = ReceiverZone()
+    cx, cy = zone.center
+    assert zone.contains((cx, cy, zone.floor_z + 0.02))
+    assert not zone.contains((cx + zone.half[0] + 0.01, cy, zone.floor_z + 0.02))
+    assert not zone.contains((cx, cy, zone.floor_z + zone.wall + 0.05))
+    assert not zone.contains((cx, cy, 0.0))
+
+
+# ---------------------------------------------------------------- the primitive, with fakes
+@dataclass
+class FakeWorld:
+    """Records the motion calls; the object follows the gripper while both fingers hold it."""
+
+    contact_from: float = 0.0  # sim time the fingers start touching (inf: never)
+    lose_at: float = np.inf  # sim time the object falls out
+    receiver_hit: bool = True
+    unreachable: bool = False
+
+    def __post_init__(self) -> None:
+        self.t = 0.0
+        self.calls: list[str] = []
+        self.tcp = np.array([0.3, 0.0, 0.4])
+        self.closed = False
+        self.obj = np.array([0.5, 0.0, 0.02])
+
+    def holding(self) -> bool:
+        return self.closed and self.contact_from <= self.t < self.lose_at
+
+    def advance(self, dt: float, tcp: np.ndarray | None = None) -> None:
+        self.t += dt
+        if tcp is not None:
+            if self.holding():
+                self.obj = self.obj + (tcp - self.tcp)
+            self.tcp = np.asarray(tcp, float)
+        if not self.holding():
+            self.obj = np.array([self.obj[0], self.obj[1], 0.02])
+
+    def motion(self) -> Motion:
+        def move_to(p: np.ndarray, yaw: float) -> None:
+            self.calls.append("move_to")
+            self.advance(1.0, np.asarray(p, float))
+
+        def move_line(p: np.ndarray, yaw: float, speed: float) -> None:
+            self.calls.append("line")
+            self.advance(1.0, np.asarray(p, float))
+
+        def open_gripper(w: float) -> None:
+            self.calls.append(f"open {w:.2f}")
+            self.closed = False
+            self.advance(0.2)
+
+        def close_gripper() -> None:
+            self.calls.append("close")
+            self.closed = True
+            self.advance(0.2)
+
+        def wait(s: float) -> None:
+            self.calls.append(f"wait {s:.0f}")
+            self.advance(s)
+
+        def best_yaw(p: np.ndarray, yaw: float) -> float:
+            if self.unreachable:
+                raise Unreachable("fake: out of reach")
+            return yaw
+
+        def go_home() -> None:
+            self.calls.append("home")
+            self.advance(1.0, np.array([0.3, 0.0, 0.4]))
+
+        return Motion(move_to, move_line, open_gripper, close_gripper, wait, best_yaw, go_home)
+
+    def sense(self) -> Sense:
+        return Sense(lambda: (self.holding(), self.holding()), lambda: self.obj.copy(),
+                     lambda: self.receiver_hit, lambda: self.t)
+
+
+POSE = GraspPose((0.5, 0.0, 0.02), 0.3, 0.05, 0.04)
+
+
+def run(world: FakeWorld):  # noqa: ANN201 - ExecutionResult
+    return pick_and_handover(POSE, world.motion(), world.sense())
+
+
+def test_success_goes_through_every_stage_in_order() -> None:
+    world = FakeWorld()
+    res = run(world)
+    assert res.outcome == "handed_over" and res.execution is True and res.handover is True
+    assert all(res.stages.values())
+    assert world.calls == ["open 0.05", "move_to", "line", "close", "line", "wait 3", "move_to",
+                           "wait 1", "open 0.08", "wait 2", "open 0.08", "home"]
+    assert res.sim_time["hold"] == pytest.approx(PickConfig().hold_s)
+
+
+def test_empty_grip_is_grasp_failed() -> None:
+    res = run(FakeWorld(contact_from=np.inf))
+    assert res.outcome == "grasp_failed" and res.outcome in OUTCOMES
+    assert res.stages["grasped"] is False and res.stages["lifted"] is False
+    assert res.execution is None and res.handover is None
+
+
+def test_object_lost_during_the_hold_is_dropped() -> None:
+    res = run(FakeWorld(lose_at=5.5))  # after the lift, before 3 s are up
+    assert res.outcome == "dropped" and res.stages["lifted"] is True
+    assert res.execution is False and res.handover is None
+
+
+def test_object_lost_on_the_way_is_dropped_after_execution() -> None:
+    res = run(FakeWorld(lose_at=8.0))
+    assert res.outcome == "dropped" and res.execution is True and res.handover is False
+    assert res.stages["at_handover"] is False
+
+
+def test_missing_the_receiver_is_dropped() -> None:
+    res = run(FakeWorld(receiver_hit=False))
+    assert res.outcome == "dropped" and res.handover is False and res.stages["released"] is False
+
+
+def test_unreachable_grasp_is_reported_not_raised() -> None:
+    world = FakeWorld(unreachable=True)
+    res = run(world)
+    assert res.outcome == "unreachable" and "out of reach" in res.detail
+    assert res.execution is None and "close" not in world.calls
+
+
+# ---------------------------------------------------------------- the real simulation
+@pytest.fixture
+def box_world() -> Iterator[tuple[Sim, Panda, ReceiverZone]]:
+    with Sim() as sim, Panda(sim) as panda:
+        sim.add_box("table", (0.35, 0.45, 0.02), (0.5, 0.0, -0.02))
+        zone = ReceiverZone()
+        zone.spawn(sim)
+        sim.add_compound("box", [Shape("box", (0.02, 0.05, 0.025))], 0.15, pos=(0.5, 0.1, 0.025),
+                         quat=(0.0, 0.0, np.sin(0.2), np.cos(0.2)))
+        sim.step(60)
+        yield sim, panda, zone
+
+
+def box_grasp(sim: Sim, w: float = 0.06) -> Grasp:
+    pos, quat = sim.pose("box")
+    yaw = 2 * np.arctan2(quat[2], quat[3])  # closing across the box's short (x) side
+    (u, v), _ = CAM.world_to_pixel(pos + [0.0, 0.0, 0.025])
+    mpp = CAM.config.metres_per_pixel(0.025)
+    return Grasp(float(u), float(v), CAM.world_yaw_to_image_theta(yaw), w / mpp, 0.02 / mpp)
+
+
+def test_box_is_picked_held_and_handed_over(box_world: tuple[Sim, Panda, ReceiverZone]) -> None:
+    sim, panda, zone = box_world
+    frame = CAM.capture(sim)
+    pose = grasp_to_pose(box_grasp(sim), frame.depth, CAM)
+    res = pick_and_handover(pose, sim_motion(sim, panda), sim_sense(sim, panda, "box", zone),
+                            HandoverPose())
+    assert res.outcome == "handed_over", res.detail
+    lo, hi = sim.aabb("box")
+    assert zone.contains((lo + hi) / 2)
+    assert np.abs(panda.q() - np.array(HOME)).max() < 0.02  # back home
+
+
+def test_grasp_in_empty_space_fails(box_world: tuple[Sim, Panda, ReceiverZone]) -> None:
+    sim, panda, zone = box_world
+    frame = CAM.capture(sim)
+    empty = Grasp(60.0, 200.0, 0.0, 40.0, 12.0)  # on the bare table
+    pose = grasp_to_pose(empty, frame.depth, CAM)
+    res = pick_and_handover(pose, sim_motion(sim, panda), sim_sense(sim, panda, "box", zone))
+    assert res.outcome == "grasp_failed" and res.stages["grasped"] is False
+
+
+def test_grasp_out_of_reach_is_unreachable(box_world: tuple[Sim, Panda, ReceiverZone]) -> None:
+    sim, panda, zone = box_world
+    pose = GraspPose((1.2, 0.3, 0.02), 0.0, 0.05, 0.03)
+    res = pick_and_handover(pose, sim_motion(sim, panda), sim_sense(sim, panda, "box", zone))
+    assert res.outcome == "unreachable" and "no IK solution" in res.detail

@@ -1,0 +1,66 @@
+"""The oracle trial end to end: every test object handed over, failures named, determinism."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from demo.oracle import main, run_trial
+from demo.record import TrialRecord
+from objects.grasps import Grasp
+
+TEST_OBJECTS = ("apple", "banana", "wrist developer", "tape", "toothpaste", "wrench", "pliers",
+                "screwdriver")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("target", TEST_OBJECTS)
+def test_each_test_object_alone_is_handed_over(target: str) -> None:
+    rec = run_trial(target, seed=0, report=None)
+    assert rec.outcome == "handed_over", (rec.detail, rec.error)
+    assert rec.stages == {"voice": None, "grasp_detection": True, "execution": True,
+                          "handover": True}
+    assert all(rec.robot_stages.values())
+    assert rec.objects == (target,) and rec.target == target and rec.grasps
+    assert rec.timings["execution"] > 0 and rec.sim_time > 10.0
+
+
+def test_grasp_outside_the_workspace_is_unreachable() -> None:
+    far_corner = Grasp(5.0, 5.0, 0.0, 30.0, 10.0)  # the image corner farthest from the robot
+    rec = run_trial("apple", seed=1, grasp=far_corner, report=None)
+    assert rec.outcome == "unreachable" and rec.error is None
+    assert "no IK solution" in rec.detail
+    assert rec.stages["grasp_detection"] is True and rec.stages["execution"] is None
+
+
+def test_grasp_in_empty_space_fails() -> None:
+    bare_table = Grasp(300.0, 300.0, 0.0, 30.0, 10.0)  # near the robot, beside the workspace
+    rec = run_trial("apple", seed=1, grasp=bare_table, report=None)
+    assert rec.outcome == "grasp_failed"
+    assert rec.robot_stages["grasped"] is False and rec.stages["execution"] is None
+
+
+def test_same_seed_same_record() -> None:
+    a = run_trial("pliers", seed=7, report=None).to_dict()
+    b = run_trial("pliers", seed=7, report=None).to_dict()
+    for rec in (a, b):
+        rec.pop("timings")
+    assert a == b
+
+
+def test_cli_prints_stages_and_writes_the_record(tmp_path: Path,
+                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "trial.json"
+    assert main(["--target", "tape", "--seed", "2", "--json", str(out)]) == 0
+    printed = capsys.readouterr().out
+    for stage in ("scene:", "grasp detection:", "execution:", "handover:", "outcome:"):
+        assert stage in printed
+    rec = TrialRecord.from_dict(json.loads(out.read_text()))
+    assert rec.tool == "oracle" and rec.seed == 2 and rec.command == "pass me the tape"
+
+
+def test_bad_configuration_raises_before_running() -> None:
+    with pytest.raises(ValueError, match="unknown"):
+        run_trial("hovercraft", report=None)
