@@ -348,11 +348,11 @@ class Sim:
             if s.mesh is None:
                 raise SimError("a mesh shape needs vertices and indices")
             verts, idx = s.mesh
-            # Collision meshes become convex hulls (stable contacts); visuals keep the mesh.
-            return create(
-                pybullet.GEOM_MESH, vertices=[list(v) for v in verts], indices=list(idx), **frame
-            )
-        raise SimError(f"unknown shape kind {s.kind!r}; use box, cylinder, capsule, sphere, mesh")
+            # Collision: the convex hull of the vertices (given triangle indices, pybullet
+            # makes a mesh that sinks into what it touches); visuals keep the triangles.
+            tris = {} if length_key == "height" else {"indices": list(idx)}
+            return create(pybullet.GEOM_MESH, vertices=[list(v) for v in verts], **tris, **frame)
+        raise SimError(f"unknown shape kind {s.kind!r}; use {', '.join(SHAPE_KINDS)}")
 
     def remove(self, name: str) -> None:
         self.client.removeBody(self.body_id(name))

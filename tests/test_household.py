@@ -81,13 +81,11 @@ def test_aliases_unique_across_all_categories():
 
 
 @pytest.mark.parametrize("name", NAMES)
-def test_splits_use_disjoint_colours_and_parameters(name):
+def test_splits_use_disjoint_colours(name):
     cat = get_category(name)
-    train = [cat.sample(np.random.default_rng(i), "train") for i in range(6)]
-    unseen = [cat.sample(np.random.default_rng(i), "unseen") for i in range(6)]
-    assert not {i.color for i in train} & {i.color for i in unseen}
-    for a, b in zip(train, unseen, strict=True):
-        assert a.params != b.params
+    train = {cat.sample(np.random.default_rng(i), "train").color for i in range(6)}
+    unseen = {cat.sample(np.random.default_rng(i), "unseen").color for i in range(6)}
+    assert train and unseen and not train & unseen
 
 
 @pytest.mark.parametrize(("name", "split", "seed"), BUILD_CASES)

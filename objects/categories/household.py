@@ -6,7 +6,13 @@ recognisable from the top-down camera (about 1.7 mm per pixel). Every body is
 put in its resting pose by ``_rest``: lowest point on z = 0 and the footprint's
 bounding box centred on the origin, with x along the long axis. Round things
 that lie on their side (bottle, pen, umbrella, rolled paper, shuttlecock) are
-faceted prisms resting on a flat facet, so they do not roll.
+faceted prisms that lie on a facet, so they do not roll; and every mesh that
+would touch the table has a thin box "keel" under it that the body rests on
+(``_keel``), because box-on-box contacts settle exactly and a convex hull's do
+not. Decorations on top of a cylinder sit at least 0.5 mm above its top face:
+TinyRenderer draws cylinder caps slightly domed. Parts that carry the body or are
+grasped come before decorations in ``Body.shapes`` (a simulator that merges
+primitives into pybullet compounds of at most 16 may drop the rest).
 
 Grasp annotations are top-down antipodal grasps where a person labelling VMRD
 would put them: across handles, bodies and rims, never wider than the Panda's
@@ -43,7 +49,6 @@ KEEL_DROP = 0.0012  # [m] a keel reaches this far below its mesh (more than a hu
 BLACK: Rgba = (0.07, 0.07, 0.08, 1.0)
 DARK: Rgba = (0.2, 0.2, 0.22, 1.0)
 GREY: Rgba = (0.5, 0.5, 0.52, 1.0)
-LIGHT: Rgba = (0.78, 0.78, 0.78, 1.0)
 WHITE: Rgba = (0.95, 0.95, 0.93, 1.0)
 SILVER: Rgba = (0.8, 0.81, 0.83, 1.0)
 GOLD: Rgba = (0.86, 0.7, 0.28, 1.0)
@@ -140,10 +145,19 @@ def _rest(shapes: Sequence[Shape], grasps: Sequence[GraspAnnotation], mass: floa
 
 
 def _rotated(shapes: Sequence[Shape], q: Sequence[float]) -> list[Shape]:
-    """Shapes turned by quaternion ``q`` about the body origin."""
+    """Shapes turned by quaternion ``q`` about the body origin. Meshes get the turn in
+    their vertices (an unrotated mesh keeps a tight axis-aligned bounding box)."""
     R = _rotation(q)
-    return [dataclasses.replace(s, pos=tuple(float(v) for v in R @ np.asarray(s.pos)),
-                                quat=quat_mul(q, s.quat)) for s in shapes]
+    out = []
+    for s in shapes:
+        if s.kind == "mesh":
+            v = np.asarray(s.mesh[0], float) @ (R @ _rotation(s.quat)).T + R @ np.asarray(s.pos)
+            faces = np.asarray(s.mesh[1]).reshape(-1, 3)
+            out.append(_mesh(v, [tuple(f) for f in faces], s.rgba))
+        else:
+            out.append(dataclasses.replace(s, pos=tuple(float(x) for x in R @ np.asarray(s.pos)),
+                                           quat=quat_mul(q, s.quat)))
+    return out
 
 
 # ---------------------------------------------------------------- meshes
@@ -557,9 +571,9 @@ def _make_cup(s: Sampler) -> Body:
     reach = s.uniform("handle_reach", 0.02, 0.027)
     th = s.uniform("handle_thickness", 0.01, 0.014)
     c = s.color()
-    n = 20
+    n = 12  # wall segments: with the handle 15 parts, all within pybullet's 16 per compound
     rm = R - t / 2
-    shapes = [_disk(R - t + 0.0005, 0.008, 0, 0, 0, _shade(c, 0.45))]  # bottom, seen inside
+    shapes = []
     for k in range(n):
         phi = 2 * np.pi * k / n
         shapes.append(box((t / 2, R * np.tan(np.pi / n) + 0.0004, H / 2),
@@ -570,9 +584,10 @@ def _make_cup(s: Sampler) -> Body:
         box(((xo - R) / 2 + 0.002, th / 2, 0.005), ((xo + R) / 2 - 0.002, 0, zt), c),
         box(((xo - R) / 2 + 0.002, th / 2, 0.005), ((xo + R) / 2 - 0.002, 0, zb), c),
         box((bar / 2, th / 2, (zt - zb) / 2 + 0.005), (xo - bar / 2, 0, (zt + zb) / 2), c),
+        _disk(R - t + 0.0005, 0.008, 0, 0, 0, _shade(c, 0.45)),  # bottom, seen inside
     ]
     grasps = [_grasp(rm * np.cos(p), rm * np.sin(p), H - 0.025, p, t, "rim", jaw=0.015,
-                     margin=0.01) for p in (0.5 * np.pi, 0.85 * np.pi, 1.15 * np.pi, 1.5 * np.pi)]
+                     margin=0.01) for p in np.array([3, 5, 7, 9]) * np.pi / 6]
     grasps += [
         _grasp(xo - bar / 2, 0, (zt + zb) / 2, np.pi / 2, th, "handle", jaw=0.012),
         _grasp((xo + R) / 2, 0, zt, np.pi / 2, th, "handle", jaw=0.015),
@@ -703,7 +718,7 @@ def _make_glasses(s: Sampler) -> Body:
     yh = 0.3 * lh
     for side in (-1, 1):
         cx = side * (bridge / 2 + lw / 2)
-        ring = _ellipse(cx, 0, lw / 2 + st / 2, lh / 2 + st / 2, 18)
+        ring = _ellipse(cx, 0, lw / 2 + st / 2, lh / 2 + st / 2, 14)
         shapes += _polyline([*ring, ring[0]], st, tz, 0, c)
         shapes.append(_extrude(_ellipse(cx, 0, lw / 2 + 0.0005, lh / 2 + 0.0005), KEEL_DROP,
                                tz - 0.0006, lens))
@@ -737,17 +752,19 @@ def _make_headset(s: Sampler) -> Body:
     hc = s.uniform("cup_height", 0.026, 0.036)
     c = s.color()
     bt, bh = 0.008, 0.022  # band: radial thickness, height (the strip stands on its edge)
+    yc = -0.4 * rc
+    shapes = []
+    for side in (-1, 1):
+        shapes += [_disk(0.93 * rc, 0.009, side * R, yc, 0, DARK),  # cushion
+                   _disk(rc, hc - 0.009, side * R, yc, 0.009, c)]  # shell
     arc = np.linspace(0.03, np.pi - 0.03, 13)
-    shapes = _polyline([(R * np.cos(t), R * np.sin(t)) for t in arc], bt, bh, 0, c)
+    shapes += _polyline([(R * np.cos(t), R * np.sin(t)) for t in arc], bt, bh, 0, c)
     pad = np.linspace(0.3 * np.pi, 0.7 * np.pi, 5)
     rp = R - bt / 2 - 0.003
     shapes += _polyline([(rp * np.cos(t), rp * np.sin(t)) for t in pad], 0.006, 0.8 * bh, 0,
                         DARK)
-    yc = -0.4 * rc
     for side in (-1, 1):
         shapes += [
-            _disk(0.93 * rc, 0.009, side * R, yc, 0, DARK),  # cushion
-            _disk(rc, hc - 0.009, side * R, yc, 0.009, c),  # shell
             _disk(0.55 * rc, 0.0012, side * R, yc, hc, _shade(c, 0.6)),  # cap plate
             box((0.006, 0.004, 0.004), (side * R, 0.25 * rc, bh - 0.004), SILVER),  # slider
         ]
