@@ -1,0 +1,75 @@
+"""Grasp detectors a ``DemoSession`` can serve commands with.
+
+- ``CGNetDetector``: the network (the shipped weights by default) on the RGB
+  frame and the command text.
+- ``OracleDetector``: the best visible ground-truth grasps on the target
+  object, as if the detector were perfect; it proves the robot side.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from objects.grasps import Grasp
+from robots.camera import Frame
+
+if TYPE_CHECKING:
+    from demo.session import DemoSession
+
+
+class CommandError(ValueError):
+    """A command the detector cannot act on (empty, or no word it knows)."""
+
+
+class CGNetDetector:
+    """CGNet on the frame's RGB image and the command."""
+
+    name = "cgnet"
+
+    def __init__(self, checkpoint: str | Path | None = None, threads: int = 2) -> None:
+        import torch
+
+        from cgnet.checkpoint import load_model
+
+        torch.set_num_threads(threads)
+        self.model, self.vocab = load_model(checkpoint)
+        self.checkpoint = checkpoint
+
+    def check(self, text: str) -> None:
+        """Raise ``CommandError`` for a command the network cannot read: empty, or made
+        only of words outside its vocabulary (which all read as ``<unk>``)."""
+        words = self.vocab.tokenize(text)
+        if not words:
+            raise CommandError("the command is empty: say or type what to pass, "
+                               "e.g. 'pass me the pliers'")
+        ids = self.vocab.encode(text)
+        if all(i == self.vocab.unk_id for i in ids):
+            raise CommandError(f"no word of {text!r} is known to the model; name an object, "
+                               f"e.g. 'pass me the pliers'")
+
+    def detect(self, frame: Frame, text: str, session: DemoSession | None = None) -> list[Grasp]:
+        self.check(text)
+        return self.model.predict(frame.rgb, text, self.vocab)
+
+
+class OracleDetector:
+    """The visible ground-truth grasps on the commanded object, best first; none when it
+    is not on the table. The object is ``target`` when given, else the first category
+    the command names that is on the table."""
+
+    name = "oracle"
+
+    def __init__(self, target: str | None = None) -> None:
+        self.target = target
+
+    def detect(self, frame: Frame, text: str, session: DemoSession) -> list[Grasp]:
+        from cgnet.commands import mentions, registry_aliases
+
+        wanted = [self.target] if self.target else mentions(text, registry_aliases())
+        gts = session.ground_truth(frame)
+        for category in wanted:
+            for obj in session.scene.objects:
+                if obj.category == category and obj.name in gts:
+                    return gts[obj.name]
+        return []

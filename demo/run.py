@@ -1,0 +1,239 @@
+"""The demo: a command (typed, a WAV file or the microphone) -> CGNet -> pick -> handover.
+
+    python -m demo.run --text "pass me the pliers"
+    python -m demo.run --voice command.wav --stt whisper --scene multi --seed 4
+    python -m demo.run --mic --objects pliers,apple,tape,cup
+    python -m demo.run                      # interactive: type, or press Enter to speak
+
+Builds the scene from ``--seed`` (by default a cluttered one that holds the
+object the command names; ``--objects`` / ``--target`` fix what is there),
+renders the top-down frame, runs CGNet on the shipped weights, executes the
+top-ranked grasp with the simulated Panda and hands the object over,
+printing each stage. ``--out DIR`` writes the frame with the ranked grasps
+drawn (the executed one highlighted) and the trial record; ``--json FILE``
+writes the record alone.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from demo.detectors import CGNetDetector, CommandError, OracleDetector
+from demo.record import TrialRecord
+from demo.session import DemoSession, Detector, Heard
+from objects.grasps import Grasp, draw_grasps
+from objects.model import ObjectError
+from objects.scene import ARRANGEMENTS, KINDS, SceneConfig
+
+STT_ENGINES = ("auto", "vosk", "whisper", "sphinx")
+DEFAULT_OBJECTS = 6  # in the default cluttered scene
+
+
+class DemoError(ValueError):
+    """A demo request that cannot run as given (an unknown object, a bad option mix)."""
+
+
+def named_categories(text: str) -> list[str]:
+    """Categories the command names (by their aliases), in order."""
+    from cgnet.commands import mentions, registry_aliases
+
+    return list(dict.fromkeys(mentions(text, registry_aliases())))
+
+
+def scene_config(args: argparse.Namespace, named: Sequence[str]) -> SceneConfig:
+    """The scene to build: ``--objects`` / ``--target`` if given, else one holding the
+    category the command names (when it names one)."""
+    objects = tuple(o.strip() for o in args.objects.split(",") if o.strip()) if args.objects \
+        else None
+    target = args.target
+    if target is None and objects is None and named:
+        target = named[0]
+    n_objects = None
+    if args.scene == "clutter":
+        n_objects = len(objects) if objects else DEFAULT_OBJECTS
+        if target is not None and objects and target not in objects:
+            n_objects += 1
+    return SceneConfig(kind=args.scene, objects=objects, target=target, n_objects=n_objects,
+                       split="unseen" if args.unseen else "train",
+                       arrangement=args.arrangement)
+
+
+def commanded_target(named: Sequence[str], session: DemoSession) -> str | None:
+    """The category the command asks for if it is on the table, else None (absent)."""
+    on_table = set(session.on_table)
+    return next((c for c in named if c in on_table), None)
+
+
+def transcribe_file(path: Path, args: argparse.Namespace, phrases: Sequence[str]) -> Heard:
+    from demo.speech import load_wav
+
+    audio, rate = load_wav(path)
+    return _transcribe(audio, rate, args, phrases)
+
+
+def transcribe_mic(args: argparse.Namespace, phrases: Sequence[str]) -> Heard:
+    from demo.speech import record
+
+    print("listening... (speak now)")
+    audio = record(seconds=args.seconds)
+    return _transcribe(audio, 16000, args, phrases)
+
+
+_TRANSCRIBERS: dict[tuple, object] = {}
+
+
+def _transcribe(audio: np.ndarray, rate: int, args: argparse.Namespace,
+                phrases: Sequence[str]) -> Heard:
+    from demo.speech import make_transcriber
+
+    key = (args.stt, args.vosk_model)
+    if key not in _TRANSCRIBERS:
+        _TRANSCRIBERS[key] = make_transcriber(args.stt, vosk_model=args.vosk_model,
+                                              phrases=list(phrases))
+    heard = _TRANSCRIBERS[key].transcribe(audio, rate)
+    print(f"speech ({heard.engine}, {heard.seconds:.2f} s): heard {heard.text!r}")
+    return Heard(transcript=heard.text, exact=None, engine=heard.engine, seconds=heard.seconds)
+
+
+def command_phrases() -> list[str]:
+    """Phrases for the recognisers' vocabulary: template commands over every alias."""
+    from cgnet.commands import registry_aliases, templates
+
+    aliases = [a for names in registry_aliases().values() for a in names]
+    return sorted({t.fill(a) for t in templates("train")[:20] for a in aliases})
+
+
+def save_outputs(out: Path, frame_rgb: np.ndarray, record: TrialRecord, index: int = 0) -> None:
+    """The annotated frame and the record, under ``out``."""
+    out.mkdir(parents=True, exist_ok=True)
+    grasps = [Grasp.from_dict(g) for g in record.grasps]
+    img = draw_grasps(frame_rgb, grasps[:10], highlight=record.chosen_grasp)
+    img = cv2.resize(img, (img.shape[1] * 2, img.shape[0] * 2), interpolation=cv2.INTER_NEAREST)
+    caption = f"{record.command!r} -> {record.outcome}"
+    cv2.rectangle(img, (0, 0), (img.shape[1], 24), (255, 255, 255), -1)
+    cv2.putText(img, caption[:80], (6, 17), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 1,
+                cv2.LINE_AA)
+    stem = "trial" if index == 0 else f"trial_{index:02d}"
+    cv2.imwrite(str(out / f"{stem}.png"), cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
+    (out / f"{stem}.json").write_text(record.to_json(indent=2) + "\n")
+
+
+def serve_once(session: DemoSession, detector: Detector, command: str, heard: Heard,
+               args: argparse.Namespace, index: int = 0) -> TrialRecord:
+    text = heard.transcript if heard.transcript is not None else command
+    named = named_categories(text)
+    frame = session.capture()
+    record = session.serve(command, detector, target=commanded_target(named, session),
+                           heard=heard)
+    if args.out is not None:
+        save_outputs(args.out, frame.rgb, record, index)
+    if args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(record.to_json(indent=2) + "\n")
+    return record
+
+
+def interactive(session: DemoSession, detector: Detector, args: argparse.Namespace,
+                phrases: Sequence[str]) -> None:
+    print("type a command (e.g. 'pass me the pliers'), press Enter to speak, 'quit' to end")
+    index = 0
+    while session.on_table:
+        print(f"on the table: {', '.join(session.on_table)}")
+        try:
+            line = input("> ").strip()
+        except EOFError:
+            break
+        if line.lower() in ("quit", "exit", "q"):
+            break
+        try:
+            if line:
+                heard, command = Heard(), line
+            else:
+                heard = transcribe_mic(args, phrases)
+                command = heard.transcript or ""
+            if isinstance(detector, CGNetDetector):
+                detector.check(command)
+        except (CommandError, OSError, ValueError) as e:
+            print(f"error: {e}")
+            continue
+        index += 1
+        serve_once(session, detector, command, heard, args, index)
+    print("bye")
+
+
+def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="python -m demo.run", description=__doc__.split("\n")[0])
+    src = p.add_mutually_exclusive_group()
+    src.add_argument("--text", help="a typed command")
+    src.add_argument("--voice", type=Path, help="a WAV file with the spoken command")
+    src.add_argument("--mic", action="store_true", help="speak the command into the microphone")
+    p.add_argument("--stt", choices=STT_ENGINES, default="auto", help="speech recogniser")
+    p.add_argument("--vosk-model", default=None,
+                   help="vosk model directory (or set VOSK_MODEL_PATH)")
+    p.add_argument("--seconds", type=float, default=None,
+                   help="record this long from the microphone (default: until silence)")
+    p.add_argument("--objects", default=None, help="comma-separated categories in the scene")
+    p.add_argument("--target", default=None, help="a category the scene must contain")
+    p.add_argument("--scene", choices=KINDS, default="clutter")
+    p.add_argument("--arrangement", choices=ARRANGEMENTS, default="scatter")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--unseen", action="store_true", help="instances of the unseen split")
+    p.add_argument("--gui", action="store_true", help="open the pybullet window")
+    p.add_argument("--oracle", action="store_true",
+                   help="ground-truth grasps instead of CGNet (the robot's upper bound)")
+    p.add_argument("--checkpoint", type=Path, default=None, help="CGNet weights (default: shipped)")
+    p.add_argument("--out", type=Path, default=None, help="write pictures and the record here")
+    p.add_argument("--json", type=Path, default=None, help="write the trial record here")
+    return p.parse_args(argv)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = parse_args(argv)
+    try:
+        return _main(args)
+    except (DemoError, ObjectError, CommandError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    except Exception as e:  # speech / checkpoint errors: a message, never a traceback
+        from cgnet.checkpoint import CheckpointError
+        from demo.speech import SpeechError
+
+        if isinstance(e, SpeechError | CheckpointError):
+            print(f"error: {e}", file=sys.stderr)
+            return 2
+        raise
+
+
+def _main(args: argparse.Namespace) -> int:
+    phrases: list[str] = []
+    heard, command = Heard(), args.text
+    if args.voice is not None or args.mic:
+        phrases = command_phrases()
+        heard = transcribe_file(args.voice, args, phrases) if args.voice else \
+            transcribe_mic(args, phrases)
+        command = heard.transcript or ""
+    named = named_categories(command) if command is not None else []
+    config = scene_config(args, named)
+    detector: Detector
+    if args.oracle:
+        detector = OracleDetector()
+    else:
+        detector = CGNetDetector(args.checkpoint)
+        if command is not None:
+            detector.check(command)
+    with DemoSession(config, args.seed, gui=args.gui) as session:
+        if command is None:
+            interactive(session, detector, args, phrases or command_phrases())
+            return 0
+        record = serve_once(session, detector, command, heard, args)
+    return 0 if record.outcome != "error" else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

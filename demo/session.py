@@ -1,0 +1,257 @@
+"""One scene, one robot, many commands: the perceive -> understand -> grasp -> hand over loop.
+
+``DemoSession`` owns the simulation, the Panda, the camera and the scene (all
+built from one seed) and serves commands one after another: it renders the
+top-down frame, asks a ``Detector`` for ranked grasps on the commanded object,
+executes the best one through the robot side and writes one ``TrialRecord``.
+The handed-over object leaves the table, so the next command sees the rest.
+
+Detectors: ``demo.detectors.CGNetDetector`` (the network on the shipped
+weights) and ``demo.detectors.OracleDetector`` (the best visible ground-truth
+grasp on the target: the robot side's upper bound).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from demo.record import TrialRecord
+from objects.grasps import Grasp, is_correct
+from objects.ground_truth import visible_grasps
+from objects.scene import Scene, SceneConfig, build_scene
+from robots.camera import Camera, CameraConfig, Frame
+from robots.grasping import (
+    ExecutionResult,
+    GraspPose,
+    HandoverPose,
+    PickConfig,
+    ReceiverZone,
+    grasp_to_pose,
+    pick_and_handover,
+    sim_motion,
+    sim_sense,
+)
+from robots.panda import Panda
+from robots.sim import Sim
+
+Report = Callable[[str], None]
+
+
+class Detector(Protocol):
+    """Ranked image grasps on the object a command asks for; empty = not there."""
+
+    name: str
+
+    def detect(self, frame: Frame, text: str, session: DemoSession) -> list[Grasp]: ...
+
+
+@dataclass(frozen=True)
+class Heard:
+    """What the speech stage produced for a spoken command (None fields for typed text)."""
+
+    transcript: str | None = None
+    exact: bool | None = None  # transcript == command after normalisation
+    engine: str | None = None
+    seconds: float | None = None
+
+
+class DemoSession:
+    """A scene with the Panda, served command by command.
+
+    Use as a context manager (the simulation is always closed)::
+
+        with DemoSession(SceneConfig("clutter", target="pliers"), seed=3) as s:
+            record = s.serve("pass me the pliers", detector)
+    """
+
+    def __init__(self, config: SceneConfig, seed: int, gui: bool = False,
+                 camera: CameraConfig | None = None, handover: HandoverPose | None = None,
+                 receiver: ReceiverZone | None = None, pick: PickConfig | None = None,
+                 report: Report | None = print) -> None:
+        self.config = config
+        self.seed = seed
+        self.gui = gui
+        self.handover = handover or HandoverPose()
+        self.receiver = receiver = receiver or ReceiverZone()
+        self.pick = pick or PickConfig()
+        self.say: Report = report or (lambda _line: None)
+        self.camera = Camera(camera)
+        t0 = time.perf_counter()
+        self.sim = Sim(gui=gui)
+        try:
+            self.panda = Panda(self.sim)
+            receiver.spawn(self.sim)
+            self.scene: Scene = build_scene(self.sim, np.random.default_rng(seed), config)
+        except BaseException:
+            self.sim.close()
+            raise
+        self.scene_seconds = round(time.perf_counter() - t0, 4)
+        self.handed: list[str] = []  # body names handed over so far
+        self.say(f"scene: {config.kind} ({config.arrangement}), "
+                 f"{', '.join(self.scene.categories)}; seed {seed}"
+                 f"{', unseen instances' if config.split == 'unseen' else ''}"
+                 f" ({self.scene_seconds:.2f} s)")
+
+    def __enter__(self) -> DemoSession:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        self.sim.close()
+
+    # ------------------------------------------------------------ scene state
+    @property
+    def on_table(self) -> list[str]:
+        """Categories still on the table."""
+        return [o.category for o in self.scene.objects if o.name not in self.handed]
+
+    def capture(self) -> Frame:
+        return self.camera.capture(self.sim)
+
+    def ground_truth(self, frame: Frame) -> dict[str, list[Grasp]]:
+        """Visible GT grasps of the objects still on the table (body name -> grasps)."""
+        gts = visible_grasps(self.sim, self.camera, frame, self.scene)
+        return {k: v for k, v in gts.items() if k not in self.handed}
+
+    def body_under(self, frame: Frame, grasp: Grasp) -> str | None:
+        """The scene object whose pixels lie under the grasp centre (None: none of them)."""
+        u = int(np.clip(grasp.x, 0, frame.seg.shape[1] - 1))
+        v = int(np.clip(grasp.y, 0, frame.seg.shape[0] - 1))
+        name = self.sim.name_of(int(frame.seg[v, u]))
+        return name if name in {o.name for o in self.scene.objects} else None
+
+    def _target_body(self, target: str | None) -> str | None:
+        if target is None:
+            return None
+        for o in self.scene.objects:
+            if o.category == target and o.name not in self.handed:
+                return o.name
+        return None
+
+    # ------------------------------------------------------------ one command
+    def serve(self, command: str, detector: Detector, target: str | None = "auto",
+              heard: Heard | None = None) -> TrialRecord:
+        """Detect, execute and hand over for one command; the record says what happened.
+
+        ``target`` is the category the command asks for when it is on the
+        table (None = the commanded object is absent); "auto" reads it from
+        the scene config. Robot and detector errors become an ``error``
+        record; they never escape.
+        """
+        heard = heard or Heard()
+        target = self.config.target if target == "auto" else target
+        base = dict(command=command, transcript=heard.transcript, target=target, seed=self.seed,
+                    tool=detector.name, scene=self.config.kind,
+                    arrangement=self.config.arrangement, unseen=self.config.split == "unseen")
+        timings: dict[str, float] = {"scene": self.scene_seconds}
+        if heard.seconds is not None:
+            timings["voice"] = round(heard.seconds, 4)
+        stages: dict[str, bool | None] = {"voice": heard.exact}
+        objects = tuple(self.on_table)
+        text = heard.transcript if heard.transcript is not None else command
+        try:
+            t0 = time.perf_counter()
+            frame = self.capture()
+            grasps = detector.detect(frame, text, self)
+            timings["grasp_detection"] = round(time.perf_counter() - t0, 4)
+            target_body = self._target_body(target)
+            gts = self.ground_truth(frame)
+            record = dict(base, objects=objects, grasps=tuple(g.to_dict() for g in grasps),
+                          timings=timings)
+            if not grasps:
+                stages["grasp_detection"] = target_body is None
+                self.say(f"grasp detection: no grasp for {text!r}: the object was not found"
+                         f" ({timings['grasp_detection']:.2f} s); the robot does not move")
+                return TrialRecord(**record, stages=stages, outcome="not_found",
+                                   sim_time=round(self.sim.time, 4),
+                                   extra={"grasp_correct": target_body is None})
+            chosen, pose = self._choose(grasps, frame)
+            best = grasps[chosen]
+            body = self.body_under(frame, best)
+            on_target = target_body is not None and body == target_body
+            correct = target_body is not None and is_correct(
+                best.as_array(), [g.as_array() for g in gts.get(target_body, [])])
+            stages["grasp_detection"] = on_target
+            self.say(f"grasp detection: {len(grasps)} grasp(s) ({timings['grasp_detection']:.2f}"
+                     f" s); executing #{chosen}: x={best.x:.1f} y={best.y:.1f} "
+                     f"theta={best.theta:.1f} w={best.w:.1f} h={best.h:.1f}"
+                     f" score={best.score if best.score is not None else float('nan'):.2f}"
+                     f" on {self._category(body) or 'nothing'}")
+            if body is None:  # nothing under the grasp: the fingers would close on air
+                body = target_body
+            result = self._execute(pose, body)
+            timings.update(robot_timings(result))
+            say_result(self.say, result)
+            if result.handover and body is not None:
+                self._remove(body)
+            return TrialRecord(
+                **record, stages=dict(stages, execution=result.execution,
+                                      handover=result.handover),
+                outcome=result.outcome, chosen_grasp=chosen,
+                gripper_pose={"position": [round(v, 5) for v in pose.position],
+                              "yaw": round(result.yaw if result.yaw is not None else pose.yaw, 5),
+                              "opening": round(pose.opening, 5), "top": round(pose.top, 5),
+                              "clear": pose.clear},
+                robot_stages=dict(result.stages), detail=result.detail,
+                sim_time=round(self.sim.time, 4),
+                extra={"grasp_correct": correct, "grasped_object": self._category(body)})
+        except Exception as e:  # noqa: BLE001 - a trial never takes a batch down
+            self.say(f"error: {type(e).__name__}: {e}")
+            return TrialRecord(**base, objects=objects, grasps=(), stages=stages,
+                               outcome="error", error=f"{type(e).__name__}: {e}",
+                               timings=timings)
+
+    def _category(self, body: str | None) -> str | None:
+        return None if body is None else self.scene.by_name(body).category
+
+    def _choose(self, grasps: Sequence[Grasp], frame: Frame) -> tuple[int, GraspPose]:
+        return choose_grasp(grasps, frame.depth, self.camera)
+
+    def _execute(self, pose: GraspPose, body: str | None) -> ExecutionResult:
+        motion = sim_motion(self.sim, self.panda, self.pick.speed_scale, realtime=self.gui)
+        sense_body = body if body is not None else self.scene.objects[0].name
+        sense = sim_sense(self.sim, self.panda, sense_body, self.receiver)
+        return pick_and_handover(pose, motion, sense, self.handover, self.pick)
+
+    def _remove(self, body: str) -> None:
+        """The person took the object: it leaves the simulation."""
+        self.sim.remove(body)
+        self.handed.append(body)
+
+
+def choose_grasp(grasps: Sequence[Grasp], depth: np.ndarray, camera: Camera
+                 ) -> tuple[int, GraspPose]:
+    """The grasp to execute: the first (best-ranked) whose fingers come down clear
+    (``GraspPose.clear``) among the top three, else the first. Its index and pose."""
+    poses = [grasp_to_pose(g, depth, camera) for g in grasps[:3]]
+    chosen = next((i for i, p in enumerate(poses) if p.clear), 0)
+    return chosen, poses[chosen]
+
+
+def robot_timings(result: ExecutionResult) -> dict[str, float]:
+    """Wall seconds of the record's execution (to the 3 s hold) and handover stages."""
+    w = result.wall_time
+    execution = sum(w.get(k, 0.0) for k in ("pick", "lift", "hold"))
+    handover = sum(w.get(k, 0.0) for k in ("transfer", "release"))
+    out = {"execution": round(execution, 4)}
+    if handover:
+        out["handover"] = round(handover, 4)
+    return out
+
+
+def say_result(say: Report, result: ExecutionResult) -> None:
+    s = result.stages
+    say(f"execution: grasped={s['grasped']} lifted={s['lifted']} held 3 s={s['held']}"
+        f" -> {result.execution}")
+    say(f"handover: at pose={s['at_handover']} released into receiver={s['released']}"
+        f" -> {result.handover}")
+    say(f"outcome: {result.outcome}" + (f" ({result.detail})" if result.detail else "")
+        + f"; simulated {sum(result.sim_time.values()):.1f} s in "
+        f"{sum(result.wall_time.values()):.2f} s")
