@@ -165,9 +165,11 @@ def mentions(text: str, aliases: Aliases) -> list[str]:
     modal word (``MODAL_WORDS``) next to a pronoun, not after a determiner, is a
     verb, not a name.
     """
-    table = _phrases(aliases)
+    return _spot(tokenize(text), _phrases(aliases))
+
+
+def _spot(tokens: Sequence[str], table: dict[tuple[str, ...], set[str]]) -> list[str]:
     longest = max((len(p) for p in table), default=0)
-    tokens = tokenize(text)
     found: list[str] = []
     i = 0
     while i < len(tokens):
@@ -193,11 +195,12 @@ def _modal_use(tokens: Sequence[str], i: int, n: int) -> bool:
 def ambiguities(aliases: Aliases, temps: Sequence[Template] | None = None) -> list[str]:
     """Every template + alias whose command does not name exactly its own category."""
     problems = []
+    table = _phrases(aliases)
     for t in templates() if temps is None else temps:
         for cat, names in aliases.items():
             for name in names:
                 text = t.fill(name)
-                named = mentions(text, aliases)
+                named = _spot(tokenize(text), table)
                 if named != [cat]:
                     problems.append(f"{t.id} + {name!r}: {text!r} names {named}, not [{cat!r}]")
     return problems

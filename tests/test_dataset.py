@@ -22,6 +22,7 @@ from cgnet.data.augment import (
     shift,
     transform_grasps,
 )
+from cgnet.data.card import write_card
 from cgnet.data.dataset import (
     CommandGraspDataset,
     CommandGraspSamples,
@@ -152,6 +153,10 @@ def test_resume_after_interruption(data: Path, tmp_path: Path):
     assert (tmp_path / INDEX).read_bytes() == (data / INDEX).read_bytes()
     with pytest.raises(DataError, match="seed"):
         generate.generate(tmp_path, N_SCENES, seed=SEED + 1, progress=False)
+    meta = json.loads((tmp_path / "meta.json").read_text())
+    (tmp_path / "meta.json").write_text(json.dumps({**meta, "code_sha": "0" * 16}))
+    with pytest.raises(DataError, match="other code"):
+        generate.generate(tmp_path, N_SCENES, seed=SEED, progress=False)
 
 
 def test_scene_items_have_the_agreed_format(data: Path):
@@ -242,3 +247,11 @@ def test_shift_never_pushes_a_grasp_out():
     for seed in range(30):
         _, _, g = augment(img, mask, grasps, np.random.default_rng(seed), cfg)
         assert np.all(g[:, :2] >= 0) and np.all(g[:, :2] < 40)
+
+
+def test_data_card_is_written_with_pictures(data: Path, tmp_path: Path):
+    card = write_card(data, tmp_path / "card.md", tmp_path / "img")
+    text = card.read_text()
+    assert "## Per category" in text and "## Sample pictures" in text
+    pictures = sorted((tmp_path / "img").glob("*.png"))
+    assert pictures and all(f"img/{p.name}" in text for p in pictures)

@@ -20,7 +20,7 @@ import numpy as np
 
 from cgnet.commands import STRUCTURES, registry_aliases, templates
 from cgnet.data.dataset import load_vocabulary, read_image, scene_grasps
-from cgnet.data.generate import DEFAULT_SCENES
+from cgnet.data.generate import DEFAULT_SCENES, plan
 from cgnet.data.records import SPLITS, DataError, read_index, read_meta
 from cgnet.vocab import UNK_ID
 from objects.grasps import draw_grasps
@@ -44,14 +44,20 @@ def _have(record: dict) -> list[dict]:
 
 
 def size_section(by_split: dict[str, list[dict]]) -> list[str]:
-    rows = []
+    rows, projected = [], []
+    default = plan(DEFAULT_SCENES)
     for split, recs in by_split.items():
         n = sum(len(r["samples"]) for r in recs)
         nt = sum(s["target"] < 0 for r in recs for s in r["samples"])
         rows.append([split, len(recs), n, n - nt, f"{nt} ({_pct(nt, n)})",
                      sum(len(r["grasps"]) for r in recs)])
-    return ["## Size", ""] + _table(
+        if recs:
+            projected.append(f"{split} {default[split]} scenes, about"
+                             f" {round(default[split] * n / len(recs), -1):,.0f} samples")
+    out = ["## Size", ""] + _table(
         ["split", "scenes", "samples", "have-target", "no-target", "GT grasps"], rows)
+    return out + [f"At these samples per scene the default dataset holds {'; '.join(projected)}"
+                  " (VMRD+C: 4,683 images, 17,387 train and 1,852 test samples).", ""]
 
 
 def scene_section(by_split: dict[str, list[dict]]) -> list[str]:
@@ -84,8 +90,10 @@ def occlusion_section(by_split: dict[str, list[dict]]) -> list[str]:
                      f"{on_top} ({_pct(on_top, len(have))})",
                      f"{hidden} of {len(objs)} ({_pct(hidden, len(objs))})"])
     return ["## Occlusion", "",
-            "A target is *partly covered* when another object rests on it (touching, its"
-            " bottom higher). Objects with no visible grasp (covered, tipped over or at the"
+            "A target is *partly covered* when another object lies on it: they touch in the"
+            " target's upper half and the other's top is higher (`generate._resting_under`;"
+            " it finds about 85% of the `covered` arrangements' targets and nearly every"
+            " `on_top` base). Objects with no visible grasp (covered, tipped over or at the"
             " image border) get no have-target sample; their pixels stay in the image.", ""
             ] + _table(["split", "targets partly covered", "targets on top of another",
                         "objects without visible grasps"], rows)
@@ -146,8 +154,10 @@ def command_section(by_split: dict[str, list[dict]], root: Path) -> list[str]:
         aliases = {x["alias"] for r in recs for x in r["samples"]}
         rows.append([split, len(used), len(aliases),
                      _pct(sum(i == UNK_ID for i in ids), len(ids))])
-    out += [f"Vocabulary (train templates + all aliases): {len(vocab)} ids with `<pad>`"
-            " and `<unk>`.", ""]
+    out += [f"Vocabulary (`cgnet/vocab.py`; train templates + all aliases): {len(vocab)} ids"
+            " with `<pad>` = 0 and `<unk>` = 1. Tokens are lower case, punctuation and hyphens"
+            " split words, inner apostrophes stay (\"I'd\" -> `i'd`). Words only the held-out"
+            " templates use become `<unk>` at test time:", ""]
     return out + _table(["split", "templates used", "aliases used", "tokens -> <unk>"], rows)
 
 

@@ -69,12 +69,11 @@ from objects.scene import SceneConfig, SceneError, build_scene
 from robots.camera import Camera
 from robots.sim import Sim
 
-DEFAULT_SCENES = 5000
+DEFAULT_SCENES = 4800
 DEFAULT_TEST_SHARE = 0.1  # the paper: 1,852 of 19,239 samples are test samples
-# Objects per scene asked for, 1..8, mean 3.7. Crowded layouts fail and are redrawn more
-# often, so scenes hold fewer (about 3.3 with a visible grasp on 3): about a quarter of the
-# samples are no-target ones, as in VMRD+C.
-N_OBJECTS_P = (0.08, 0.20, 0.24, 0.18, 0.12, 0.08, 0.06, 0.04)
+# Objects per scene, 1..8, mean 3.26; about 95% of objects show a visible grasp, so a scene
+# gives about 3.1 have-target samples and 1 no-target one: a quarter, as in VMRD+C.
+N_OBJECTS_P = (0.13, 0.26, 0.25, 0.15, 0.09, 0.06, 0.035, 0.025)
 # Arrangements of scenes with two or more objects.
 ARRANGEMENT_P = {"scatter": 0.6, "on_top": 0.2, "covered": 0.2}
 INSTANCE_SPLIT = {"train": "train", "test": "unseen"}  # dataset split -> object instances
@@ -83,7 +82,6 @@ TEMPLATE_SPLIT = {"train": "train", "test": "test"}  # dataset split -> template
 # (other objects), up to MAX_ATTEMPTS times.
 LAYOUT_ATTEMPTS = 5
 MAX_ATTEMPTS = 10
-UNDER_DZ = 0.005  # [m] a touching object whose bottom is this much higher rests on it
 
 
 @dataclass(frozen=True)
@@ -188,12 +186,17 @@ def render_scene(sim: Sim, camera: Camera, rng: np.random.Generator, split: str,
 
 
 def _resting_under(sim: Sim, names: Sequence[str]) -> list[bool]:
-    """Per object: does another object rest on it (touching, with its bottom higher)?"""
-    bottoms = [float(sim.aabb(n)[0][2]) for n in names]
+    """Per object: does another object lie on it? (They touch, the other's top is higher,
+    and they touch in this object's upper half, not side by side on the table.)"""
+    boxes = [sim.aabb(n) for n in names]
     under = [False] * len(names)
     for i, a in enumerate(names):
+        bottom, top = float(boxes[i][0][2]), float(boxes[i][1][2])
         for j, b in enumerate(names):
-            if i != j and bottoms[j] > bottoms[i] + UNDER_DZ and sim.contacts(a, b):
+            if i == j or float(boxes[j][1][2]) <= top:
+                continue
+            contacts = sim.contacts(a, b)
+            if contacts and max(c.position[2] for c in contacts) > (bottom + top) / 2.0:
                 under[i] = True
     return under
 
@@ -250,8 +253,16 @@ def _png(image: np.ndarray) -> bytes:
     return buf.tobytes()
 
 
-def templates_sha() -> str:
-    return hashlib.sha256(TEMPLATES_FILE.read_bytes()).hexdigest()[:16]
+def code_sha() -> str:
+    """Fingerprint of the sources a scene depends on (objects, sim, camera, templates, this
+    module): a dataset is resumed only with the code that began it."""
+    top = Path(__file__).resolve().parents[2]
+    files = sorted([*top.glob("objects/**/*.py"), top / "robots/sim.py", top / "robots/camera.py",
+                    top / "cgnet/commands.py", TEMPLATES_FILE.resolve(), Path(__file__).resolve()])
+    h = hashlib.sha256()
+    for f in files:
+        h.update(f.relative_to(top).as_posix().encode() + b"\0" + f.read_bytes())
+    return h.hexdigest()[:16]
 
 
 def _prepare(root: Path, seed: int) -> dict[str, dict]:
@@ -264,10 +275,11 @@ def _prepare(root: Path, seed: int) -> dict[str, dict]:
     if meta and (meta.get("seed") != seed or meta.get("format") != FORMAT_VERSION):
         raise DataError(f"{root} holds a dataset of seed {meta.get('seed')} (format "
                         f"{meta.get('format')}); use --seed {meta.get('seed')} or a new --out")
-    if meta and meta.get("templates_sha") != templates_sha():
-        raise DataError(f"{root} was made with other templates; use a new --out")
+    if meta and meta.get("code_sha") != code_sha():
+        raise DataError(f"{root} was begun by other code (objects, sim, camera, templates or "
+                        "the generator changed since); finish it with that code or use a new --out")
     if not meta:
-        meta = {"format": FORMAT_VERSION, "seed": seed, "templates_sha": templates_sha(),
+        meta = {"format": FORMAT_VERSION, "seed": seed, "code_sha": code_sha(),
                 "camera": asdict(Camera().config)}
         write_atomic(root / META, (json.dumps(meta, indent=1) + "\n").encode())
         vocab = training_vocabulary(registry_aliases())

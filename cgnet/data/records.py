@@ -2,7 +2,7 @@
 
 A dataset directory holds::
 
-    meta.json           seed, format version, scene counts, camera, templates hash
+    meta.json           seed, format version, scene counts, camera, code fingerprint
     vocab.json          the training vocabulary (``Vocabulary.to_dict()``)
     index.jsonl         one scene per line, sorted by (split, index)
     journal.jsonl       the same records in the order they were finished (resume)
