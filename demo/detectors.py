@@ -11,6 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from cgnet.vocab import UNK_ID
 from objects.grasps import Grasp
 from robots.camera import Frame
 
@@ -44,7 +45,7 @@ class CGNetDetector:
             raise CommandError("the command is empty: say or type what to pass, "
                                "e.g. 'pass me the pliers'")
         ids = self.vocab.encode(text)
-        if all(i == self.vocab.unk_id for i in ids):
+        if all(i == UNK_ID for i in ids):
             raise CommandError(f"no word of {text!r} is known to the model; name an object, "
                                f"e.g. 'pass me the pliers'")
 

@@ -25,6 +25,7 @@ import cv2
 import numpy as np
 
 from demo.detectors import CGNetDetector, CommandError, OracleDetector
+from demo.hearing import hear
 from demo.record import TrialRecord
 from demo.session import DemoSession, Detector, Heard
 from objects.grasps import Grasp, draw_grasps
@@ -85,20 +86,9 @@ def transcribe_mic(args: argparse.Namespace, phrases: Sequence[str]) -> Heard:
     return _transcribe(audio, 16000, args, phrases)
 
 
-_TRANSCRIBERS: dict[tuple, object] = {}
-
-
 def _transcribe(audio: np.ndarray, rate: int, args: argparse.Namespace,
                 phrases: Sequence[str]) -> Heard:
-    from demo.speech import make_transcriber
-
-    key = (args.stt, args.vosk_model)
-    if key not in _TRANSCRIBERS:
-        _TRANSCRIBERS[key] = make_transcriber(args.stt, vosk_model=args.vosk_model,
-                                              phrases=list(phrases))
-    heard = _TRANSCRIBERS[key].transcribe(audio, rate)
-    print(f"speech ({heard.engine}, {heard.seconds:.2f} s): heard {heard.text!r}")
-    return Heard(transcript=heard.text, exact=None, engine=heard.engine, seconds=heard.seconds)
+    return hear(audio, rate, args.stt, args.vosk_model, phrases)
 
 
 def command_phrases() -> list[str]:
@@ -109,9 +99,10 @@ def command_phrases() -> list[str]:
     return sorted({t.fill(a) for t in templates("train")[:20] for a in aliases})
 
 
-def save_outputs(out: Path, frame_rgb: np.ndarray, record: TrialRecord, index: int = 0) -> None:
-    """The annotated frame and the record, under ``out``."""
-    out.mkdir(parents=True, exist_ok=True)
+def save_frame(path: Path, frame_rgb: np.ndarray, record: TrialRecord) -> None:
+    """The frame (scaled 2x) with the record's top 10 grasps drawn, the executed one
+    highlighted, and the command and outcome as a caption, as a PNG at ``path``."""
+    path.parent.mkdir(parents=True, exist_ok=True)
     grasps = [Grasp.from_dict(g) for g in record.grasps]
     img = draw_grasps(frame_rgb, grasps[:10], highlight=record.chosen_grasp)
     img = cv2.resize(img, (img.shape[1] * 2, img.shape[0] * 2), interpolation=cv2.INTER_NEAREST)
@@ -119,8 +110,13 @@ def save_outputs(out: Path, frame_rgb: np.ndarray, record: TrialRecord, index: i
     cv2.rectangle(img, (0, 0), (img.shape[1], 24), (255, 255, 255), -1)
     cv2.putText(img, caption[:80], (6, 17), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 1,
                 cv2.LINE_AA)
+    cv2.imwrite(str(path), cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
+
+
+def save_outputs(out: Path, frame_rgb: np.ndarray, record: TrialRecord, index: int = 0) -> None:
+    """The annotated frame and the record, under ``out``."""
     stem = "trial" if index == 0 else f"trial_{index:02d}"
-    cv2.imwrite(str(out / f"{stem}.png"), cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
+    save_frame(out / f"{stem}.png", frame_rgb, record)
     (out / f"{stem}.json").write_text(record.to_json(indent=2) + "\n")
 
 

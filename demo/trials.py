@@ -1,0 +1,350 @@
+"""Trial batches: many commands, one record each, resumable; the paper's experiments.
+
+    python -m demo.trials --experiment {single,multi,voice} --out DIR [--seed N]
+        [--detector cgnet|oracle] [--checkpoint PATH] [--workers N]
+        [--stt auto|whisper|sphinx|vosk] [--limit K] [--retry-errors]
+    python -m demo.trials --spec FILE.jsonl --out DIR [same options]
+    python -m demo.trials --summarize DIR
+
+A batch is a list of spec lines (``demo.experiments``: the line format and
+the experiments, generated from ``--seed``). Every trial builds its own scene
+(``DemoSession``) from its spec; a spoken trial synthesizes its text with
+the spec's voice, transcribes it (``--stt``) and serves the transcript.
+
+Writes into DIR: ``spec.jsonl`` (the batch, so a run can be repeated),
+``trials.jsonl`` (one record per trial, appended and flushed as each ends,
+with its ``trial_id`` and spec ``index``), ``frames/ID.png`` (the annotated
+camera frame), ``logs/ID.log`` (the trial's stage report) and, at the end,
+``summary.md`` + ``summary.png`` (``demo.summary``). Run again with the same
+DIR and it resumes: trials already in ``trials.jsonl`` are not redone
+(``--retry-errors`` reruns those whose record is an ``error``). A bad spec
+line or an exception anywhere in a trial becomes an ``error`` record; the
+batch goes on. ``--workers N`` runs trials in N spawned processes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import concurrent.futures as cf
+import functools
+import multiprocessing
+import os
+import sys
+import time
+from collections import Counter
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from demo.detectors import CGNetDetector, OracleDetector
+from demo.experiments import EXPERIMENTS, SpecEntry, SpecError, parse_lines, spec_lines
+from demo.hearing import hear, transcriber
+from demo.record import OUTCOMES, TrialRecord
+from demo.run import STT_ENGINES, command_phrases, save_frame
+from demo.session import DemoSession, Detector, Heard
+from demo.summary import read_records, write_summary
+
+DETECTORS = ("cgnet", "oracle")
+RECORDS = "trials.jsonl"
+SPEC = "spec.jsonl"
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """How a batch's trials run: where to write, the detector, the speech recogniser.
+
+    threads: torch threads of the CGNet detector (per process)."""
+
+    out: Path
+    detector: str = "cgnet"
+    checkpoint: Path | None = None
+    stt: str = "auto"
+    vosk_model: str | None = None
+    threads: int = 2
+
+
+def make_detector(options: RunOptions) -> Detector:
+    """The batch's detector: CGNet (the shipped or ``checkpoint`` weights) or the oracle."""
+    if options.detector == "oracle":
+        return OracleDetector()
+    if options.detector == "cgnet":
+        return CGNetDetector(options.checkpoint, threads=options.threads)
+    raise SpecError(f"unknown detector {options.detector!r}; use one of {DETECTORS}")
+
+
+@functools.lru_cache(maxsize=1)
+def phrases() -> tuple[str, ...]:
+    """The recognisers' phrase list: the demo's command vocabulary (``demo.run``)."""
+    return tuple(command_phrases())
+
+
+# ---------------------------------------------------------------- one trial
+def error_record(entry: SpecEntry, message: str, heard: Heard | None = None,
+                 tool: str | None = None) -> TrialRecord:
+    """The ``error`` record of a trial that could not run (or broke while running)."""
+    spec, raw = entry.spec, entry.raw or {}
+    text = spec.text if spec else raw.get("text")
+    seed = spec.seed if spec else raw.get("seed")
+    heard = heard or Heard()
+    return TrialRecord(
+        command=text if isinstance(text, str) else "", transcript=heard.transcript,
+        target=spec.target if spec else None,
+        seed=seed if isinstance(seed, int) and not isinstance(seed, bool) else 0,
+        objects=(spec.objects or ()) if spec else (), grasps=(), stages={"voice": heard.exact},
+        outcome="error", error=message, tool=tool,
+        scene=spec.scene if spec else None, arrangement=spec.arrangement if spec else None,
+        unseen=spec.unseen if spec else None)
+
+
+def run_trial(entry: SpecEntry, options: RunOptions, detector: Detector) -> TrialRecord:
+    """Run one batch entry; never raises (a failure is an ``error`` record)."""
+    t0 = time.perf_counter()
+    lines: list[str] = []
+    heard, timings = Heard(), {}
+    frame_path = options.out / "frames" / f"{entry.id}.png"
+    frame_path.unlink(missing_ok=True)  # a retried trial's old frame
+    try:
+        if entry.spec is None:
+            raise SpecError(entry.error)
+        spec = entry.spec
+        if spec.voice is not None:
+            from demo.speech import synthesize
+
+            t = time.perf_counter()
+            rng = np.random.default_rng((spec.seed, 1)) if spec.snr_db is not None else None
+            audio, rate = synthesize(spec.text, spec.voice, snr_db=spec.snr_db, rng=rng)
+            timings["tts"] = round(time.perf_counter() - t, 4)
+            lines.append(f"voice {spec.voice}: {spec.text!r}"
+                         + (f" at {spec.snr_db:g} dB SNR" if spec.snr_db is not None else ""))
+            heard = hear(audio, rate, options.stt, options.vosk_model, phrases(),
+                         said=spec.text, report=lines.append)
+        with DemoSession(spec.scene_config(), spec.seed, report=lines.append) as session:
+            frame = session.capture()
+            record = session.serve(spec.text, detector, target=spec.target, heard=heard)
+        save_frame(frame_path, frame.rgb, record)
+    except Exception as e:  # noqa: BLE001 - one trial never takes the batch down
+        message = str(e) if isinstance(e, SpecError) else f"{type(e).__name__}: {e}"
+        lines.append(f"error: {message}")
+        record = error_record(entry, message, heard, tool=detector.name)
+    timings["trial"] = round(time.perf_counter() - t0, 4)
+    _write_log(options.out / "logs" / f"{entry.id}.log", entry, lines)
+    extras: dict[str, Any] = {
+        "trial_id": entry.id, "index": entry.index,
+        "experiment": entry.spec.experiment if entry.spec else None,
+        "voice": entry.spec.voice if entry.spec else None,
+        "snr_db": entry.spec.snr_db if entry.spec else None, "stt": heard.engine,
+        "frame": str(frame_path.relative_to(options.out)) if frame_path.is_file() else None}
+    if entry.spec is None:
+        extras["bad_spec"] = True
+    if isinstance(detector, CGNetDetector):
+        extras["checkpoint"] = str(detector.checkpoint or "shipped")
+    return with_extras(record, extras, timings)
+
+
+def with_extras(record: TrialRecord, extras: dict[str, Any],
+                timings: dict[str, float]) -> TrialRecord:
+    """``record`` with batch keys added and ``timings`` merged into its own."""
+    d = record.to_dict()
+    d.update(extras)
+    d["timings"] = {**d.get("timings", {}), **timings}
+    return TrialRecord.from_dict(d)
+
+
+def _write_log(path: Path, entry: SpecEntry, lines: Sequence[str]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    head = entry.spec.to_json() if entry.spec else f"bad spec: {entry.error}"
+    path.write_text("\n".join([f"trial {entry.id} (index {entry.index}): {head}", *lines]) + "\n")
+
+
+# ---------------------------------------------------------------- workers
+_WORKER: dict[str, Any] = {}
+
+
+def _init_worker(options: RunOptions) -> None:
+    _WORKER["options"] = options
+    _WORKER["detector"] = make_detector(options)
+
+
+def _run_in_worker(entry: SpecEntry) -> TrialRecord:
+    return run_trial(entry, _WORKER["options"], _WORKER["detector"])
+
+
+# ---------------------------------------------------------------- the batch
+def prepare(out: Path, lines: Sequence[str], source: str) -> list[SpecEntry]:
+    """The batch's entries; writes ``out/spec.jsonl``. Refuses a DIR whose records belong
+    to another batch (its spec.jsonl is not the start of this one)."""
+    lines = [line.rstrip("\n") for line in lines if line.strip()]
+    out.mkdir(parents=True, exist_ok=True)
+    spec_path = out / SPEC
+    if spec_path.is_file() and read_records(out / RECORDS):
+        old = [line for line in spec_path.read_text().splitlines() if line.strip()]
+        if lines[:len(old)] != old:
+            first = next((i for i, (a, b) in enumerate(zip(old, lines, strict=False)) if a != b),
+                         min(len(old), len(lines)))
+            raise SpecError(f"{out} holds the records of another batch: its {SPEC} differs "
+                            f"from this batch at line {first + 1}; use a new --out (or the "
+                            f"same --experiment and --seed to resume)")
+    spec_path.write_text("".join(f"{line}\n" for line in lines))
+    return parse_lines(lines, source)
+
+
+def pending(entries: Sequence[SpecEntry], out: Path, retry_errors: bool = False
+            ) -> list[SpecEntry]:
+    """The entries without a record in ``out/trials.jsonl`` (or with an ``error`` one,
+    when ``retry_errors``)."""
+    done = {r.get("trial_id") for r in read_records(out / RECORDS)
+            if not (retry_errors and r.get("outcome") == "error")}
+    return [e for e in entries if e.id not in done]
+
+
+def append_record(path: Path, record: TrialRecord) -> None:
+    """One JSON line at the end of ``path``, flushed to disk before returning. A line
+    torn by a kill (no newline at the end) is closed first, so it spoils only itself."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("ab+") as f:
+        end = f.seek(0, os.SEEK_END)
+        torn = False
+        if end:
+            f.seek(end - 1)
+            torn = f.read(1) != b"\n"
+        f.write((("\n" if torn else "") + record.to_json() + "\n").encode())
+        f.flush()
+        os.fsync(f.fileno())
+
+
+def run_batch(entries: Sequence[SpecEntry], options: RunOptions, workers: int = 1,
+              limit: int | None = None, retry_errors: bool = False,
+              progress: bool = True) -> list[TrialRecord]:
+    """Run the batch's first ``limit`` entries (all when None) that have no record yet,
+    appending each record to ``options.out/trials.jsonl`` as it ends (in completion
+    order with ``workers`` > 1); the records of this run."""
+    chosen = list(entries[:limit] if limit is not None else entries)
+    todo = pending(chosen, options.out, retry_errors)
+    path = options.out / RECORDS
+    records: list[TrialRecord] = []
+    outcomes: Counter[str] = Counter()
+    bar = tqdm(total=len(chosen), initial=len(chosen) - len(todo), unit="trial",
+               disable=not progress, dynamic_ncols=True)
+
+    def done(record: TrialRecord) -> None:
+        append_record(path, record)
+        records.append(record)
+        outcomes[record.outcome] += 1
+        bar.set_postfix_str(", ".join(f"{k} {outcomes[k]}" for k in OUTCOMES if outcomes[k]))
+        bar.update()
+
+    try:
+        if not todo:
+            return records
+        if any(e.spec is not None and e.spec.voice is not None for e in todo):
+            transcriber(options.stt, options.vosk_model, phrases())  # fail early, not per trial
+        detector = make_detector(options)  # also checks the weights before any trial runs
+        if workers <= 1:
+            for entry in todo:
+                done(run_trial(entry, options, detector))
+        else:
+            _run_parallel(todo, options, workers, detector.name, done)
+    finally:
+        bar.close()
+    return records
+
+
+def _run_parallel(todo: Sequence[SpecEntry], options: RunOptions, workers: int, tool: str,
+                  done: Any) -> None:
+    context = multiprocessing.get_context("spawn")
+    with cf.ProcessPoolExecutor(max_workers=workers, mp_context=context,
+                                initializer=_init_worker, initargs=(options,)) as pool:
+        futures = {pool.submit(_run_in_worker, e): e for e in todo}
+        try:
+            for future in cf.as_completed(futures):
+                try:
+                    record = future.result()
+                except Exception as e:  # noqa: BLE001 - a worker that died mid-trial
+                    record = with_extras(
+                        error_record(futures[future], f"{type(e).__name__}: {e}", tool=tool),
+                        {"trial_id": futures[future].id, "index": futures[future].index}, {})
+                done(record)
+        except BaseException:
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
+
+
+# ---------------------------------------------------------------- CLI
+def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="python -m demo.trials",
+                                description=__doc__.split("\n")[0])
+    what = p.add_mutually_exclusive_group(required=True)
+    what.add_argument("--experiment", choices=list(EXPERIMENTS),
+                      help="one of the paper's experiments, generated from --seed")
+    what.add_argument("--spec", type=Path, help="a JSONL file of spec lines")
+    what.add_argument("--summarize", type=Path, metavar="DIR",
+                      help="only rewrite DIR/summary.md from DIR/trials.jsonl")
+    p.add_argument("--out", type=Path, help="the batch's directory (records, frames, summary)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the experiment's specs")
+    p.add_argument("--detector", choices=DETECTORS, default="cgnet")
+    p.add_argument("--checkpoint", type=Path, default=None,
+                   help="CGNet weights (default: the shipped ones)")
+    p.add_argument("--workers", type=int, default=1, help="trials in parallel processes")
+    p.add_argument("--stt", choices=STT_ENGINES, default="auto", help="speech recogniser")
+    p.add_argument("--vosk-model", default=None, help="vosk model directory")
+    p.add_argument("--limit", type=int, default=None, help="only the batch's first K trials")
+    p.add_argument("--retry-errors", action="store_true",
+                   help="rerun the trials whose record is an error")
+    args = p.parse_args(argv)
+    if args.summarize is None and args.out is None:
+        p.error("--out DIR is needed with --experiment or --spec")
+    if args.workers < 1 or (args.limit is not None and args.limit < 0):
+        p.error("--workers must be >= 1 and --limit >= 0")
+    return args
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = parse_args(argv)
+    try:
+        return _main(args)
+    except KeyboardInterrupt:
+        print("interrupted: run the same command again to resume", file=sys.stderr)
+        return 130
+    except Exception as e:  # bad input, missing weights or recogniser: a message
+        from cgnet.checkpoint import CheckpointError
+        from demo.speech import SpeechError
+
+        if isinstance(e, SpecError | CheckpointError | SpeechError | OSError):
+            print(f"error: {e}", file=sys.stderr)
+            return 2
+        raise
+
+
+def _main(args: argparse.Namespace) -> int:
+    if args.summarize is not None:
+        if not (args.summarize / RECORDS).is_file():
+            raise SpecError(f"no {RECORDS} in {args.summarize}")
+        print(write_summary(args.summarize))
+        return 0
+    if args.experiment is not None:
+        lines = spec_lines(EXPERIMENTS[args.experiment](args.seed))
+        source = f"{args.experiment} (seed {args.seed})"
+    else:
+        lines = args.spec.read_text().splitlines()
+        source = str(args.spec)
+    entries = prepare(args.out, lines, source)
+    for entry in entries:
+        if entry.error:
+            print(f"error: {entry.error} (recorded as an error trial)", file=sys.stderr)
+    options = RunOptions(out=args.out, detector=args.detector, checkpoint=args.checkpoint,
+                         stt=args.stt, vosk_model=args.vosk_model,
+                         threads=max(1, (os.cpu_count() or 2) // args.workers))
+    records = run_batch(entries, options, args.workers, args.limit, args.retry_errors)
+    summary = write_summary(args.out)
+    errors = sum(r.outcome == "error" for r in records)
+    print(f"{len(records)} trial(s) run ({errors} error(s)); records in "
+          f"{args.out / RECORDS}; summary in {summary}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
