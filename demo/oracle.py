@@ -4,7 +4,9 @@
         [--arrangement scatter|on_top|covered] [--seed N] [--unseen] [--gui] --json FILE
 
 Builds the scene from the seed, takes one top-down camera frame, picks the
-best visible ground-truth grasp on the target and runs the whole pick and
+best visible ground-truth grasp on the target (the best-scored one whose
+fingers come down clear of everything, the object's own other parts
+included) and runs the whole pick and
 handover with the simulated Panda, printing each stage and writing the trial
 record (``demo.record.TrialRecord``). It is the upper bound that proves the
 robot side: with a perfect grasp detector this is how often the robot hands
@@ -28,6 +30,7 @@ from objects.scene import ARRANGEMENTS, KINDS, SceneConfig, build_scene
 from robots.camera import Camera, CameraConfig
 from robots.grasping import (
     ExecutionResult,
+    GraspPose,
     HandoverPose,
     PickConfig,
     ReceiverZone,
@@ -50,17 +53,21 @@ def command_for(target: str) -> str:
 def run_trial(target: str, objects: Sequence[str] | None = None, scene: str = "single",
               seed: int = 0, unseen: bool = False, arrangement: str = "scatter",
               gui: bool = False, grasp: Grasp | None = None,
-              camera: CameraConfig | None = None, handover: HandoverPose = HandoverPose(),
-              receiver: ReceiverZone = ReceiverZone(), pick: PickConfig = PickConfig(),
+              camera: CameraConfig | None = None, handover: HandoverPose | None = None,
+              receiver: ReceiverZone | None = None, pick: PickConfig | None = None,
               report: Report | None = print) -> TrialRecord:
     """One oracle trial from ``seed``; the record says what happened at each stage.
 
     ``grasp`` replaces the ground-truth choice (an image grasp [px, deg] to
-    execute as given). Scene-building failures and robot errors become an
+    execute as given); ``handover``, ``receiver`` and ``pick`` default to
+    ``robots.grasping``'s defaults. Scene-building failures and robot errors become an
     ``error`` record; a bad configuration (unknown category or scene kind)
     raises before anything runs.
     """
     say = report or (lambda _line: None)
+    handover = handover or HandoverPose()
+    receiver = receiver or ReceiverZone()
+    pick = pick or PickConfig()
     config = SceneConfig(kind=scene, objects=tuple(objects) if objects else None, target=target,
                          split="unseen" if unseen else "train", arrangement=arrangement)
     base = dict(command=command_for(config.target), transcript=None, target=config.target,
@@ -88,12 +95,13 @@ def run_trial(target: str, objects: Sequence[str] | None = None, scene: str = "s
                 return TrialRecord(**base, objects=tuple(categories), grasps=(),
                                    stages={"grasp_detection": False}, outcome="no_grasp",
                                    timings=timings, sim_time=round(sim.time, 4))
-            best = grasps[0]
+            chosen, pose = choose_grasp(grasps, frame.depth, cam)
+            best = grasps[chosen]
             say(f"grasp detection: {len(grasps)} grasp(s) on the {config.target}, executing "
-                f"x={best.x:.1f} y={best.y:.1f} theta={best.theta:.1f} w={best.w:.1f} "
-                f"h={best.h:.1f}")
-            pose = grasp_to_pose(best, frame.depth, cam)
-            result = pick_and_handover(pose, sim_motion(sim, panda, pick.speed_scale),
+                f"#{chosen}: x={best.x:.1f} y={best.y:.1f} theta={best.theta:.1f} "
+                f"w={best.w:.1f} h={best.h:.1f}")
+            motion = sim_motion(sim, panda, pick.speed_scale, realtime=gui)
+            result = pick_and_handover(pose, motion,
                                        sim_sense(sim, panda, body, receiver), handover, pick)
             timings.update(_robot_timings(result))
             _say_result(say, result)
@@ -101,16 +109,26 @@ def run_trial(target: str, objects: Sequence[str] | None = None, scene: str = "s
                 **base, objects=tuple(categories), grasps=grasp_dicts,
                 stages={"grasp_detection": True, "execution": result.execution,
                         "handover": result.handover},
-                outcome=result.outcome, timings=timings, chosen_grasp=0,
+                outcome=result.outcome, timings=timings, chosen_grasp=chosen,
                 gripper_pose={"position": [round(v, 5) for v in pose.position],
                               "yaw": round(result.yaw if result.yaw is not None else pose.yaw, 5),
-                              "opening": round(pose.opening, 5), "top": round(pose.top, 5)},
+                              "opening": round(pose.opening, 5), "top": round(pose.top, 5),
+                              "clear": pose.clear},
                 robot_stages=dict(result.stages), detail=result.detail,
                 sim_time=round(sim.time, 4))
     except Exception as e:  # noqa: BLE001 - a trial never takes a batch down; the record says why
         say(f"error: {type(e).__name__}: {e}")
         return TrialRecord(**base, objects=tuple(categories), grasps=(), stages={},
                            outcome="error", error=f"{type(e).__name__}: {e}", timings=timings)
+
+
+def choose_grasp(grasps: Sequence[Grasp], depth: np.ndarray, camera: Camera
+                 ) -> tuple[int, GraspPose]:
+    """The best grasp to execute: the first (best-scored) whose fingers come down clear
+    (``GraspPose.clear``), else the first. Returns its index and gripper pose."""
+    poses = [grasp_to_pose(g, depth, camera) for g in grasps]
+    chosen = next((i for i, p in enumerate(poses) if p.clear), 0)
+    return chosen, poses[chosen]
 
 
 def _robot_timings(result: ExecutionResult) -> dict[str, float]:

@@ -50,8 +50,9 @@ OUTCOMES = ("handed_over", "unreachable", "grasp_failed", "dropped")
 
 # Grasp pose from the depth image
 TOP_PERCENTILE = 80.0  # of heights in the grasp rectangle: the object's top
-JAW_PERCENTILE = 95.0  # of heights under each jaw: what the fingertips must clear
-JAW_ZONE = 0.006  # [m] strip at each end of the rectangle along w where a fingertip lands
+FINGER_PERCENTILE = 95.0  # of heights under a fingertip's footprint: what it comes down on
+FINGER_THICKNESS = 0.015  # [m] a Panda fingertip along the closing direction...
+FINGER_WIDTH = 0.018  # [m] ... and along the jaws
 GRASP_DEPTH = 0.025  # [m] TCP below the object's top (fingers centred on its upper part)
 TIP_CLEARANCE = 0.002  # [m] fingertips above the table / whatever is under the jaws
 PALM_CLEARANCE = 0.005  # [m] palm above the object's top
@@ -73,23 +74,32 @@ class ImageGrasp(Protocol):
 @dataclass(frozen=True)
 class GraspPose:
     """A top-down grasp in the world: TCP ``position`` [m] at grasp height, closing
-    direction ``yaw`` [rad] (defined mod pi), ``opening`` [m] before closing, and the
-    object's ``top`` [m] seen under the grasp."""
+    direction ``yaw`` [rad] (defined mod pi), ``opening`` [m] before closing, the
+    object's ``top`` [m] seen under the grasp, and whether the fingers come down
+    ``clear`` of anything that would stop them above the intended depth."""
 
     position: tuple[float, float, float]
     yaw: float
     opening: float
     top: float
+    clear: bool = True  # the fingers' landing zones let them reach the intended depth
+
+
+RECEIVER_FLOOR_Z = 0.25  # [m] top of the receiver tray's floor (default)
 
 
 @dataclass(frozen=True)
 class HandoverPose:
     """Where the object is handed over: the TCP ``position`` [m] in front of the robot at
     a person's chest height (the table top is z = 0, about 0.75 m above the floor),
-    gripper pointing down, fingers closing along ``yaw`` [rad] (mod pi)."""
+    gripper pointing down, fingers closing along ``yaw`` [rad] (mod pi). After the
+    hold there, the object is lowered straight down until its bottom is at
+    ``release_z`` [m] (just above the receiver's floor) and let go; None lets go at
+    the pose itself."""
 
     position: tuple[float, float, float] = (0.35, -0.55, 0.45)
     yaw: float = 0.0
+    release_z: float | None = RECEIVER_FLOOR_Z + 0.01
 
 
 @dataclass(frozen=True)
@@ -99,7 +109,7 @@ class ReceiverZone:
     extents ``half`` [m] centred on ``center`` (x, y) [m]."""
 
     center: tuple[float, float] = (0.35, -0.55)
-    floor_z: float = 0.25
+    floor_z: float = RECEIVER_FLOOR_Z
     half: tuple[float, float] = (0.16, 0.16)
     wall: float = 0.06
     thickness: float = 0.01
@@ -139,10 +149,13 @@ class PickConfig:
     carry_z: float = 0.4  # ... to at least this height, above the receiver's rim
     descent_speed: float = 0.08
     lift_speed: float = 0.15
+    place_speed: float = 0.1  # lowering into the receiver, and backing out of it
+    back_off: float = 0.1  # TCP rise after letting go, before going home
     min_lift: float = 0.1  # the object must rise this much (the paper's pick-up)
     hold_s: float = 3.0  # held this long after the lift (the paper's execution test)
     handover_hold_s: float = 1.0  # still held this long at the handover pose
     release_wait_s: float = 1.5  # after opening, for the object to land
+    release_attempts: int = 4  # openings to let go: as grasped, wide, then regrip + wide
     speed_scale: float = 0.5  # of the Panda's joint limits for free moves
 
 
@@ -164,7 +177,7 @@ class Sense:
     """The functions a primitive judges the stages with, reading the simulation."""
 
     finger_contacts: Callable[[], tuple[bool, bool]]  # on the target object
-    object_position: Callable[[], np.ndarray]  # [3] m, the target's centre
+    object_bounds: Callable[[], tuple[np.ndarray, np.ndarray]]  # [3], [3] m world AABB
     in_receiver: Callable[[], bool]
     sim_time: Callable[[], float]  # [s]
 
@@ -202,19 +215,34 @@ STAGES = ("grasped", "lifted", "held", "at_handover", "released")
 
 
 # ---------------------------------------------------------------- grasp -> pose
-def rectangle_mask(shape: tuple[int, int], grasp: ImageGrasp,
-                   along: tuple[float, float] | None = None) -> np.ndarray:
-    """Pixels [H, W] (bool) whose centres lie in the grasp rectangle; with ``along`` =
-    (a0, a1) [px] only the part between a0 and a1 along the w axis (0 = centre)."""
+def rectangle_mask(shape: tuple[int, int], rect: ImageGrasp) -> np.ndarray:
+    """Pixels [H, W] (bool) whose centres lie in the rotated rectangle ``rect``."""
     v, u = np.mgrid[0:shape[0], 0:shape[1]]
-    t = np.radians(grasp.theta)
-    du, dv = u + 0.5 - grasp.x, v + 0.5 - grasp.y
+    t = np.radians(rect.theta)
+    du, dv = u + 0.5 - rect.x, v + 0.5 - rect.y
     a = du * np.cos(t) + dv * np.sin(t)  # along w (closing)
     b = -du * np.sin(t) + dv * np.cos(t)  # along h (jaws)
-    mask = (np.abs(a) <= grasp.w / 2) & (np.abs(b) <= grasp.h / 2)
-    if along is not None:
-        mask &= (np.abs(a) >= along[0]) & (np.abs(a) <= along[1])
-    return mask
+    return (np.abs(a) <= rect.w / 2) & (np.abs(b) <= rect.h / 2)
+
+
+@dataclass(frozen=True)
+class _Rect:
+    """A rotated image rectangle [px, px, deg, px, px], as a grasp has."""
+
+    x: float
+    y: float
+    theta: float
+    w: float
+    h: float
+
+
+def finger_footprints(grasp: ImageGrasp, opening: float, mpp: float) -> list[_Rect]:
+    """Where the two open fingertips come down [px]: ``FINGER_THICKNESS`` x
+    ``FINGER_WIDTH`` beside the ``opening`` [m] across the grasp centre (``mpp`` [m/px])."""
+    t = np.radians(grasp.theta)
+    off = (opening / 2 + FINGER_THICKNESS / 2) / mpp
+    return [_Rect(grasp.x + s * off * np.cos(t), grasp.y + s * off * np.sin(t), grasp.theta,
+                  FINGER_THICKNESS / mpp, FINGER_WIDTH / mpp) for s in (-1.0, 1.0)]
 
 
 def grasp_to_pose(grasp: ImageGrasp, depth: np.ndarray, camera: Camera,
@@ -222,13 +250,15 @@ def grasp_to_pose(grasp: ImageGrasp, depth: np.ndarray, camera: Camera,
     """The top-down gripper pose of an image grasp.
 
     Heights come from the depth image [m along the optical axis]: the
-    object's top is the ``TOP_PERCENTILE`` of heights in the rectangle, what
-    lies under the jaws the ``JAW_PERCENTILE`` at its two ends. The TCP goes
-    ``GRASP_DEPTH`` below the top, but keeps the fingertips above the table
-    and anything under the jaws and the palm above the top. (x, y) is where
-    the ray through the grasp centre meets that height; yaw is the image
-    angle in the world (mod pi); the opening is w at that height plus
-    ``OPENING_MARGIN``, within [0.01, 0.08] m.
+    object's top is the ``TOP_PERCENTILE`` of heights in the rectangle; the
+    ``FINGER_PERCENTILE`` of heights under each open fingertip's footprint
+    is what that finger comes down on. The TCP goes ``GRASP_DEPTH`` below the
+    top (at most half-way down to the table), but keeps the fingertips above
+    the table and above what lies under them, and the palm above the top;
+    ``clear`` says whether the fingers reach the intended depth. (x, y) is
+    where the ray through the grasp centre meets that height; yaw is the
+    image angle in the world (mod pi); the opening is w at the intended grasp
+    height plus ``OPENING_MARGIN``, within [0.01, 0.08] m.
     """
     shape = depth.shape
     h, w = shape
@@ -242,18 +272,20 @@ def grasp_to_pose(grasp: ImageGrasp, depth: np.ndarray, camera: Camera,
         region = np.zeros(shape, bool)
         region[int(grasp.y), int(grasp.x)] = True
     top = max(float(np.percentile(heights[region], TOP_PERCENTILE)), table_z)
-    mpp = camera.config.metres_per_pixel(top)
-    jaw_px = JAW_ZONE / mpp
-    jaws = rectangle_mask(shape, grasp, (grasp.w / 2 - jaw_px, grasp.w / 2))
-    under_jaws = float(np.percentile(heights[jaws], JAW_PERCENTILE)) if jaws.any() else table_z
-    floor = max(table_z, min(under_jaws, top))
-    z = max(top - GRASP_DEPTH, floor + FINGERTIP_BELOW_TCP + TIP_CLEARANCE,
-            top - PALM_ABOVE_TCP + PALM_CLEARANCE)
+    lowest = table_z + FINGERTIP_BELOW_TCP + TIP_CLEARANCE
+    # at most half-way down: a round body is held at or above its widest part, not cradled
+    wanted = max(top - min(GRASP_DEPTH, (top - table_z) / 2), lowest,
+                 top - PALM_ABOVE_TCP + PALM_CLEARANCE)
+    mpp = camera.config.metres_per_pixel(wanted)
+    opening = float(np.clip(grasp.w * mpp + OPENING_MARGIN, MIN_OPENING, MAX_OPENING))
+    under = [heights[m] for m in (rectangle_mask(shape, f)
+                                  for f in finger_footprints(grasp, opening, mpp)) if m.any()]
+    # a footprint off the image counts as the table
+    floor = max([table_z] + [float(np.percentile(x, FINGER_PERCENTILE)) for x in under])
+    z = max(wanted, min(floor, top) + FINGERTIP_BELOW_TCP + TIP_CLEARANCE)
     x, y, _ = camera.pixel_to_plane(grasp.x, grasp.y, z)
-    opening = grasp.w * camera.config.metres_per_pixel(z) + OPENING_MARGIN
-    opening = float(np.clip(opening, MIN_OPENING, MAX_OPENING))
     yaw = camera.image_theta_to_world_yaw(grasp.theta)
-    return GraspPose((float(x), float(y), float(z)), yaw, opening, top)
+    return GraspPose((float(x), float(y), float(z)), yaw, opening, top, clear=bool(z <= wanted))
 
 
 # ---------------------------------------------------------------- the primitive
@@ -287,7 +319,7 @@ def pick_and_handover(pose: GraspPose, motion: Motion, sense: Sense,
     except (Unreachable, TrajectoryError) as e:
         _retreat(motion)
         return result("unreachable", str(e))
-    start = sense.object_position()
+    start = _centre(sense)
     motion.close_gripper()
     stages["grasped"] = all(sense.finger_contacts())
     clock.lap("pick")
@@ -296,7 +328,7 @@ def pick_and_handover(pose: GraspPose, motion: Motion, sense: Sense,
     except (Unreachable, TrajectoryError) as e:
         _retreat(motion)
         return result("unreachable", f"lift: {e}", yaw)
-    rise = float(sense.object_position()[2] - start[2])
+    rise = float(_centre(sense)[2] - start[2])
     stages["lifted"] = bool(rise >= config.min_lift and all(sense.finger_contacts()))
     clock.lap("lift")
     if not stages["lifted"]:
@@ -305,14 +337,15 @@ def pick_and_handover(pose: GraspPose, motion: Motion, sense: Sense,
             f"object rose {rise:.3f} m (needs {config.min_lift} m) or slipped out")
         return result("grasp_failed", what, yaw)
     motion.wait(config.hold_s)
-    rise = float(sense.object_position()[2] - start[2])
+    rise = float(_centre(sense)[2] - start[2])
     stages["held"] = bool(rise >= config.min_lift and all(sense.finger_contacts()))
     clock.lap("hold")
     if not stages["held"]:
         _retreat(motion)
         return result("dropped", f"lost during the {config.hold_s:.0f} s hold", yaw)
     try:
-        motion.move_to(handover.position, motion.best_yaw(handover.position, handover.yaw))
+        hand_yaw = motion.best_yaw(handover.position, handover.yaw)
+        motion.move_to(handover.position, hand_yaw)
     except (Unreachable, TrajectoryError) as e:
         _retreat(motion)
         return result("unreachable", f"handover pose: {e}", yaw)
@@ -322,14 +355,52 @@ def pick_and_handover(pose: GraspPose, motion: Motion, sense: Sense,
     if not stages["at_handover"]:
         _retreat(motion)
         return result("dropped", "lost on the way to the handover pose", yaw)
-    motion.open_gripper(MAX_OPENING)
+    _release(handover, hand_yaw, pose.opening, motion, sense, config)
     motion.wait(config.release_wait_s)
     stages["released"] = bool(sense.in_receiver())
+    stuck = any(sense.finger_contacts())
     clock.lap("release")
     _retreat(motion)
     if not stages["released"]:
-        return result("dropped", "released, but the object missed the receiver zone", yaw)
+        return result("dropped", "let go, but the object stayed on a finger" if stuck
+                      else "let go, but the object landed outside the receiver zone", yaw)
     return result("handed_over", None, yaw)
+
+
+def _centre(sense: Sense) -> np.ndarray:
+    lo, hi = sense.object_bounds()
+    return (np.asarray(lo) + np.asarray(hi)) / 2.0
+
+
+def _release(handover: HandoverPose, yaw: float, opening: float, motion: Motion, sense: Sense,
+             config: PickConfig) -> None:
+    """Lower the object onto the receiver, let go and back off straight up.
+
+    Letting go opens to the ``opening`` [m] the fingers came down with (so they
+    push nothing aside); while the object stays on a finger, wide open, then
+    regrip and open wide again (``config.release_attempts`` in all)."""
+    at = np.asarray(handover.position, float)
+    low = at.copy()
+    if handover.release_z is not None:
+        low[2] -= max(float(sense.object_bounds()[0][2]) - handover.release_z, 0.0)
+    lowered = low[2] < at[2] - 1e-3 and _try_line(motion, low, yaw, config.place_speed)
+    for attempt in range(config.release_attempts):
+        if attempt > 1:
+            motion.close_gripper()  # still stuck on a finger: regrip, then let go again
+        motion.open_gripper(opening if attempt == 0 else MAX_OPENING)
+        if not any(sense.finger_contacts()):
+            break
+    if lowered:
+        _try_line(motion, low + [0.0, 0.0, config.back_off], yaw, config.place_speed)
+
+
+def _try_line(motion: Motion, to: np.ndarray, yaw: float, speed: float) -> bool:
+    """A straight move that may fail (unreachable) without failing the trial."""
+    try:
+        motion.move_line(to, yaw, speed)
+    except (Unreachable, TrajectoryError):
+        return False
+    return True
 
 
 def _retreat(motion: Motion) -> None:
@@ -359,19 +430,33 @@ class _Clock:
 
 # ---------------------------------------------------------------- the simulated robot
 def sim_motion(sim: Sim, panda: Panda, speed_scale: float = 0.5,
-               limits: JointLimits = PANDA_LIMITS) -> Motion:
-    """``Motion`` for the simulated Panda: ruckig trajectories played in simulated time."""
+               limits: JointLimits = PANDA_LIMITS, realtime: bool = False) -> Motion:
+    """``Motion`` for the simulated Panda: ruckig trajectories played in simulated time.
+
+    Free moves use ``limits`` scaled by ``speed_scale``; straight lines the
+    full limits (their Cartesian speed keeps them slow). ``realtime`` paces
+    the stepping so simulated time does not run ahead of the wall clock (for
+    watching in the GUI); it never changes what happens.
+    """
     free = limits.scaled(speed_scale)
     bounds = (panda.lower, panda.upper)
+    start = (time.perf_counter(), sim.time)
+
+    def step() -> None:
+        sim.step()
+        if realtime:
+            ahead = (sim.time - start[1]) - (time.perf_counter() - start[0])
+            if ahead > 0:
+                time.sleep(ahead)
 
     def play(trajectory) -> None:  # noqa: ANN001 - a JointTrajectory
-        execute(trajectory, panda.set_arm_targets, sim.step)
+        execute(trajectory, panda.set_arm_targets, step)
         settle_arm(trajectory.at_time(trajectory.duration)[0])
 
     def settle_arm(q: np.ndarray, max_s: float = 0.5) -> None:
         panda.hold_arm(q)
         for _ in range(int(max_s / TIMESTEP)):
-            sim.step()
+            step()
             if np.abs(panda.qd()).max() < 0.01 and np.abs(panda.q() - q).max() < 2e-3:
                 break
 
@@ -389,7 +474,7 @@ def sim_motion(sim: Sim, panda: Panda, speed_scale: float = 0.5,
 
     def wait_fingers(max_s: float = 1.5, min_s: float = 0.1) -> None:
         for k in range(int(max_s / TIMESTEP)):
-            sim.step()
+            step()
             if k * TIMESTEP >= min_s and panda.finger_speed() < 1e-3:
                 break
 
@@ -402,7 +487,8 @@ def sim_motion(sim: Sim, panda: Panda, speed_scale: float = 0.5,
         wait_fingers()
 
     def wait(seconds: float) -> None:
-        sim.step(int(round(seconds / TIMESTEP)))
+        for _ in range(int(round(seconds / TIMESTEP))):
+            step()
 
     def go_home() -> None:
         play(point_to_point(panda.q(), HOME, free, bounds))
@@ -419,7 +505,7 @@ def sim_sense(sim: Sim, panda: Panda, body: str, receiver: ReceiverZone) -> Sens
 
     return Sense(
         finger_contacts=lambda: panda.finger_contacts(body),
-        object_position=centre,
+        object_bounds=lambda: sim.aabb(body),
         in_receiver=lambda: receiver.contains(centre()),
         sim_time=lambda: sim.time,
     )

@@ -212,7 +212,8 @@ class Panda:
     GRIP_FORCE = 30.0  # [N] per finger when closing
     OPEN_FORCE = 70.0  # [N] per finger when opening (the Franka hand's continuous force)
     GEAR_FORCE = 50.0  # [N] of the constraint that keeps the fingers symmetric
-    FINGER_SPEED = 0.1  # [m/s] per finger, opening and closing
+    PAD_STIFFNESS = 3.0e5  # [N/m] finger contacts (the URDF's 3e4 lets pads sink 1-3 mm)
+    PAD_DAMPING = 3.0e3  # [N s/m]
     DAMPING = 0.01  # IK joint damping
 
     def __init__(self, sim: Sim, name: str = "panda",
@@ -241,9 +242,11 @@ class Panda:
         self._ik_upper = [j.upper for j in movable]
         for link in self.finger_links:
             sim.set_friction(name, link, self.FINGER_FRICTION, self.FINGER_SPINNING_FRICTION)
-            # The URDF's friction anchors, with pads on the compound objects' edges, jam the
-            # fingers shut: the release then fails although the motors pull them open.
-            sim.set_friction_anchor(name, link, False)
+            # The URDF's friction anchors and soft pads (30 kN/m) let the pads sink into
+            # the seams of compound objects and jam there: the fingers then do not open
+            # although the motors pull them apart. Stiffer pads, no anchors.
+            sim.set_contact(name, link, friction_anchor=False, stiffness=self.PAD_STIFFNESS,
+                            damping=self.PAD_DAMPING)
         # The real fingers are linked mechanically; uncoupled, a held object drifts to one side.
         sim.add_gear(name, self.finger_links[0], self.finger_links[1], -1.0, self.GEAR_FORCE)
         # IK runs in a private kinematic copy, so seeding it never moves the simulated robot.

@@ -414,9 +414,19 @@ class Sim:
             self.body_id(name), link, lateralFriction=lateral, spinningFriction=spinning
         )
 
-    def set_friction_anchor(self, name: str, link: int, enabled: bool) -> None:
-        """Turn pybullet's friction anchors (sticky lateral contacts) on or off for a link."""
-        self.client.changeDynamics(self.body_id(name), link, frictionAnchor=int(enabled))
+    def set_contact(self, name: str, link: int, friction_anchor: bool | None = None,
+                    stiffness: float | None = None, damping: float | None = None) -> None:
+        """Contact model of one link: pybullet's friction anchors (sticky lateral
+        contacts) on or off, and/or a compliant contact of ``stiffness`` [N/m] with
+        ``damping`` [N s/m] (both needed together)."""
+        kwargs: dict[str, float] = {}
+        if friction_anchor is not None:
+            kwargs["frictionAnchor"] = int(friction_anchor)
+        if (stiffness is None) != (damping is None):
+            raise SimError("contact stiffness and damping are set together")
+        if stiffness is not None:
+            kwargs.update(contactStiffness=float(stiffness), contactDamping=float(damping))
+        self.client.changeDynamics(self.body_id(name), link, **kwargs)
 
     # ------------------------------------------------------------ joints
     def joints(self, name: str) -> list[JointInfo]:

@@ -21,6 +21,7 @@ from robots.grasping import (
     PickConfig,
     ReceiverZone,
     Sense,
+    finger_footprints,
     grasp_to_pose,
     pick_and_handover,
     rectangle_mask,
@@ -74,14 +75,19 @@ def test_flat_object_keeps_the_fingertips_off_the_table() -> None:
     assert pose.position[2] == pytest.approx(FINGERTIP_BELOW_TCP + TIP_CLEARANCE, abs=1e-6)
 
 
-def test_something_under_a_jaw_raises_the_grasp() -> None:
+def test_something_under_a_finger_raises_the_grasp() -> None:
     heights = block(flat(), 150, 170, 140, 160, 0.06)  # the object
     g = Grasp(160.0, 150.0, 0.0, 40.0, 10.0)
     free = grasp_to_pose(g, depth_of(heights), CAM)
-    blocked = grasp_to_pose(g, depth_of(block(heights, 176, 181, 140, 160, 0.045)), CAM)
+    assert free.clear
+    mpp = CAM.config.metres_per_pixel(free.position[2])
+    right = finger_footprints(g, free.opening, mpp)[1]
+    assert right.x > 160.0 + 20.0  # beside the rectangle, where the open finger is
+    under = block(heights, int(right.x) - 2, int(right.x) + 3, 140, 160, 0.045)
+    blocked = grasp_to_pose(g, depth_of(under), CAM)
     assert blocked.position[2] == pytest.approx(0.045 + FINGERTIP_BELOW_TCP + TIP_CLEARANCE,
                                                 abs=1e-4)
-    assert blocked.position[2] > free.position[2]
+    assert blocked.position[2] > free.position[2] and not blocked.clear
 
 
 def test_opening_is_clamped_to_the_gripper() -> None:
@@ -112,8 +118,10 @@ class FakeWorld:
     lose_at: float = np.inf  # sim time the object falls out
     receiver_hit: bool = True
     unreachable: bool = False
+    sticky: int = 0  # releases after which the object stays on a finger
 
     def __post_init__(self) -> None:
+        self.stuck = False
         self.t = 0.0
         self.calls: list[str] = []
         self.tcp = np.array([0.3, 0.0, 0.4])
@@ -143,6 +151,10 @@ class FakeWorld:
 
         def open_gripper(w: float) -> None:
             self.calls.append(f"open {w:.2f}")
+            if self.holding():
+                self.released_at = self.obj.copy()
+            self.stuck = (self.closed or self.stuck) and self.sticky > 0
+            self.sticky -= int(self.stuck)
             self.closed = False
             self.advance(0.2)
 
@@ -167,8 +179,9 @@ class FakeWorld:
         return Motion(move_to, move_line, open_gripper, close_gripper, wait, best_yaw, go_home)
 
     def sense(self) -> Sense:
-        return Sense(lambda: (self.holding(), self.holding()), lambda: self.obj.copy(),
-                     lambda: self.receiver_hit, lambda: self.t)
+        return Sense(lambda: (self.holding() or self.stuck, self.holding()),
+                     lambda: (self.obj - 0.02, self.obj + 0.02),
+                     lambda: self.receiver_hit and not self.stuck, lambda: self.t)
 
 
 POSE = GraspPose((0.5, 0.0, 0.02), 0.3, 0.05, 0.04)
@@ -184,7 +197,9 @@ def test_success_goes_through_every_stage_in_order() -> None:
     assert res.outcome == "handed_over" and res.execution is True and res.handover is True
     assert all(res.stages.values())
     assert world.calls == ["open 0.05", "move_to", "line", "close", "line", "wait 3", "move_to",
-                           "wait 1", "open 0.08", "wait 2", "open 0.08", "home"]
+                           "wait 1", "line", "open 0.05", "line", "wait 2", "open 0.08", "home"]
+    # let go with the object's bottom lowered to the release height
+    assert world.released_at[2] - 0.02 == pytest.approx(HandoverPose().release_z)
     assert res.sim_time["hold"] == pytest.approx(PickConfig().hold_s)
 
 
@@ -210,6 +225,24 @@ def test_object_lost_on_the_way_is_dropped_after_execution() -> None:
 def test_missing_the_receiver_is_dropped() -> None:
     res = run(FakeWorld(receiver_hit=False))
     assert res.outcome == "dropped" and res.handover is False and res.stages["released"] is False
+
+
+def test_object_stuck_on_a_finger_is_let_go_wide_then_regripped() -> None:
+    world = FakeWorld(sticky=1)
+    assert run(world).outcome == "handed_over"
+    release = world.calls[world.calls.index("wait 1"):]
+    assert release[:5] == ["wait 1", "line", "open 0.05", "open 0.08", "line"]
+    world = FakeWorld(sticky=2)
+    assert run(world).outcome == "handed_over"
+    release = world.calls[world.calls.index("wait 1"):]
+    assert release[:6] == ["wait 1", "line", "open 0.05", "open 0.08", "close", "open 0.08"]
+
+
+def test_object_that_never_lets_go_is_not_handed_over() -> None:
+    world = FakeWorld(sticky=10)
+    res = run(world)
+    assert res.outcome == "dropped" and res.stages["released"] is False
+    assert world.calls.count("close") == 1 + PickConfig().release_attempts - 2  # regrips
 
 
 def test_unreachable_grasp_is_reported_not_raised() -> None:
