@@ -74,3 +74,15 @@ class OracleDetector:
                 if obj.category == category and obj.name in gts:
                     return gts[obj.name]
         return []
+
+
+class FixedDetector:
+    """Always the given grasps, whatever the command (for tests and replays)."""
+
+    name = "fixed"
+
+    def __init__(self, grasps: list[Grasp]) -> None:
+        self.grasps = list(grasps)
+
+    def detect(self, frame: Frame, text: str, session: DemoSession | None = None) -> list[Grasp]:
+        return list(self.grasps)

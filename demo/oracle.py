@@ -17,32 +17,16 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 
-import numpy as np
-
+from demo.detectors import FixedDetector, OracleDetector
 from demo.record import TrialRecord
+from demo.session import DemoSession, Report
 from objects.grasps import Grasp
-from objects.ground_truth import visible_grasps
-from objects.scene import ARRANGEMENTS, KINDS, SceneConfig, build_scene
-from robots.camera import Camera, CameraConfig
-from robots.grasping import (
-    ExecutionResult,
-    GraspPose,
-    HandoverPose,
-    PickConfig,
-    ReceiverZone,
-    grasp_to_pose,
-    pick_and_handover,
-    sim_motion,
-    sim_sense,
-)
-from robots.panda import Panda
-from robots.sim import Sim
-
-Report = Callable[[str], None]
+from objects.scene import ARRANGEMENTS, KINDS, SceneConfig
+from robots.camera import CameraConfig
+from robots.grasping import HandoverPose, PickConfig, ReceiverZone
 
 
 def command_for(target: str) -> str:
@@ -59,98 +43,25 @@ def run_trial(target: str, objects: Sequence[str] | None = None, scene: str = "s
     """One oracle trial from ``seed``; the record says what happened at each stage.
 
     ``grasp`` replaces the ground-truth choice (an image grasp [px, deg] to
-    execute as given); ``handover``, ``receiver`` and ``pick`` default to
-    ``robots.grasping``'s defaults. Scene-building failures and robot errors become an
+    execute as given). Scene-building failures and robot errors become an
     ``error`` record; a bad configuration (unknown category or scene kind)
     raises before anything runs.
     """
-    say = report or (lambda _line: None)
-    handover = handover or HandoverPose()
-    receiver = receiver or ReceiverZone()
-    pick = pick or PickConfig()
     config = SceneConfig(kind=scene, objects=tuple(objects) if objects else None, target=target,
                          split="unseen" if unseen else "train", arrangement=arrangement)
-    base = dict(command=command_for(config.target), transcript=None, target=config.target,
-                seed=seed, tool="oracle", scene=scene, arrangement=arrangement, unseen=unseen)
-    timings: dict[str, float] = {}
-    clock = time.perf_counter()
-    categories: list[str] = []
+    detector = OracleDetector(config.target) if grasp is None else FixedDetector([grasp])
+    command = command_for(config.target)
     try:
-        with Sim(gui=gui) as sim, Panda(sim) as panda:
-            cam = Camera(camera)
-            receiver.spawn(sim)
-            built = build_scene(sim, np.random.default_rng(seed), config)
-            categories = built.categories
-            timings["scene"] = round(time.perf_counter() - clock, 4)
-            say(f"scene: {scene} ({arrangement}), {', '.join(categories)}; seed {seed}"
-                f"{', unseen instances' if unseen else ''} ({timings['scene']:.2f} s)")
-            clock = time.perf_counter()
-            frame = cam.capture(sim)
-            body = built.target.name
-            grasps = visible_grasps(sim, cam, frame, built)[body] if grasp is None else [grasp]
-            timings["grasp_detection"] = round(time.perf_counter() - clock, 4)
-            grasp_dicts = tuple(g.to_dict() for g in grasps)
-            if not grasps:
-                say(f"grasp detection: no visible grasp on the {config.target}")
-                return TrialRecord(**base, objects=tuple(categories), grasps=(),
-                                   stages={"grasp_detection": False}, outcome="no_grasp",
-                                   timings=timings, sim_time=round(sim.time, 4))
-            chosen, pose = choose_grasp(grasps, frame.depth, cam)
-            best = grasps[chosen]
-            say(f"grasp detection: {len(grasps)} grasp(s) on the {config.target}, executing "
-                f"#{chosen}: x={best.x:.1f} y={best.y:.1f} theta={best.theta:.1f} "
-                f"w={best.w:.1f} h={best.h:.1f}")
-            motion = sim_motion(sim, panda, pick.speed_scale, realtime=gui)
-            result = pick_and_handover(pose, motion,
-                                       sim_sense(sim, panda, body, receiver), handover, pick)
-            timings.update(_robot_timings(result))
-            _say_result(say, result)
-            return TrialRecord(
-                **base, objects=tuple(categories), grasps=grasp_dicts,
-                stages={"grasp_detection": True, "execution": result.execution,
-                        "handover": result.handover},
-                outcome=result.outcome, timings=timings, chosen_grasp=chosen,
-                gripper_pose={"position": [round(v, 5) for v in pose.position],
-                              "yaw": round(result.yaw if result.yaw is not None else pose.yaw, 5),
-                              "opening": round(pose.opening, 5), "top": round(pose.top, 5),
-                              "clear": pose.clear},
-                robot_stages=dict(result.stages), detail=result.detail,
-                sim_time=round(sim.time, 4))
-    except Exception as e:  # noqa: BLE001 - a trial never takes a batch down; the record says why
-        say(f"error: {type(e).__name__}: {e}")
-        return TrialRecord(**base, objects=tuple(categories), grasps=(), stages={},
-                           outcome="error", error=f"{type(e).__name__}: {e}", timings=timings)
-
-
-def choose_grasp(grasps: Sequence[Grasp], depth: np.ndarray, camera: Camera
-                 ) -> tuple[int, GraspPose]:
-    """The best grasp to execute: the first (best-scored) whose fingers come down clear
-    (``GraspPose.clear``), else the first. Returns its index and gripper pose."""
-    poses = [grasp_to_pose(g, depth, camera) for g in grasps]
-    chosen = next((i for i, p in enumerate(poses) if p.clear), 0)
-    return chosen, poses[chosen]
-
-
-def _robot_timings(result: ExecutionResult) -> dict[str, float]:
-    """Wall seconds of the record's execution (to the 3 s hold) and handover stages."""
-    w = result.wall_time
-    execution = sum(w.get(k, 0.0) for k in ("pick", "lift", "hold"))
-    handover = sum(w.get(k, 0.0) for k in ("transfer", "release"))
-    out = {"execution": round(execution, 4)}
-    if handover:
-        out["handover"] = round(handover, 4)
-    return out
-
-
-def _say_result(say: Report, result: ExecutionResult) -> None:
-    s = result.stages
-    say(f"execution: grasped={s['grasped']} lifted={s['lifted']} held 3 s={s['held']}"
-        f" -> {result.execution}")
-    say(f"handover: at pose={s['at_handover']} released into receiver={s['released']}"
-        f" -> {result.handover}")
-    say(f"outcome: {result.outcome}" + (f" ({result.detail})" if result.detail else "")
-        + f"; simulated {sum(result.sim_time.values()):.1f} s in "
-        f"{sum(result.wall_time.values()):.2f} s")
+        with DemoSession(config, seed, gui=gui, camera=camera, handover=handover,
+                         receiver=receiver, pick=pick, report=report) as session:
+            return session.serve(command, detector, target=config.target)
+    except Exception as e:  # noqa: BLE001 - the scene could not be built: an error record
+        if report:
+            report(f"error: {type(e).__name__}: {e}")
+        return TrialRecord(command=command, transcript=None, target=config.target, seed=seed,
+                           objects=(), grasps=(), stages={}, outcome="error",
+                           error=f"{type(e).__name__}: {e}", tool=detector.name, scene=scene,
+                           arrangement=arrangement, unseen=unseen)
 
 
 def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:

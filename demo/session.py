@@ -229,10 +229,12 @@ class DemoSession:
 def choose_grasp(grasps: Sequence[Grasp], depth: np.ndarray, camera: Camera
                  ) -> tuple[int, GraspPose]:
     """The grasp to execute: the first (best-ranked) whose fingers come down clear
-    (``GraspPose.clear``) among the top three, else the first. Its index and pose."""
-    poses = [grasp_to_pose(g, depth, camera) for g in grasps[:3]]
-    chosen = next((i for i, p in enumerate(poses) if p.clear), 0)
-    return chosen, poses[chosen]
+    (``GraspPose.clear``), else the first. Its index and gripper pose."""
+    for i, g in enumerate(grasps):
+        pose = grasp_to_pose(g, depth, camera)
+        if pose.clear:
+            return i, pose
+    return 0, grasp_to_pose(grasps[0], depth, camera)
 
 
 def robot_timings(result: ExecutionResult) -> dict[str, float]:

@@ -32,7 +32,8 @@ def test_grasp_outside_the_workspace_is_unreachable() -> None:
     rec = run_trial("apple", seed=1, grasp=far_corner, report=None)
     assert rec.outcome == "unreachable" and rec.error is None
     assert "no IK solution" in rec.detail
-    assert rec.stages["grasp_detection"] is True and rec.stages["execution"] is None
+    # the given grasp is not on the apple: detection failed, execution never started
+    assert rec.stages["grasp_detection"] is False and rec.stages["execution"] is None
 
 
 def test_grasp_in_empty_space_fails() -> None:

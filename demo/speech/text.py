@@ -1,14 +1,16 @@
 """Text normalisation shared by transcripts, grammars and exact-match scoring.
 
 `normalize_text` lower-cases, writes numbers as words ("2" -> "two",
-"3.5" -> "three point five"), turns hyphens and slashes into spaces, drops
-every other punctuation mark (apostrophes included: "it's" -> "its") and
-collapses whitespace. Letters of any script are kept, so Korean survives.
+"3.5" -> "three point five"), turns hyphens, slashes and underscores into
+spaces, drops every other punctuation mark except apostrophes inside words
+("it's", "i'd": recognisers' dictionaries spell them so) and collapses
+whitespace. Letters of any script are kept, so Korean survives.
 """
 
 from __future__ import annotations
 
 import re
+from collections.abc import Sequence
 
 _ONES = (
     "zero one two three four five six seven eight nine ten eleven twelve thirteen fourteen "
@@ -19,7 +21,8 @@ _SCALES = ((10**9, "billion"), (10**6, "million"), (1000, "thousand"), (100, "hu
 
 _NUMBER = re.compile(r"\d+(?:\.\d+)?")
 _SEPARATORS = re.compile(r"[-/_]")
-_NOT_WORD = re.compile(r"[^\w\s]")
+_NOT_WORD = re.compile(r"[^\w\s']|(?<!\w)'|'(?!\w)")
+_APOSTROPHES = str.maketrans({"\u2019": "'", "\u2018": "'", "`": "'"})
 
 
 def number_to_words(n: int) -> str:
@@ -49,12 +52,12 @@ def _spell_number(match: re.Match[str]) -> str:
 
 def normalize_text(text: str) -> str:
     """Canonical form of an utterance for grammars and exact-match comparison."""
-    text = _NUMBER.sub(_spell_number, text.lower())
+    text = _NUMBER.sub(_spell_number, text.lower().translate(_APOSTROPHES))
     text = _SEPARATORS.sub(" ", text)
     text = _NOT_WORD.sub("", text)
     return " ".join(text.split())
 
 
-def vocabulary(phrases: list[str] | tuple[str, ...]) -> list[str]:
+def vocabulary(phrases: Sequence[str]) -> list[str]:
     """The distinct normalised words of `phrases`, in order of first use."""
     return list(dict.fromkeys(word for p in phrases for word in normalize_text(p).split()))

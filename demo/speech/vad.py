@@ -47,6 +47,7 @@ class EnergyEndpointer:
 
     @property
     def heard_speech(self) -> bool:
+        """Whether a block above the threshold has come in."""
         return self._speech_start is not None
 
     def push(self, block: np.ndarray) -> bool:
