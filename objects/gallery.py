@@ -16,8 +16,8 @@ import cv2
 import numpy as np
 from tqdm import tqdm
 
-from objects.ground_truth import visible_grasps
 from objects.grasps import draw_grasps
+from objects.ground_truth import visible_grasps
 from objects.model import categories
 from objects.scene import SceneConfig, build_scene
 from robots.camera import Camera, CameraConfig
