@@ -1,15 +1,19 @@
 """Offline speech benchmark: every installed recogniser on TTS-spoken commands.
 
 For each STT engine (vosk only with an English model: --vosk-model or
-$VOSK_MODEL_PATH), each vocabulary condition ("open": no constraint; "cgnet": the
-words of cgnet's training vocabulary, as the demo passes them; "phrases": the
-benchmark's own commands as a closed phrase list, an upper bound), each TTS voice
-and each noise level (clean and white noise at --snr dB), it transcribes the 20
-commands below and reports the exact-match rate (after demo.speech.normalize_text:
-lower case, punctuation stripped, numbers as words), the rate at which the object
-name was heard, and the transcription time per utterance [s]. Prints JSON.
+$VOSK_MODEL_PATH), each vocabulary condition, each TTS voice and each noise level
+(clean and white noise at --snr dB), it transcribes the 20 commands below and
+reports the exact-match rate (after demo.speech.normalize_text: lower case,
+punctuation stripped, numbers as words), the rate at which the object name was
+heard, and the transcription time per utterance [s]. Prints JSON; progress on stderr.
 
-    python -m benchmarks.speech [--engines whisper,sphinx] [--vocabularies open,cgnet]
+Vocabulary conditions (the `phrases` given to the recogniser):
+  open            none: the engine's own language model
+  cgnet-words     the words of cgnet's training vocabulary (Vocabulary.words)
+  cgnet-commands  every cgnet template filled with every category alias
+  closed          exactly the 20 benchmark commands (an upper bound)
+
+    python -m benchmarks.speech [--engines whisper,sphinx] [--vocabularies open,closed]
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from cgnet.commands import registry_aliases, templates, training_vocabulary
 from demo.speech import make_transcriber, normalize_text, synthesize
 from demo.speech.audio import add_noise
 from demo.speech.errors import SpeechError
@@ -52,7 +57,7 @@ COMMANDS: tuple[tuple[str, str], ...] = (  # (what is said, the object it names)
     ("Please give me the wallet.", "wallet"),
 )
 VOICES = ("piper-joe", "espeak-en-us", "espeak-en-gb")
-VOCABULARIES = ("open", "cgnet", "phrases")
+VOCABULARIES = ("open", "cgnet-words", "cgnet-commands", "closed")
 MISHEARD_SHOWN = 3
 
 
@@ -60,11 +65,12 @@ def vocabulary(name: str) -> list[str] | None:
     """The phrase list of a vocabulary condition (None: unconstrained)."""
     if name == "open":
         return None
-    if name == "phrases":
+    if name == "closed":
         return [text for text, _ in COMMANDS]
-    from cgnet.commands import training_vocabulary
-
-    return training_vocabulary().words
+    if name == "cgnet-words":
+        return training_vocabulary().words
+    return [t.fill(alias) for t in templates() for names in registry_aliases().values()
+            for alias in names]
 
 
 def speak(voices: Sequence[str], snrs: Sequence[float | None], seed: int) -> list[dict]:
@@ -85,7 +91,8 @@ def speak(voices: Sequence[str], snrs: Sequence[float | None], seed: int) -> lis
 def score(transcriber: Transcriber, clips: list[dict]) -> list[dict]:
     """One row per (voice, noise): n, exact-match and object rates, timing."""
     groups: dict[tuple[str, str], list[tuple[dict, str, float]]] = {}
-    for clip in clips:
+    for n, clip in enumerate(clips, 1):
+        print(f"\r{transcriber.engine}: {n}/{len(clips)}", end="", file=sys.stderr, flush=True)
         heard = transcriber.transcribe(clip["audio"], clip["rate"])
         key = (clip["voice"], clip["noise"])
         groups.setdefault(key, []).append((clip, heard.text, heard.seconds))
@@ -130,6 +137,7 @@ def run(args: argparse.Namespace) -> dict:
                 report["skipped"].append(f"{engine}/{vocab_name}: {err}")
                 continue
             load_seconds = time.perf_counter() - loading
+            print(f"\n{engine}/{vocab_name}", file=sys.stderr)
             rows = score(transcriber, clips)
             report["results"].append(dict(
                 engine=engine, vocabulary=vocab_name, load_seconds=round(load_seconds, 2),
@@ -147,7 +155,7 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
                         default=[e for e in ("vosk", "whisper", "sphinx")
                                  if e in installed_engines()])
     parser.add_argument("--vocabularies", type=lambda s: s.split(","),
-                        default=list(VOCABULARIES[:2]), help=f"from {VOCABULARIES}")
+                        default=list(VOCABULARIES), help=f"from {VOCABULARIES}")
     parser.add_argument("--voices", type=lambda s: s.split(","), default=list(VOICES))
     parser.add_argument("--snr", type=float, nargs="*", default=[20.0], help="noise SNRs [dB]")
     parser.add_argument("--seed", type=int, default=0)

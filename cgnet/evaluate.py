@@ -30,6 +30,7 @@ import torch
 from cgnet.checkpoint import DEFAULT_WEIGHTS, CheckpointError, load_checkpoint
 from cgnet.metrics import KS, grasp_metrics
 from cgnet.model import CGNet
+from cgnet.model.threads import torch_threads
 from cgnet.vocab import Vocabulary
 from objects.grasps import draw_grasps
 
@@ -76,9 +77,7 @@ def measure_fps(model: CGNet, vocab: Vocabulary, image: np.ndarray, text: str,
                 iters: int = 20, warmup: int = 3, threads: int = 2) -> dict[str, float]:
     """Frames per second of ``model.predict`` (batch 1, one command) with ``threads`` torch
     threads: 1 / median time, plus the median and fastest times [s]."""
-    previous = torch.get_num_threads()
-    torch.set_num_threads(threads)
-    try:
+    with torch_threads(threads):
         for _ in range(warmup):
             model.predict(image, text, vocab)
         times = []
@@ -86,8 +85,6 @@ def measure_fps(model: CGNet, vocab: Vocabulary, image: np.ndarray, text: str,
             t0 = time.perf_counter()
             model.predict(image, text, vocab)
             times.append(time.perf_counter() - t0)
-    finally:
-        torch.set_num_threads(previous)
     med = statistics.median(times)
     return {"fps": 1.0 / med, "median_s": med, "min_s": min(times), "iters": iters,
             "threads": threads}
@@ -166,9 +163,9 @@ def main(argv: list[str] | None = None) -> int:
     records = predict_scenes(model, (data[i] for i in range(len(data))), args.max_samples,
                              keep_images=args.n_images)
     metrics = grasp_metrics([r["pred"] for r in records], [r["gt"] for r in records])
-    first = records[0]
+    first = data[0]
     fps = measure_fps(model, ckpt.vocab, first["image"].permute(1, 2, 0).numpy(),
-                      first["text"], iters=args.fps_iters, threads=args.threads)
+                      first["texts"][0], iters=args.fps_iters, threads=args.threads)
     images = save_sample_images(records, args.images or args.json.parent / "eval_images",
                                 args.n_images, args.top_k)
     label = f"this ({model.config.backbone}, sim, CPU {args.threads} threads)"

@@ -84,7 +84,8 @@ def draw_scene(rng: np.random.Generator, size: int = 128, n_objects: int = 2) ->
 
 
 def scene_item(scene: SyntheticScene, vocab: Vocabulary, sid: str = "synthetic") -> dict:
-    """The dataset item of a scene (``CommandGraspDataset``'s format)."""
+    """The dataset item of a scene (``CommandGraspDataset``'s format) plus "category" [M]:
+    each bar's colour index in ``COLOURS``."""
     ids, lengths = vocab.encode_batch(scene.texts)
     return {
         "image": torch.from_numpy(np.ascontiguousarray(scene.image.transpose(2, 0, 1))),
@@ -95,6 +96,7 @@ def scene_item(scene: SyntheticScene, vocab: Vocabulary, sid: str = "synthetic")
         "target": torch.tensor(scene.targets, dtype=torch.int64),
         "texts": scene.texts,
         "scene_id": sid,
+        "category": torch.tensor([list(COLOURS).index(n) for n in scene.names]),
     }
 
 
@@ -126,6 +128,8 @@ def write_synthetic_dataset(root: str | Path, n_train: int, n_test: int, seed: i
             records.append({"scene_id": scene_id(split, i), "split": split, "index": i,
                             "image": image_path(split, i), "mask": mask_path(split, i),
                             "width": size, "height": size, "grasps": s.grasps.tolist(),
+                            "objects": [{"name": f"bar_{k}", "category": f"{c} bar",
+                                         "color": c} for k, c in enumerate(s.names)],
                             "owner": s.owner.tolist(), "samples": samples})
     write_index(root, records)
     (root / VOCAB).write_text(json.dumps(synthetic_vocabulary().to_dict()))

@@ -5,7 +5,12 @@
 
 A step is one Adam update on ``--batch`` scenes (default 1, the paper's batch),
 each scene with all its commands (one backbone pass per scene). The loss is
-the sum of the four stage losses. RUN_DIR gets::
+the sum of the four stage losses, plus for the small net an auxiliary
+object-category loss on the ROI features (``--category-weight``, default 1;
+0 = the paper's losses only): trained from scratch without it the command
+features collapse to a constant and the network never follows the command
+(docs/cgnet_network.md). On a machine where other processes keep the cores
+busy, ``--threads 1`` is many times faster than 2. RUN_DIR gets::
 
     log.jsonl   one line per --log-every steps (losses, lr, steps/s) and per validation
     loss.png    the losses and the validation R@1 / no-target success against the step
@@ -25,7 +30,7 @@ import json
 import sys
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import torch
@@ -38,6 +43,10 @@ from cgnet.model import CGNet, CGNetConfig
 from cgnet.vocab import Vocabulary
 
 DEFAULT_LR = {"resnet50": 1e-4, "small": 1e-3}  # paper; the small net learns from scratch
+# Weight of the auxiliary object-category loss (CGNetConfig.box_category_classes): the
+# paper has none (ImageNet features know objects); from scratch the command features
+# collapse to a constant without it (see docs/cgnet_network.md).
+DEFAULT_CATEGORY_WEIGHT = {"resnet50": 0.0, "small": 1.0}
 LAST, FINAL, LOG, PLOT = "last.pt", "model.pt", "log.jsonl", "loss.png"
 
 
@@ -46,7 +55,8 @@ class TrainConfig:
     """Optimisation and bookkeeping of one run (the network's own settings: CGNetConfig).
 
     ``lr`` None = ``DEFAULT_LR`` of the network; ``warmup`` steps ramp the lr linearly
-    from 0; ``clip_norm`` caps the gradient norm (0 = off)."""
+    from 0; ``clip_norm`` caps the gradient norm (0 = off); ``category_weight`` None =
+    ``DEFAULT_CATEGORY_WEIGHT`` of the network (0 = no auxiliary category loss)."""
 
     steps: int = 20000
     lr: float | None = None
@@ -59,9 +69,15 @@ class TrainConfig:
     ckpt_every: int = 500
     val_every: int = 1000
     val_samples: int = 300
+    category_weight: float | None = None
 
     def learning_rate(self, config: CGNetConfig) -> float:
         return self.lr if self.lr is not None else DEFAULT_LR[config.backbone]
+
+    def category_loss_weight(self, config: CGNetConfig) -> float:
+        if self.category_weight is not None:
+            return self.category_weight
+        return DEFAULT_CATEGORY_WEIGHT[config.backbone]
 
 
 class Scenes:
@@ -110,16 +126,18 @@ def lr_at(step: int, base: float, warmup: int) -> float:
     return base * min(1.0, (step + 1) / warmup) if warmup > 0 else base
 
 
-def open_data(data: Path | None, tiny: bool, seed: int) -> tuple[Scenes, Scenes | None,
-                                                                 Vocabulary]:
-    """(train scenes, test scenes or None, vocabulary) of a dataset dir or the tiny set."""
+def open_data(data: Path | None, tiny: bool, seed: int
+              ) -> tuple[Scenes, Scenes | None, Vocabulary, list[str]]:
+    """(train scenes, test scenes or None, vocabulary, object categories) of a dataset dir
+    or the tiny set. Train items carry "category" [M]: each object's index in the
+    categories (the sorted categories of the train scenes)."""
     if tiny and data is None:
-        from cgnet.synthetic import synthetic_scenes, synthetic_vocabulary
+        from cgnet.synthetic import COLOURS, synthetic_scenes, synthetic_vocabulary
 
         train = synthetic_scenes(8, seed=seed)
         test = synthetic_scenes(4, seed=seed + 1)
         return (Scenes(train.__getitem__, len(train)), Scenes(test.__getitem__, len(test)),
-                synthetic_vocabulary())
+                synthetic_vocabulary(), list(COLOURS))
     from cgnet.data.dataset import CommandGraspDataset
 
     ds = CommandGraspDataset(data, "train", seed=seed)
@@ -128,7 +146,16 @@ def open_data(data: Path | None, tiny: bool, seed: int) -> tuple[Scenes, Scenes 
         test = Scenes(test_ds.__getitem__, len(test_ds)) if len(test_ds) else None
     except DataError:
         test = None
-    return Scenes(ds.__getitem__, len(ds), ds.set_epoch), test, ds.vocab
+    if not all("objects" in r for r in ds.records):  # no categories to learn from
+        return Scenes(ds.__getitem__, len(ds), ds.set_epoch), test, ds.vocab, []
+    categories = sorted({o["category"] for r in ds.records for o in r["objects"]})
+    index = {c: k for k, c in enumerate(categories)}
+
+    def get(i: int) -> dict:
+        cats = [index[o["category"]] for o in ds.records[i]["objects"]]
+        return {**ds[i], "category": torch.tensor(cats, dtype=torch.int64)}
+
+    return Scenes(get, len(ds), ds.set_epoch), test, ds.vocab, categories
 
 
 def read_log(path: Path) -> list[dict]:
@@ -173,6 +200,49 @@ def validate(model: CGNet, test: Scenes | None, max_samples: int) -> dict | None
     return {k: metrics[k] for k in ("R@1", "R@5", "P@1", "no_target_success", "n_samples")}
 
 
+def network_config(config: CGNetConfig, cfg: TrainConfig, categories: list[str]
+                   ) -> CGNetConfig:
+    """``config`` with the auxiliary category loss switched on when ``cfg`` asks for it and
+    the data names object categories."""
+    weight = cfg.category_loss_weight(config)
+    if weight <= 0:
+        return config
+    if not categories:
+        print("cgnet.train: warning: the scene records name no object categories; training "
+              "without the auxiliary category loss", file=sys.stderr)
+        return config
+    return replace(config, box_category_classes=len(categories), box_category_weight=weight)
+
+
+def restore(payload: dict, model: CGNet, opt: torch.optim.Optimizer, log_path: Path) -> int:
+    """Load a training checkpoint's weights, optimizer and RNG state, cut the log back to
+    its step; returns the step."""
+    state = payload["train"]
+    model.load_state_dict({k: v.float() if v.is_floating_point() else v
+                           for k, v in payload["model"].items()})
+    opt.load_state_dict(state["optimizer"])
+    torch.set_rng_state(state["torch_rng"])
+    step = int(state["step"])
+    log = [r for r in read_log(log_path) if r["step"] <= step]
+    log_path.write_text("".join(json.dumps(r) + "\n" for r in log))
+    return step
+
+
+def train_step(model: CGNet, opt: torch.optim.Optimizer, items: list[dict], lr: float,
+               clip_norm: float) -> dict[str, float]:
+    """One Adam update on scene items; the losses (and their sum, "loss") as floats."""
+    for group in opt.param_groups:
+        group["lr"] = lr
+    losses = model.losses(items)
+    loss = sum(losses.values())
+    opt.zero_grad(set_to_none=True)
+    loss.backward()
+    if clip_norm > 0:
+        torch.nn.utils.clip_grad_norm_(model.parameters(), clip_norm)
+    opt.step()
+    return {k: float(v.detach()) for k, v in {"loss": loss, **losses}.items()}
+
+
 def train(out: Path, config: CGNetConfig, cfg: TrainConfig, data: Path | None = None,
           tiny: bool = False, resume: bool = False, imagenet: Path | None = None,
           progress: bool = True) -> Path:
@@ -180,42 +250,34 @@ def train(out: Path, config: CGNetConfig, cfg: TrainConfig, data: Path | None = 
     torch.set_num_threads(cfg.threads)
     out.mkdir(parents=True, exist_ok=True)
     last, log_path = out / LAST, out / LOG
-    train_scenes, test_scenes, vocab = open_data(data, tiny, cfg.seed)
-    start = 0
+    train_scenes, test_scenes, vocab, categories = open_data(data, tiny, cfg.seed)
     if last.exists() and not resume:
         raise CheckpointError(f"{out} already holds a run ({LAST}); pass --resume or use "
                               "another --out")
-    if last.exists():
-        payload = read_checkpoint(last)
+    payload = read_checkpoint(last) if last.exists() else None
+    if payload is not None:
         config = CGNetConfig.from_dict(payload["config"])
         if Vocabulary.from_dict(payload["vocab"]) != vocab:
             raise CheckpointError(f"{last} was trained with another vocabulary than {data}")
+    else:
+        config = network_config(config, cfg, categories)
     torch.manual_seed(cfg.seed)
     model = CGNet(config, len(vocab))
     base_lr = cfg.learning_rate(config)
     opt = torch.optim.Adam(model.parameters(), lr=base_lr)
-    if last.exists():
-        state = payload["train"]
-        model.load_state_dict({k: v.float() if v.is_floating_point() else v
-                               for k, v in payload["model"].items()})
-        opt.load_state_dict(state["optimizer"])
-        torch.set_rng_state(state["torch_rng"])
-        start = int(state["step"])
-        log = [r for r in read_log(log_path) if r["step"] <= start]
-        log_path.write_text("".join(json.dumps(r) + "\n" for r in log))
+    start = 0
+    if payload is not None:
+        start = restore(payload, model, opt, log_path)
     elif imagenet is not None:
         model.load_imagenet(str(imagenet))
+    elif config.backbone_norm == "frozen_bn":
+        print("cgnet.train: warning: ResNet-50 with frozen BatchNorm but no --imagenet weights;"
+              " it trains from scratch without normalisation", file=sys.stderr)
     model.train()
     run_args = {"train": asdict(cfg), "data": None if data is None else str(data),
-                "tiny": tiny}
+                "tiny": tiny, "categories": categories}
     (out / "config.json").write_text(json.dumps({"model": config.to_dict(), **run_args},
                                                 indent=2) + "\n")
-
-    def checkpoint(step: int) -> None:
-        save_checkpoint(last, model, vocab, train={
-            "step": step, "optimizer": opt.state_dict(), "torch_rng": torch.get_rng_state(),
-            "args": json.dumps(run_args)})
-        plot_log(read_log(log_path), out / PLOT)
 
     sums: dict[str, float] = {}
     t_last, n_last = time.perf_counter(), 0
@@ -224,17 +286,9 @@ def train(out: Path, config: CGNetConfig, cfg: TrainConfig, data: Path | None = 
     with log_path.open("a") as log:
         for step in bar:
             lr = lr_at(step, base_lr, cfg.warmup)
-            for group in opt.param_groups:
-                group["lr"] = lr
-            losses = model.losses(batch_at(train_scenes, step, cfg.batch, cfg.seed))
-            loss = sum(losses.values())
-            opt.zero_grad(set_to_none=True)
-            loss.backward()
-            if cfg.clip_norm > 0:
-                torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.clip_norm)
-            opt.step()
-            for k, v in {"loss": loss, **losses}.items():
-                sums[k] = sums.get(k, 0.0) + float(v.detach())
+            items = batch_at(train_scenes, step, cfg.batch, cfg.seed)
+            for k, v in train_step(model, opt, items, lr, cfg.clip_norm).items():
+                sums[k] = sums.get(k, 0.0) + v
             n_last += 1
             done = step + 1
             if done % cfg.log_every == 0 or done == cfg.steps:
@@ -250,9 +304,12 @@ def train(out: Path, config: CGNetConfig, cfg: TrainConfig, data: Path | None = 
                 if val is not None:
                     log.write(json.dumps({"step": done, "val": val}) + "\n")
                     log.flush()
-                    bar.set_postfix(loss=f"{loss.item():.3f}", r1=f"{val['R@1']}")
+                    bar.set_postfix(r1=f"{val['R@1']}")
             if done % cfg.ckpt_every == 0 or done == cfg.steps:
-                checkpoint(done)
+                save_checkpoint(last, model, vocab, train={
+                    "step": done, "optimizer": opt.state_dict(),
+                    "torch_rng": torch.get_rng_state(), "args": json.dumps(run_args)})
+                plot_log(read_log(log_path), out / PLOT)
     final = save_checkpoint(out / FINAL, model, vocab, half=True)
     plot_log(read_log(log_path), out / PLOT)
     return final
@@ -281,6 +338,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--image-size", type=int, default=None, help="network input size [px]")
     p.add_argument("--imagenet", type=Path, default=None,
                    help="torchvision resnet50 ImageNet state dict (.pth) for --config resnet50")
+    p.add_argument("--category-weight", type=float, default=None,
+                   help="auxiliary object-category loss weight (default "
+                        f"{DEFAULT_CATEGORY_WEIGHT}; 0 = off, the paper)")
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args(argv)
     if args.data is None and not args.tiny:
@@ -292,7 +352,8 @@ def main(argv: list[str] | None = None) -> int:
     chosen = {k: getattr(args, k) if getattr(args, k) is not None else v
               for k, v in defaults.items()}
     cfg = TrainConfig(lr=args.lr, batch=args.batch, seed=args.seed, threads=args.threads,
-                      val_samples=args.val_samples, **chosen)
+                      val_samples=args.val_samples, category_weight=args.category_weight,
+                      **chosen)
     overrides = {}
     if args.image_size or tiny:
         overrides["image_size"] = args.image_size or 128

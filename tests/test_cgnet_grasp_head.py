@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pytest
 import torch
 
 from cgnet.model import CGNetConfig
@@ -78,3 +79,20 @@ def test_head_rejects_everything_when_nt_dominates():
         assert g.shape[1] == 6 and g.shape[0] >= 1
         assert torch.allclose(g[:, 2], class_theta(torch.tensor([2])).expand(g.shape[0]))
         assert (g[:-1, 5] >= g[1:, 5]).all()  # ranked by score
+
+
+def test_auxiliary_category_loss():
+    from cgnet.model import CGNet
+    from cgnet.synthetic import synthetic_scenes, synthetic_vocabulary
+
+    torch.manual_seed(0)
+    config = CGNetConfig.small(image_size=64, box_category_classes=6, box_category_weight=0.5)
+    model = CGNet(config, len(synthetic_vocabulary())).train()
+    items = synthetic_scenes(2, seed=0, size=64)
+    losses = model.losses(items)
+    assert torch.isfinite(losses["loss_grasp_category"])
+    assert "loss_grasp_category" not in CGNet(CGNetConfig.small(image_size=64),
+                                              len(synthetic_vocabulary())).losses(items)
+    bare = [{k: v for k, v in it.items() if k != "category"} for it in items]
+    with pytest.raises(ValueError, match="category"):
+        model.losses(bare)

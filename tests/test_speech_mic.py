@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import builtins
 import sys
 import types
 
 import numpy as np
 import pytest
 
-from demo.speech.errors import AudioDeviceError, SpeechError
+from demo.speech.errors import AudioDeviceError, EngineUnavailableError, SpeechError
 from demo.speech.mic import record
 from demo.speech.vad import EnergyEndpointer
 
@@ -102,7 +103,21 @@ def test_record_without_a_microphone(monkeypatch):
         record(seconds=1.0)
 
 
-def test_record_without_portaudio(monkeypatch):
+def test_record_without_sounddevice(monkeypatch):
     monkeypatch.setitem(sys.modules, "sounddevice", None)
-    with pytest.raises(Exception, match="sounddevice"):
+    with pytest.raises(EngineUnavailableError, match="pip install sounddevice"):
+        record(seconds=1.0)
+
+
+def test_record_without_portaudio(monkeypatch):
+    real_import = builtins.__import__
+
+    def no_portaudio(name, *args, **kwargs):
+        if name == "sounddevice":
+            raise OSError("PortAudio library not found")
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.delitem(sys.modules, "sounddevice", raising=False)
+    monkeypatch.setattr(builtins, "__import__", no_portaudio)
+    with pytest.raises(AudioDeviceError, match="apt-get install libportaudio2"):
         record(seconds=1.0)

@@ -26,6 +26,7 @@ from cgnet.model.config import CGNetConfig
 from cgnet.model.grasp_head import GraspHead
 from cgnet.model.rpn import GraspRPN
 from cgnet.model.transform import GraspTransform, scale_grasps
+from cgnet.vocab import Vocabulary
 from objects.grasps import Grasp
 
 
@@ -33,10 +34,10 @@ def scene_inputs(items: Sequence[dict]) -> tuple[list[Tensor], list[Tensor], lis
                                                   list[dict[str, Tensor]]]:
     """(images, tokens, lengths, targets) for ``CGNet.forward`` from dataset scene items
     (``cgnet.data.dataset.CommandGraspDataset``: image, grasps, owner, commands, lengths,
-    target)."""
+    target, and "category" [M] when the auxiliary category loss is on)."""
     return ([it["image"] for it in items], [it["commands"] for it in items],
             [it["lengths"] for it in items],
-            [{"grasps": it["grasps"], "owner": it["owner"], "target": it["target"]}
+            [{k: it[k] for k in ("grasps", "owner", "target", "category") if k in it}
              for it in items])
 
 
@@ -55,15 +56,20 @@ class CGNet(nn.Module):
         self.vocab_size = vocab_size
         if backbone is None or grasp_head is None:
             default_backbone, roi_features = build_backbone(config)
-            backbone = backbone or default_backbone
-            grasp_head = grasp_head or GraspHead(roi_features, config)
-        self.transform = transform or GraspTransform(config.image_size, config.image_mean,
-                                                     config.image_std, config.backbone_stride)
+            backbone = default_backbone if backbone is None else backbone
+            if grasp_head is None:
+                grasp_head = GraspHead(roi_features, config)
+        if transform is None:
+            transform = GraspTransform(config.image_size, config.image_mean, config.image_std,
+                                       config.backbone_stride)
+        if command_encoder is None:
+            command_encoder = CommandEncoder(vocab_size, config.cmd_embed_dim,
+                                             config.cmd_lstm_dims, config.cmd_dim,
+                                             config.cmd_word_dropout)
+        self.transform = transform
         self.backbone = backbone
-        self.command_encoder = command_encoder or CommandEncoder(
-            vocab_size, config.cmd_embed_dim, config.cmd_lstm_dims, config.cmd_dim,
-            config.cmd_word_dropout)
-        self.rpn = rpn or GraspRPN(backbone.out_channels, config)
+        self.command_encoder = command_encoder
+        self.rpn = GraspRPN(backbone.out_channels, config) if rpn is None else rpn
         self.grasp_head = grasp_head
 
     def forward(self, images: list[Tensor], tokens: list[Tensor], lengths: list[Tensor],
@@ -87,8 +93,7 @@ class CGNet(nn.Module):
         proposals, rpn_losses = self.rpn(batch, features, bounds)
         head_targets = None
         if targets is not None:
-            head_targets = [{"grasps": g, "owner": t["owner"], "target": t["target"]}
-                            for g, t in zip(gt, targets, strict=True)]
+            head_targets = [{**t, "grasps": g} for g, t in zip(gt, targets, strict=True)]
         detections, head_losses = self.grasp_head(features, proposals, y_cmd, head_targets)
         detections = [[scale_grasps(d, 1.0 / s) for d in per_image]
                       for per_image, s in zip(detections, batch.scales, strict=False)]
@@ -114,10 +119,10 @@ class CGNet(nn.Module):
         finally:
             self.train(was_training)
 
-    def predict_many(self, image: np.ndarray, texts: Sequence[str], vocab: object
+    def predict_many(self, image: np.ndarray, texts: Sequence[str], vocab: Vocabulary
                      ) -> list[list[Grasp]]:
         """Ranked grasps per command for one RGB image uint8 [H, W, 3]; [] where the network
-        finds the commanded object absent. ``vocab`` is a ``cgnet.vocab.Vocabulary``."""
+        finds the commanded object absent."""
         image = np.asarray(image)
         if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
             raise ValueError(f"predict needs an RGB uint8 image [H, W, 3], got "
@@ -127,7 +132,7 @@ class CGNet(nn.Module):
         out = self.detect([img], [torch.from_numpy(ids)], [torch.from_numpy(lengths)])[0]
         return [[Grasp(*map(float, row[:5]), score=float(row[5])) for row in d] for d in out]
 
-    def predict(self, image: np.ndarray, text: str, vocab: object) -> list[Grasp]:
+    def predict(self, image: np.ndarray, text: str, vocab: Vocabulary) -> list[Grasp]:
         """Ranked grasps on the object ``text`` asks for in an RGB uint8 image [H, W, 3];
         the empty list = the object is not there."""
         return self.predict_many(image, [text], vocab)[0]

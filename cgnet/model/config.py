@@ -49,12 +49,20 @@ class CGNetConfig:
 
     RPN over grasp regions: anchors of ``rpn_anchor_sizes`` [px at
     ``image_size``] x ``rpn_aspect_ratios`` (h / w) per stride-16 cell, matched
-    to the axis-aligned bounds of the ground-truth grasp rectangles.
+    to the axis-aligned bounds of the ground-truth grasp rectangles (sizes fitted
+    to the simulated data: bounds of median 26 px, h / w 0.3-3). Positives at
+    IoU >= 0.5, not Faster R-CNN's 0.7: grasp regions are small against the
+    16 px stride and 0.7 would leave most grasps only their single best anchor.
 
     Grasp head: ``box_*`` as torchvision's ``roi_heads`` plus
     ``box_fusion_min_negatives`` (the fusion sees the sampled positives plus as
-    many negatives, at least this many) and ``box_test_rois`` (proposals scored
-    at test, the paper's 300).
+    many negatives, at least this many); at test it scores the
+    ``rpn_post_nms_top_n_test`` (the paper's 300) proposals; ``box_nms_thresh``
+    applies to the axis-aligned bounds of the decoded rotated grasps.
+    ``box_category_classes`` > 0 adds an auxiliary training loss that is not in
+    the paper: the object category of each positive ROI predicted from y_img
+    (weight ``box_category_weight``), for a backbone without ImageNet features;
+    0 = off (the paper).
     """
 
     image_size: int = 320
@@ -96,6 +104,8 @@ class CGNetConfig:
     box_score_thresh: float = 0.0
     box_nms_thresh: float = 0.3
     box_detections_per_command: int = 100
+    box_category_classes: int = 0
+    box_category_weight: float = 1.0
 
     def __post_init__(self) -> None:
         if self.backbone not in BACKBONES:
@@ -125,7 +135,7 @@ class CGNetConfig:
     def small(cls, **overrides: object) -> CGNetConfig:
         """A CPU network (>= 20 FPS at 320 px on 2 cores): 5 light stages, 7 x 7 ROIs -> MLP."""
         base = dict(backbone="small", backbone_norm="group",
-                    backbone_widths=(24, 32, 64, 128, 128),
+                    backbone_widths=(16, 32, 64, 128, 32),
                     roi_output_size=7, roi_feature_dim=512)
         base.update(overrides)
         return cls(**base)

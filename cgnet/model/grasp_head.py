@@ -81,6 +81,8 @@ class GraspHead(nn.Module):
         self.loc = nn.Linear(d_i, 4 * N_ORIENT)
         self.f_red = nn.Linear(d_i, d_m)
         self.cls = nn.Linear(d_m, N_CLASSES)
+        self.category = (nn.Linear(d_i, config.box_category_classes)
+                         if config.box_category_classes > 0 else None)
         nn.init.normal_(self.loc.weight, std=0.001)
         nn.init.zeros_(self.loc.bias)
         self.coder = box_ops.GraspCoder()
@@ -93,9 +95,12 @@ class GraspHead(nn.Module):
                 ) -> tuple[list[list[Tensor]], dict[str, Tensor]]:
         """``features`` [B, C_f, h, w]; ``proposals`` [K_i, 4] per image; ``commands`` y_cmd
         [C_i, 512] per image; ``targets`` per image {"grasps": [N, 5] (network px), "owner":
-        [N], "target": [C_i]}. Without targets: grasps per image per command [G, 6] (x, y,
-        theta, w, h, score) best first, network px, and no losses; with targets: the losses
-        ``loss_grasp_classifier``, ``loss_grasp_box_reg`` and no grasps."""
+        [N], "target": [C_i], optionally "category": [M] object categories}.
+
+        Without targets: grasps per image per command [G, 6] (x, y, theta, w, h, score) best
+        first, network px, and no losses; with targets: the losses
+        ``loss_grasp_classifier``, ``loss_grasp_box_reg`` (and ``loss_grasp_category``
+        when ``box_category_classes`` > 0) and no grasps."""
         if targets is None:
             return self._detect(features, proposals, commands), {}
         return [], self._losses(features, proposals, commands, targets)
@@ -145,7 +150,7 @@ class GraspHead(nn.Module):
             n_pos.append(pos.numel())
             grasp_class.append(orientation_class(t["grasps"][:, 2]))
         y_img = self._roi_feats(features, boxes)
-        cls_terms, reg_terms, start = [], [], 0
+        cls_terms, reg_terms, cat_terms, start = [], [], [], 0
         for i, t in enumerate(targets):
             y = y_img[start:start + boxes[i].shape[0]]
             start += boxes[i].shape[0]
@@ -163,6 +168,24 @@ class GraspHead(nn.Module):
                 reg_terms.append(reg / max(1, y.shape[0]))
             else:
                 reg_terms.append(self.loc(y).sum() * 0.0)
+            if self.category is not None:
+                cat_terms.append(self._category_loss(y[:p], matches[i][:p], t))
         b = len(targets)
-        return {"loss_grasp_classifier": torch.stack(cls_terms).sum() / b,
-                "loss_grasp_box_reg": torch.stack(reg_terms).sum() / b}
+        losses = {"loss_grasp_classifier": torch.stack(cls_terms).sum() / b,
+                  "loss_grasp_box_reg": torch.stack(reg_terms).sum() / b}
+        if cat_terms:
+            losses["loss_grasp_category"] = (cfg.box_category_weight
+                                             * torch.stack(cat_terms).sum() / b)
+        return losses
+
+    def _category_loss(self, y_pos: Tensor, matched: Tensor, target: dict[str, Tensor]
+                       ) -> Tensor:
+        """Cross-entropy of the object category of positive ROIs [P, D_I] (auxiliary)."""
+        logits = self.category(y_pos)
+        if "category" not in target:
+            raise ValueError("box_category_classes > 0 needs a 'category' [M] tensor (category "
+                             "index of each object) in every target")
+        if matched.numel() == 0:
+            return logits.sum() * 0.0
+        labels = target["category"][target["owner"][matched]]
+        return functional.cross_entropy(logits, labels)

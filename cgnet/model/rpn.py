@@ -4,7 +4,7 @@ A grasp region is the axis-aligned bound of a ground-truth grasp rectangle
 (``box_ops.grasp_bounds``): the RPN says "a grasp lies here", not "an object
 lies here". Anchors (``rpn_anchor_sizes`` x ``rpn_aspect_ratios``, h / w) sit
 at the centre of every stride-16 cell. Training matches anchors to grasp
-bounds (IoU >= 0.7 positive, < 0.3 negative, plus each grasp's best anchor),
+bounds (IoU >= 0.5 positive, < 0.3 negative, plus each grasp's best anchor),
 samples 128 per image (half positive at most) and returns
 ``loss_rpn_objectness`` (binary cross-entropy) and ``loss_rpn_box_reg``
 (smooth L1).

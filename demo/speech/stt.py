@@ -187,18 +187,23 @@ def bundled_whisper_model() -> Path:
 def whisper_prompt(phrases: Sequence[str], max_words: int = 150) -> str | None:
     """Whisper's initial prompt for expected `phrases` (None for none).
 
-    Commands that fit in `max_words` words are written as sentences ("Pass me the
-    pliers. Hand me the tape."), which works much better (docs/results.md); single
-    words, or more commands, become their vocabulary, space-separated. Whisper reads
-    only the last ~220 tokens of a prompt.
+    Commands are written as sentences ("Pass me the pliers. Hand me the tape."), the
+    first ones up to `max_words` words in all (Whisper reads only the last ~220
+    tokens of a prompt); single words are listed, space-separated. Example sentences
+    help far more than a word list, which can even hurt (docs/results.md).
     """
     if isinstance(phrases, str):
         raise SpeechError("phrases must be a list of strings, not one string")
     texts = [p.strip() for p in phrases if normalize_text(p)]
-    lengths = [len(normalize_text(t).split()) for t in texts]
-    if max(lengths, default=1) == 1 or sum(lengths) > max_words:
-        return " ".join(vocabulary(texts)) or None
-    return " ".join(t if t[-1] in ".?!" else f"{t[0].upper()}{t[1:]}." for t in texts)
+    if all(len(normalize_text(t).split()) == 1 for t in texts):
+        return " ".join(vocabulary(texts)[:max_words]) or None
+    sentences, words = [], 0
+    for text in texts:
+        words += len(normalize_text(text).split())
+        if words > max_words:
+            break
+        sentences.append(text if text[-1] in ".?!" else f"{text[0].upper()}{text[1:]}.")
+    return " ".join(sentences) or None
 
 
 @functools.lru_cache(maxsize=2)
