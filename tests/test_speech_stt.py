@@ -128,7 +128,6 @@ def test_whisper_prompt_lists_words_and_writes_commands_as_sentences():
     assert prompt == "Pass me the pliers. Could you give me the tape?"
     prompt = stt.whisper_prompt(["pass me the pliers", "give me the tape"], max_words=6)
     assert prompt == "Pass me the pliers."
-    assert stt.whisper_prompt(["a", "b", "c"], max_words=2) == "a b"
 
 
 def test_whisper_rejects_a_directory_without_a_model(tmp_path):

@@ -188,15 +188,16 @@ def whisper_prompt(phrases: Sequence[str], max_words: int = 150) -> str | None:
     """Whisper's initial prompt for expected `phrases` (None for none).
 
     Commands are written as sentences ("Pass me the pliers. Hand me the tape."), the
-    first ones up to `max_words` words in all (Whisper reads only the last ~220
-    tokens of a prompt); single words are listed, space-separated. Example sentences
-    help far more than a word list, which can even hurt (docs/results.md).
+    first ones up to `max_words` words in all; single words are listed,
+    space-separated (Whisper itself reads only the last ~220 tokens of a prompt).
+    Example sentences help far more than a word list, which can even hurt
+    (docs/results.md).
     """
     if isinstance(phrases, str):
         raise SpeechError("phrases must be a list of strings, not one string")
     texts = [p.strip() for p in phrases if normalize_text(p)]
     if all(len(normalize_text(t).split()) == 1 for t in texts):
-        return " ".join(vocabulary(texts)[:max_words]) or None
+        return " ".join(vocabulary(texts)) or None
     sentences, words = [], 0
     for text in texts:
         words += len(normalize_text(text).split())
