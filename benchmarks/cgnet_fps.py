@@ -1,0 +1,81 @@
+"""CGNet inference speed on this machine: FPS of the small and the ResNet-50 configs, as JSON.
+
+    python -m benchmarks.cgnet_fps [--configs small,resnet50] [--threads 2] [--iters 20]
+        [--resnet50-iters 2] [--checkpoint PATH]
+
+FPS = 1 / median time of the whole ``model.predict`` (tokenising, resizing,
+normalising, backbone, command encoder, RPN, the head on the test ROIs
+(``rpn_post_nms_top_n_test``, the paper's 300), the rejection rule, NMS and
+the ``Grasp`` list) on a 320 x 320 synthetic image with one command, batch
+1, ``--threads`` torch threads. Randomly initialised networks (or
+``--checkpoint`` for the small one): an untrained RPN still sends the full
+300 ROIs to the head, so the timing is the trained network's. Also printed:
+parameter counts, the ROIs the head saw and the load average (other
+processes on a 2-core machine slow two threads down a lot: read FPS with it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+
+import numpy as np
+import torch
+
+from cgnet.checkpoint import load_checkpoint
+from cgnet.evaluate import measure_fps
+from cgnet.model import CGNet, CGNetConfig
+from cgnet.model.threads import torch_threads
+from cgnet.synthetic import draw_scene, synthetic_vocabulary
+
+
+def rois_seen(model: CGNet, image: np.ndarray) -> int:
+    """Proposals the head scores for ``image`` [H, W, 3]."""
+    with torch.no_grad():
+        batch, _ = model.eval().transform([torch.from_numpy(image.transpose(2, 0, 1).copy())])
+        proposals, _ = model.rpn(batch, model.backbone(batch.tensors))
+    return int(proposals[0].shape[0])
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--configs", default="small,resnet50")
+    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--iters", type=int, default=20, help="timed runs of the small config")
+    p.add_argument("--resnet50-iters", type=int, default=2, help="timed runs of resnet50")
+    p.add_argument("--checkpoint", default=None, help="weights for the small config")
+    args = p.parse_args(argv)
+    torch.manual_seed(0)
+    scene = draw_scene(np.random.default_rng(0), size=320, n_objects=3)
+    text = scene.texts[0]
+    results = {}
+    for name in args.configs.split(","):
+        if name == "small" and args.checkpoint:
+            ckpt = load_checkpoint(args.checkpoint)
+            model, vocab = ckpt.model, ckpt.vocab
+        else:
+            vocab = synthetic_vocabulary()
+            model = CGNet(CGNetConfig.named(name), len(vocab)).eval()
+        iters = args.resnet50_iters if name == "resnet50" else args.iters
+        with torch_threads(args.threads):
+            n_rois = rois_seen(model, scene.image)
+        timing = measure_fps(model, vocab, scene.image, text, iters=iters,
+                             warmup=1 if name == "resnet50" else 3, threads=args.threads)
+        results[name] = {**timing, "params": model.num_parameters(),
+                         "params_backbone": sum(x.numel() for x in model.backbone.parameters()),
+                         "params_roi_head": sum(x.numel() for x in
+                                                model.grasp_head.roi_features.parameters()),
+                         "rois": n_rois, "image": [320, 320],
+                         "weights": args.checkpoint if name == "small" and args.checkpoint
+                         else "random init"}
+    print(json.dumps({"torch": torch.__version__, "cpu_count": os.cpu_count(),
+                      "machine": platform.processor() or platform.machine(),
+                      "loadavg_1min": os.getloadavg()[0], "configs": results}, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

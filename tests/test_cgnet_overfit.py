@@ -1,0 +1,46 @@
+"""The small network overfits two synthetic scenes: R@1 = 1 and no grasp for the absent bar."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from cgnet.evaluate import evaluate_scenes, predict_scenes
+from cgnet.model import CGNet, CGNetConfig
+from cgnet.model.threads import torch_threads
+from cgnet.synthetic import synthetic_scenes, synthetic_vocabulary
+
+SIZE = 96  # grasps of 18 x 8 px: large enough for IoU > 0.25 after a short training
+STEPS = 150
+LR = 3e-3
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    """One torch thread: on a busy 2-core machine two threads wait on each other."""
+    with torch_threads(1):
+        yield
+
+
+@pytest.mark.slow
+def test_overfits_two_scenes():
+    torch.manual_seed(0)
+    items = synthetic_scenes(2, seed=0, size=SIZE)  # 2 bars + 1 absent colour per scene
+    config = CGNetConfig.small(image_size=SIZE, rpn_anchor_sizes=(12.0, 20.0, 32.0),
+                               cmd_word_dropout=0.0)
+    model = CGNet(config, len(synthetic_vocabulary()))
+    opt = torch.optim.Adam(model.parameters(), lr=LR)
+    model.train()
+    for step in range(STEPS):
+        for group in opt.param_groups:
+            group["lr"] = LR * (1 - step / STEPS)
+        loss = sum(model.losses(items).values())
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    metrics = evaluate_scenes(model, items)
+    assert metrics["n_target"] == 4 and metrics["n_no_target"] == 2
+    assert metrics["R@1"] == 1.0
+    assert metrics["no_target_success"] == 1.0
+    for r in predict_scenes(model, items):
+        assert (len(r["pred"]) == 0) == (r["target"] < 0)
