@@ -158,6 +158,27 @@ def quat_mul(a: Sequence[float], b: Sequence[float]) -> tuple[float, float, floa
     )
 
 
+def quat_y(pitch: float) -> tuple[float, float, float, float]:
+    """Quaternion (x, y, z, w) of a rotation by ``pitch`` [rad] about y."""
+    return (0.0, float(np.sin(pitch / 2)), 0.0, float(np.cos(pitch / 2)))
+
+
+def quat_matrix(q: Sequence[float]) -> np.ndarray:
+    """3x3 rotation matrix of a unit quaternion (x, y, z, w)."""
+    x, y, z, w = q
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def variant(s: Sampler, name: str, n: int = 2) -> int:
+    """One of ``n`` shape variants open to both splits (the split lies in the parameters
+    and colours, not the topology; split parity is in the raw choice)."""
+    return s.choice(name, 2 * n) // 2
+
+
 # A cylinder's axis is its local z; these lay it along x or y.
 ALONG_X = (0.0, float(np.sin(np.pi / 4)), 0.0, float(np.cos(np.pi / 4)))
 ALONG_Y = (float(-np.sin(np.pi / 4)), 0.0, 0.0, float(np.cos(np.pi / 4)))

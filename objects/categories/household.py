@@ -35,9 +35,12 @@ from objects.model import (
     GraspAnnotation,
     Sampler,
     box,
+    quat_matrix,
     quat_mul,
+    quat_y,
     register,
     rod,
+    variant,
 )
 from robots.sim import Shape
 
@@ -66,10 +69,6 @@ def _shade(c: Rgba, f: float) -> Rgba:
     return (c[0] + (1 - c[0]) * t, c[1] + (1 - c[1]) * t, c[2] + (1 - c[2]) * t, c[3])
 
 
-def _variant(s: Sampler, name: str, n: int = 2) -> int:
-    """A style index of ``n`` that both splits draw from (split parity is in the raw choice)."""
-    return s.choice(name, 2 * n) // 2
-
 
 def _grasp(x: float, y: float, z: float, yaw: float, width: float, part: str,
            jaw: float = 0.02, margin: float = 0.0) -> GraspAnnotation:
@@ -94,22 +93,11 @@ def _keel(x0: float, x1: float, half_w: float, rgba: Rgba, z_mesh: float = 0.0,
                ((x0 + x1) / 2, y, z_mesh + (0.0008 - KEEL_DROP) / 2), rgba)
 
 
-def _quat_y(pitch: float) -> tuple[float, float, float, float]:
-    return (0.0, float(np.sin(pitch / 2)), 0.0, float(np.cos(pitch / 2)))
-
-
-def _rotation(q: Sequence[float]) -> np.ndarray:
-    x, y, z, w = q
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
 
 
 def _bounds(s: Shape) -> tuple[np.ndarray, np.ndarray]:
     """Axis-aligned bounds (lo, hi) of a shape in the body frame."""
-    R = _rotation(s.quat)
+    R = quat_matrix(s.quat)
     p = np.asarray(s.pos, float)
     if s.kind == "mesh":
         v = np.asarray(s.mesh[0], float) @ R.T + p
@@ -147,11 +135,11 @@ def _rest(shapes: Sequence[Shape], grasps: Sequence[GraspAnnotation], mass: floa
 def _rotated(shapes: Sequence[Shape], q: Sequence[float]) -> list[Shape]:
     """Shapes turned by quaternion ``q`` about the body origin. Meshes get the turn in
     their vertices (an unrotated mesh keeps a tight axis-aligned bounding box)."""
-    R = _rotation(q)
+    R = quat_matrix(q)
     out = []
     for s in shapes:
         if s.kind == "mesh":
-            v = np.asarray(s.mesh[0], float) @ (R @ _rotation(s.quat)).T + R @ np.asarray(s.pos)
+            v = np.asarray(s.mesh[0], float) @ (R @ quat_matrix(s.quat)).T + R @ np.asarray(s.pos)
             faces = np.asarray(s.mesh[1]).reshape(-1, 3)
             out.append(_mesh(v, [tuple(f) for f in faces], s.rgba))
         else:
@@ -279,7 +267,7 @@ def _make_notebook(s: Sampler) -> Body:
         box((L / 2, W / 2, cover / 2), (0, 0, T - cover / 2), c),
         box((0.16 * L, 0.3 * W, 0.0003), (-0.05 * L, 0, T + 0.0003), WHITE),  # title label
     ]
-    if _variant(s, "binding") == 0:  # wire spiral along the top edge
+    if variant(s, "binding") == 0:  # wire spiral along the top edge
         n = int(W / 0.0055)
         for i in range(n):
             y = -W / 2 + 0.003 + i * (W - 0.006) / max(n - 1, 1)
@@ -325,7 +313,7 @@ def _make_mobile_phone(s: Sampler) -> Body:
     bezel = s.uniform("bezel", 0.0025, 0.005)
     c = s.color()
     shapes = [box((L / 2, W / 2, T / 2), (0, 0, T / 2), c)]
-    if _variant(s, "style") == 0:  # full screen with a camera dot
+    if variant(s, "style") == 0:  # full screen with a camera dot
         shapes += [
             box((L / 2 - bezel, W / 2 - bezel, 0.0003), (0, 0, T + 0.0003), SCREEN),
             _disk(0.002, 0.0004, L / 2 - bezel - 0.005, 0, T + 0.0004, BLACK),
@@ -383,7 +371,7 @@ def _make_pen(s: Sampler) -> Body:
     a = r * np.cos(np.pi / 6)  # apothem: axis height of a hexagon lying on a face
     x0, x1 = -L / 2, L / 2
     shapes = [_keel(x0 + 0.008, x1 - 0.008, 0.6 * r, c)]
-    if _variant(s, "style") == 0:  # capped stick pen: clear barrel, coloured cap and plug
+    if variant(s, "style") == 0:  # capped stick pen: clear barrel, coloured cap and plug
         rc = 1.2 * r
         ac = rc * np.cos(np.pi / 6)
         cap_x = x1 - 0.05
@@ -433,7 +421,7 @@ def _make_mouse(s: Sampler) -> Body:
         pitch = float(np.arctan2(top(xa) - top(xb), xb - xa))
         seg = float(np.hypot(xb - xa, top(xa) - top(xb)))
         shapes.append(Shape("box", (seg / 2, 0.0006, 0.0008),
-                            ((xa + xb) / 2, 0, (top(xa) + top(xb)) / 2), _quat_y(pitch), DARK))
+                            ((xa + xb) / 2, 0, (top(xa) + top(xb)) / 2), quat_y(pitch), DARK))
 
     def width(x: float) -> float:
         a = af if x >= 0 else ab
@@ -451,7 +439,7 @@ def _make_umbrella(s: Sampler) -> Body:
     rh = s.uniform("grip_radius", 0.01, 0.0125)
     Rh = s.uniform("hook_radius", 0.022, 0.028)
     c = s.color()
-    grip = (BLACK, (0.42, 0.25, 0.12, 1.0))[_variant(s, "grip")]
+    grip = (BLACK, (0.42, 0.25, 0.12, 1.0))[variant(s, "grip")]
     n = 8
     za = Rc * np.cos(np.pi / n)
     xc0 = 0.0  # canopy from x = 0 (handle side) to Lc (tip side)
@@ -514,7 +502,7 @@ def _make_cans(s: Sampler) -> Body:
     h = s.uniform("height", 0.09, 0.125)
     c = s.color()
     n = 32
-    if _variant(s, "style") == 0:  # drink can: tapered neck, pull tab
+    if variant(s, "style") == 0:  # drink can: tapered neck, pull tab
         rl = 0.8 * r
         shapes = [
             _disk(r, h - 0.013, 0, 0, 0, c),
@@ -603,7 +591,7 @@ def _make_charger(s: Sampler) -> Body:
     c = s.color()
     xf, xb = Lc / 2, -Lc / 2
     shapes = [box((Lc / 2, Wc / 2, Hc / 2), (0, 0, Hc / 2), c)]
-    if _variant(s, "plug") == 0:  # flat blades (the charger lies with them horizontal)
+    if variant(s, "plug") == 0:  # flat blades (the charger lies with them horizontal)
         for y in (-0.0063, 0.0063):
             shapes.append(box((0.0085, 0.0032, 0.0008), (xf + 0.0075, y, Hc / 2), SILVER))
     else:  # round pins
@@ -629,7 +617,7 @@ def _make_badminton(s: Sampler) -> Body:
     Ls = s.uniform("skirt_length", 0.06, 0.07)
     R2 = s.uniform("skirt_radius", 0.029, 0.034)
     c = s.color()
-    band = ((0.1, 0.25, 0.7, 1.0), RED)[_variant(s, "band")]
+    band = ((0.1, 0.25, 0.7, 1.0), RED)[variant(s, "band")]
     n = 16
     xs0 = 0.025  # cork from x = 0 to xs0, then the feather skirt along +x
     r1 = 0.95 * rc
@@ -648,7 +636,7 @@ def _make_badminton(s: Sampler) -> Body:
                              n, 0.0, band))
 
     def lowest(shape: Shape, pitch: float) -> float:
-        return float(_bounds(_rotated([shape], _quat_y(-pitch))[0])[0][2])
+        return float(_bounds(_rotated([shape], quat_y(-pitch))[0])[0][2])
 
     lo, hi = 0.0, 0.6  # raise the skirt end until cork and rim touch the table together
     for _ in range(40):
@@ -657,8 +645,8 @@ def _make_badminton(s: Sampler) -> Body:
             hi = mid
         else:
             lo = mid
-    q = _quat_y(-(lo + hi) / 2)
-    R = _rotation(q)
+    q = quat_y(-(lo + hi) / 2)
+    R = quat_matrix(q)
     rim = R @ np.array([xs0 + Ls - 0.0015, 0.0, -R2 * np.cos(np.pi / n)])
     shapes = [_keel(rim[0] - 0.008, rim[0], 0.0012, c, float(rim[2])), *_rotated(axis, q)]
 
@@ -694,7 +682,7 @@ def _make_wallet(s: Sampler) -> Body:
         box((0.0007, W / 2 - inset, 0.0003), (L / 2 - inset, 0, z), thread),
         box((0.0007, W / 2 - inset, 0.0003), (-L / 2 + inset, 0, z), thread),
     ]
-    if _variant(s, "style") == 0:  # embossed logo plate
+    if variant(s, "style") == 0:  # embossed logo plate
         shapes.append(box((0.009, 0.006, 0.0004), (0.2 * L, -0.15 * W, T + 0.0004), GOLD))
     else:  # snap strap over the short edge
         shapes += [
@@ -728,7 +716,7 @@ def _make_glasses(s: Sampler) -> Body:
     grasps = [_grasp(side * (bridge / 2 + lw / 2), 0, tz / 2, np.pi / 2, lh + 2 * st, "rim",
                      jaw=0.015) for side in (-1, 1)]
     grasps.append(_grasp(0, 0.25 * lh, tz / 2, np.pi / 2, 0.003, "bridge", jaw=0.01))
-    if _variant(s, "pose") == 0:  # temples folded over the lenses (lying lenses down)
+    if variant(s, "pose") == 0:  # temples folded over the lenses (lying lenses down)
         for side in (-1, 1):
             start = (side * (xh + 0.002), yh)
             bend = (side * (xh - 0.85 * Lt), yh - 0.3 * lh)
@@ -779,7 +767,7 @@ def _make_toothbrush(s: Sampler) -> Body:
     Wh = s.uniform("handle_width", 0.012, 0.016)
     Th = s.uniform("handle_thickness", 0.009, 0.013)
     c = s.color()
-    grip = (WHITE, (0.3, 0.75, 0.9, 1.0), (0.2, 0.2, 0.2, 1.0))[_variant(s, "grip", 3)]
+    grip = (WHITE, (0.3, 0.75, 0.9, 1.0), (0.2, 0.2, 0.2, 1.0))[variant(s, "grip", 3)]
     xn, xh0 = 0.68 * L, 0.72 * L  # neck end of the handle, start of the head
     handle = [(0, -0.38 * Wh), (0.02, -Wh / 2), (0.5 * L, -0.45 * Wh), (xn, -0.22 * Wh),
               (xn + 0.02, -0.18 * Wh), (xn + 0.02, 0.18 * Wh), (xn, 0.22 * Wh),
@@ -811,7 +799,7 @@ def _make_card(s: Sampler) -> Body:
     c = s.color()
     z = T + 0.0003
     shapes = [box((L / 2, W / 2, T / 2), (0, 0, T / 2), c)]
-    if _variant(s, "kind") == 0:  # bank card: chip, number, two-circle logo
+    if variant(s, "kind") == 0:  # bank card: chip, number, two-circle logo
         shapes += [
             box((0.0058, 0.0045, 0.0003), (-0.28 * L, 0.08 * W, z), GOLD),
             _disk(0.0065, 0.0005, 0.28 * L, -0.28 * W, T, RED),
@@ -832,7 +820,7 @@ def _make_card(s: Sampler) -> Body:
 def _make_paper(s: Sampler) -> Body:
     c = s.color()
     ink = (0.35, 0.35, 0.4, 1.0)
-    if _variant(s, "form") == 0:
+    if variant(s, "form") == 0:
         return _crumpled_paper(s, c)
     Lr = s.uniform("roll_length", 0.15, 0.21)
     rr = s.uniform("roll_radius", 0.01, 0.017)
@@ -899,7 +887,7 @@ def _make_towel(s: Sampler) -> Body:
     W = s.uniform("width", 0.055, 0.07)
     T = s.uniform("thickness", 0.012, 0.022)
     c = s.color()
-    border = (WHITE, _shade(c, 0.6))[_variant(s, "border")]
+    border = (WHITE, _shade(c, 0.6))[variant(s, "border")]
     yf = W / 2 - T / 2  # the folded edge along +y
     shapes = [
         box((L / 2, (yf + W / 2) / 2, T / 2), ((yf - W / 2) / 2, 0, T / 2), c),
@@ -928,7 +916,7 @@ def _make_shaver(s: Sampler) -> Body:
         box((0.3 * L, 0.0015, 0.0004), (-0.22 * L, 0, H + 0.0004), _shade(c, 0.6)),  # trim
     ]
     Hh = 1.1 * H
-    if _variant(s, "head") == 0:  # foil head: silver bars across
+    if variant(s, "head") == 0:  # foil head: silver bars across
         Dh = 0.03
         xc = L / 2 + Dh / 2 - 0.004
         shapes += [_keel(xc - Dh / 2 + 0.004, xc + Dh / 2 - 0.004, Wh / 2 - 0.006, BLACK),
@@ -965,7 +953,7 @@ def _make_watch(s: Sampler) -> Body:
     ts = 0.004
     x0 = 0.6 * rc
     shapes = []
-    if _variant(s, "shape") == 0:
+    if variant(s, "shape") == 0:
         shapes += [_disk(rc, hc, 0, 0, 0, case), _disk(0.82 * rc, 0.0008, 0, 0, hc, dial)]
     else:
         shapes += [box((rc, 0.9 * rc, hc / 2), (0, 0, hc / 2), case),

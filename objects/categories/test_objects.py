@@ -27,10 +27,13 @@ from objects.model import (
     GraspAnnotation,
     Sampler,
     box,
+    quat_matrix,
     quat_mul,
+    quat_y,
     quat_z,
     register,
     rod,
+    variant,
 )
 from robots.sim import Shape
 
@@ -58,11 +61,6 @@ def _shade(rgba: RGBA, factor: float) -> RGBA:
     return (min(1.0, r * factor), min(1.0, g * factor), min(1.0, b * factor), a)
 
 
-def _variant(s: Sampler, name: str, n: int) -> int:
-    """One of ``n`` shape variants, each open to both splits (the split lies in the
-    parameters and colours, not in the topology)."""
-    return s.choice(name, 2 * n) // 2
-
 
 def _lifted(shapes: Sequence[Shape], dz: float = LIFT) -> list[Shape]:
     """``shapes`` raised by ``dz`` (off the table: not supports)."""
@@ -72,9 +70,6 @@ def _lifted(shapes: Sequence[Shape], dz: float = LIFT) -> list[Shape]:
 def _quat_x(angle: float) -> tuple[float, float, float, float]:
     return (float(np.sin(angle / 2)), 0.0, 0.0, float(np.cos(angle / 2)))
 
-
-def _quat_y(angle: float) -> tuple[float, float, float, float]:
-    return (0.0, float(np.sin(angle / 2)), 0.0, float(np.cos(angle / 2)))
 
 
 def _grasp(x: float, y: float, z: float, yaw: float, opening: float, jaw: float,
@@ -126,19 +121,10 @@ def _grip(start: np.ndarray, yaw: float, length: float, radius: float,
             Shape("sphere", (radius,), (*end, radius), rgba=rgba)]
 
 
-def _rotation(q: Sequence[float]) -> np.ndarray:
-    """3x3 rotation matrix of a unit quaternion (x, y, z, w)."""
-    x, y, z, w = q
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
-
 
 def shape_half_extents(s: Shape) -> np.ndarray:
     """Half extents [3] of a primitive's axis-aligned bounds in the body frame [m]."""
-    R = _rotation(s.quat)
+    R = quat_matrix(s.quat)
     if s.kind == "box":
         return np.abs(R) @ np.asarray(s.size)
     if s.kind == "sphere":
@@ -192,7 +178,7 @@ def build_apple(s: Sampler) -> Body:
         Shape("sphere", (r,), (0.0, 0.0, zc), rgba=color),
         Shape("sphere", (0.32 * r,), (0.0, 0.0, top - 0.29 * r), rgba=_shade(color, 0.7)),
         Shape("cylinder", (0.0022, stem_len), tuple(stem_pos),
-              quat_mul(quat_z(azimuth), _quat_y(tilt)), STEM_BROWN),
+              quat_mul(quat_z(azimuth), quat_y(tilt)), STEM_BROWN),
     ]
     grasps = [_grasp(0.0, 0.0, zc, yaw, 2 * r, 0.02, "body")
               for yaw in np.arange(4) * np.pi / 4]
@@ -319,7 +305,7 @@ def build_toothpaste(s: Sampler) -> Body:
     w_shoulder = s.uniform("shoulder_width", 0.032, 0.038)
     w_crimp = s.uniform("crimp_width", 0.045, 0.055)
     t_max = s.uniform("thickness", 0.024, 0.030)
-    cap_kind = _variant(s, "cap", 2)  # 0 screw cap, 1 flip-top
+    cap_kind = variant(s, "cap", 2)  # 0 screw cap, 1 flip-top
     crimp_len, t_crimp = 0.012, 0.003
     n = 6
     tube_len = body_len - crimp_len
@@ -388,7 +374,7 @@ def build_wrench(s: Sampler) -> Body:
     length = s.uniform("length", 0.12, 0.20)
     gap = length * s.uniform("gap_ratio", 0.065, 0.080)
     thick = s.uniform("thickness", 0.004, 0.0055)
-    ring_end = _variant(s, "ends", 2) == 1  # 0 double open-end, 1 combination
+    ring_end = variant(s, "ends", 2) == 1  # 0 double open-end, 1 combination
     shaft_w = 0.9 * gap
     shaft_len = length - 2 * 2.6 * gap
     head_t = thick + 0.0012
@@ -420,7 +406,7 @@ def build_pliers(s: Sampler) -> Body:
     joint plate with its rivet, and two coloured handle grips spread in a narrow V;
     grasped across each grip twice, across the joint and across the jaws."""
     color = s.color()
-    needle = _variant(s, "jaws", 2) == 1
+    needle = variant(s, "jaws", 2) == 1
     thick = s.uniform("thickness", 0.009, 0.012)
     joint_len = s.uniform("joint_length", 0.022, 0.028)
     joint_w = s.uniform("joint_width", 0.020, 0.026)
@@ -473,7 +459,7 @@ def build_screwdriver(s: Sampler) -> Body:
     apothem = s.uniform("handle_radius", 0.010, 0.0145)
     shaft_len = s.uniform("shaft_length", 0.060, 0.125)
     shaft_r = s.uniform("shaft_radius", 0.0025, 0.004)
-    flat_tip = _variant(s, "tip", 2) == 0
+    flat_tip = variant(s, "tip", 2) == 0
     z_axis = apothem
     back_len = 0.8 * handle_len
     x_front = handle_len  # the handle runs from x = 0 to x = handle_len
