@@ -9,8 +9,10 @@ dataset at ``data/cgnet`` in the project (``python -m cgnet.data.generate
 ``model.predict`` (tokenising, resizing and normalising, the network, the
 rejection rule, NMS, building the ``Grasp`` list) on one image and one
 command at a time, ``--threads`` torch threads (default 2). The JSON holds the
-metrics as fractions, the FPS and the paper's numbers; the markdown table
-sets them side by side in percent.
+metrics as fractions, the FPS, the paper's numbers and what the top-ranked
+grasp of the have-target samples was (``top1``: correct, no output, on another
+object, on the target at the wrong angle or the wrong place); the markdown
+table sets the metrics beside the paper's in percent.
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ import json
 import statistics
 import sys
 import time
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 
 import cv2
@@ -32,7 +34,7 @@ from cgnet.metrics import KS, grasp_metrics
 from cgnet.model import CGNet
 from cgnet.model.threads import torch_threads
 from cgnet.vocab import Vocabulary
-from objects.grasps import draw_grasps
+from objects.grasps import angle_diff, draw_grasps, is_correct
 
 DEFAULT_DATA_DIR = Path(__file__).resolve().parents[1] / "data" / "cgnet"
 # Chen et al. 2021 on VMRD+C (GPU); None = not reported.
@@ -57,10 +59,12 @@ def predict_scenes(model: CGNet, scenes: Iterable[dict], max_samples: int | None
     for n, item in enumerate(scenes):
         dets = model.detect([item["image"]], [item["commands"]], [item["lengths"]])[0]
         image = item["image"] if n < keep_images else None
+        scene_grasps, owner = item["grasps"].numpy(), item["owner"].numpy()
         for c, gt in enumerate(sample_targets(item)):
             records.append({"scene_id": item["scene_id"], "text": item["texts"][c],
                             "target": int(item["target"][c]), "pred": dets[c].numpy(),
-                            "gt": gt, "image": image})
+                            "gt": gt, "image": image, "scene_grasps": scene_grasps,
+                            "owner": owner})
         if max_samples is not None and len(records) >= max_samples:
             break
     return records
@@ -71,6 +75,35 @@ def evaluate_scenes(model: CGNet, scenes: Iterable[dict],
     """The ``cgnet.metrics.grasp_metrics`` of the model on scene items."""
     records = predict_scenes(model, scenes, max_samples)
     return grasp_metrics([r["pred"] for r in records], [r["gt"] for r in records])
+
+
+FAILURES = ("correct", "no_output", "other_object", "target_angle", "target_place")
+
+
+def top1_outcome(record: dict) -> str:
+    """What the top-ranked grasp of a have-target record is: ``correct``; ``no_output``
+    (rejected as absent); ``other_object`` (the ground-truth grasp nearest its centre
+    belongs to another object); on the target but more than 30 deg off
+    (``target_angle``) or placed or sized wrong (``target_place``, IoU <= 0.25)."""
+    pred = record["pred"]
+    if len(pred) == 0:
+        return "no_output"
+    p, gt = pred[0][:5], record["gt"]
+    if is_correct(p, gt):
+        return "correct"
+    g = record["scene_grasps"]
+    if len(g) and record["owner"][np.hypot(g[:, 0] - p[0], g[:, 1] - p[1]).argmin()] \
+            != record["target"]:
+        return "other_object"
+    nearest = gt[np.hypot(gt[:, 0] - p[0], gt[:, 1] - p[1]).argmin()]
+    return "target_angle" if angle_diff(p[2], nearest[2]) >= 30.0 else "target_place"
+
+
+def failure_breakdown(records: Sequence[dict]) -> dict[str, float]:
+    """Share of the have-target records per ``top1_outcome`` (``FAILURES``; sums to 1)."""
+    outcomes = [top1_outcome(r) for r in records if r["target"] >= 0]
+    n = max(1, len(outcomes))
+    return {k: outcomes.count(k) / n for k in FAILURES}
 
 
 def measure_fps(model: CGNet, vocab: Vocabulary, image: np.ndarray, text: str,
@@ -170,7 +203,8 @@ def main(argv: list[str] | None = None) -> int:
                                 args.n_images, args.top_k)
     label = f"this ({model.config.backbone}, sim, CPU {args.threads} threads)"
     table = markdown_table(metrics, fps["fps"], label)
-    result = {"metrics": metrics, "fps": fps, "paper": PAPER,
+    result = {"metrics": metrics, "top1": failure_breakdown(records), "fps": fps,
+              "paper": PAPER,
               "checkpoint": str(args.checkpoint or DEFAULT_WEIGHTS), "data": str(args.data),
               "split": args.split, "config": model.config.to_dict(),
               "images": [str(x) for x in images]}
@@ -178,6 +212,8 @@ def main(argv: list[str] | None = None) -> int:
     args.json.write_text(json.dumps(result, indent=2) + "\n")
     (args.markdown or args.json.with_suffix(".md")).write_text(table)
     print(table)
+    print("top-1 of the have-target samples: " + ", ".join(
+        f"{k} {100 * v:.1f}%" for k, v in result["top1"].items()))
     return 0
 
 

@@ -17,6 +17,13 @@ busy, ``--threads 1`` is many times faster than 2. RUN_DIR gets::
     last.pt     the training state every --ckpt-every steps (model, optimizer, step, rng)
     model.pt    the final weights-only checkpoint (float16), for cgnet.evaluate / the demo
 
+``--init CKPT`` starts from the weights of a checkpoint (its config and
+vocabulary, which must be the data's; a fresh optimizer and step 0) rather
+than from random weights. ``--schedule cosine`` decays the lr from the base
+to 1/50 of it over the run (after the warm-up); ``constant`` (the default)
+keeps it. ``--target-weight W`` weighs the on-target orientation labels of the
+classification loss (``CGNetConfig.box_target_weight``; 1 = the paper).
+
 ``--resume`` continues from RUN_DIR/last.pt (same data order, augmentation and
 random state); without it an existing run is an error. Validation: R@1 and
 no-target success on the first --val-samples samples of the test split. ``--tiny``
@@ -27,6 +34,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -70,6 +78,9 @@ class TrainConfig:
     val_every: int = 1000
     val_samples: int = 300
     category_weight: float | None = None
+    target_weight: float | None = None
+    schedule: str = "constant"
+    init: str | None = None
 
     def learning_rate(self, config: CGNetConfig) -> float:
         return self.lr if self.lr is not None else DEFAULT_LR[config.backbone]
@@ -122,8 +133,23 @@ def batch_at(scenes: Scenes, step: int, batch: int, seed: int) -> list[dict]:
     return out
 
 
-def lr_at(step: int, base: float, warmup: int) -> float:
-    return base * min(1.0, (step + 1) / warmup) if warmup > 0 else base
+SCHEDULES = ("constant", "cosine")
+MIN_LR_RATIO = 0.02  # the cosine schedule's final lr / base lr
+
+
+def lr_at(step: int, base: float, warmup: int, steps: int = 0,
+          schedule: str = "constant") -> float:
+    """The lr of 0-based ``step``: linear warm-up over ``warmup`` steps, then constant or a
+    cosine from ``base`` down to ``MIN_LR_RATIO * base`` at ``steps``."""
+    if schedule not in SCHEDULES:
+        raise ValueError(f"schedule {schedule!r} unknown; use one of {SCHEDULES}")
+    if warmup > 0 and step < warmup:
+        return base * (step + 1) / warmup
+    if schedule == "constant" or steps <= warmup:
+        return base
+    t = min(1.0, (step - warmup) / max(1, steps - warmup))
+    low = MIN_LR_RATIO * base
+    return low + 0.5 * (base - low) * (1.0 + math.cos(math.pi * t))
 
 
 def open_data(data: Path | None, tiny: bool, seed: int
@@ -202,8 +228,11 @@ def validate(model: CGNet, test: Scenes | None, max_samples: int) -> dict | None
 
 def network_config(config: CGNetConfig, cfg: TrainConfig, categories: list[str]
                    ) -> CGNetConfig:
-    """``config`` with the auxiliary category loss switched on when ``cfg`` asks for it and
-    the data names object categories."""
+    """``config`` with ``cfg``'s training-only loss settings: the on-target class weight, and
+    the auxiliary category loss switched on when ``cfg`` asks for it and the data names
+    object categories."""
+    if cfg.target_weight is not None:
+        config = replace(config, box_target_weight=cfg.target_weight)
     weight = cfg.category_loss_weight(config)
     if weight <= 0:
         return config
@@ -259,16 +288,32 @@ def train(out: Path, config: CGNetConfig, cfg: TrainConfig, data: Path | None = 
         config = CGNetConfig.from_dict(payload["config"])
         if Vocabulary.from_dict(payload["vocab"]) != vocab:
             raise CheckpointError(f"{last} was trained with another vocabulary than {data}")
-    else:
+    init = None
+    if payload is None and cfg.init is not None:
+        init = read_checkpoint(cfg.init)
+        if Vocabulary.from_dict(init["vocab"]) != vocab:
+            raise CheckpointError(f"--init {cfg.init} was trained with another vocabulary "
+                                  f"than {data}")
+        config = CGNetConfig.from_dict(init["config"])
+        if cfg.category_weight is None and config.box_category_classes:
+            cfg = replace(cfg, category_weight=config.box_category_weight)
+    if payload is None:
         config = network_config(config, cfg, categories)
     torch.manual_seed(cfg.seed)
     model = CGNet(config, len(vocab))
+    if init is not None:
+        try:
+            model.load_state_dict({k: v.float() if v.is_floating_point() else v
+                                   for k, v in init["model"].items()})
+        except RuntimeError as e:
+            raise CheckpointError(f"--init {cfg.init} does not fit this network "
+                                  f"(other categories or config?): {e}") from e
     base_lr = cfg.learning_rate(config)
     opt = torch.optim.Adam(model.parameters(), lr=base_lr)
     start = 0
     if payload is not None:
         start = restore(payload, model, opt, log_path)
-    elif imagenet is not None:
+    elif imagenet is not None and init is None:
         model.load_imagenet(str(imagenet))
     elif config.backbone_norm == "frozen_bn":
         print("cgnet.train: warning: ResNet-50 with frozen BatchNorm but no --imagenet weights;"
@@ -285,7 +330,7 @@ def train(out: Path, config: CGNetConfig, cfg: TrainConfig, data: Path | None = 
                desc="train", dynamic_ncols=True)
     with log_path.open("a") as log:
         for step in bar:
-            lr = lr_at(step, base_lr, cfg.warmup)
+            lr = lr_at(step, base_lr, cfg.warmup, cfg.steps, cfg.schedule)
             items = batch_at(train_scenes, step, cfg.batch, cfg.seed)
             for k, v in train_step(model, opt, items, lr, cfg.clip_norm).items():
                 sums[k] = sums.get(k, 0.0) + v
@@ -341,6 +386,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--category-weight", type=float, default=None,
                    help="auxiliary object-category loss weight (default "
                         f"{DEFAULT_CATEGORY_WEIGHT}; 0 = off, the paper)")
+    p.add_argument("--target-weight", type=float, default=None,
+                   help="weight of the on-target orientation labels in the classification "
+                        "loss (default 1 = the paper)")
+    p.add_argument("--schedule", choices=SCHEDULES, default="constant",
+                   help="lr schedule after the warm-up (default constant)")
+    p.add_argument("--init", type=Path, default=None,
+                   help="start from this checkpoint's weights (step 0, new optimizer)")
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args(argv)
     if args.data is None and not args.tiny:
@@ -353,7 +405,8 @@ def main(argv: list[str] | None = None) -> int:
               for k, v in defaults.items()}
     cfg = TrainConfig(lr=args.lr, batch=args.batch, seed=args.seed, threads=args.threads,
                       val_samples=args.val_samples, category_weight=args.category_weight,
-                      **chosen)
+                      target_weight=args.target_weight, schedule=args.schedule,
+                      init=None if args.init is None else str(args.init), **chosen)
     overrides = {}
     if args.image_size or tiny:
         overrides["image_size"] = args.image_size or 128

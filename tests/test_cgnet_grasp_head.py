@@ -96,3 +96,22 @@ def test_auxiliary_category_loss():
     bare = [{k: v for k, v in it.items() if k != "category"} for it in items]
     with pytest.raises(ValueError, match="category"):
         model.losses(bare)
+
+
+def test_target_weight_changes_only_the_classifier_loss():
+    from cgnet.model import CGNet
+    from cgnet.synthetic import synthetic_scenes, synthetic_vocabulary
+
+    items = synthetic_scenes(2, seed=0, size=64)
+    losses = {}
+    for w in (1.0, 4.0):
+        torch.manual_seed(0)
+        model = CGNet(CGNetConfig.small(image_size=64, box_target_weight=w),
+                      len(synthetic_vocabulary())).train()
+        torch.manual_seed(1)
+        losses[w] = model.losses(items)
+    assert torch.allclose(losses[1.0]["loss_grasp_box_reg"], losses[4.0]["loss_grasp_box_reg"])
+    assert not torch.allclose(losses[1.0]["loss_grasp_classifier"],
+                              losses[4.0]["loss_grasp_classifier"])
+    with pytest.raises(ValueError, match="box_target_weight"):
+        CGNetConfig.small(box_target_weight=0.0)

@@ -66,6 +66,7 @@ def test_train_then_evaluate_on_a_dataset_dir(tmp_path: Path):
     assert set(result["metrics"]) >= {"R@1", "R@3", "R@5", "R@10", "P@1", "P@3", "P@5",
                                       "P@10", "no_target_success"}
     assert result["fps"]["fps"] > 0 and result["paper"]["R@1"] == 0.749
+    assert sum(result["top1"].values()) == pytest.approx(1.0)
     table = out.with_suffix(".md").read_text()
     assert "CGNet (paper, VMRD+C, GPU) | 74.9" in table and "| FPS |" in table
     assert len(result["images"]) == 3 and all(Path(p).is_file() for p in result["images"])
@@ -86,3 +87,50 @@ def test_evaluate_reports_missing_data_and_weights(tmp_path: Path,
     monkeypatch.setattr(evaluate, "DEFAULT_WEIGHTS", tmp_path / "none.pt")
     assert evaluate.main(["--data", str(data), "--json", str(tmp_path / "x.json")]) == 2
     assert "none.pt" in capsys.readouterr().err
+
+
+def test_cosine_schedule_warms_up_then_decays_to_the_floor():
+    base = 1e-3
+    assert train.lr_at(0, base, 10, 100, "cosine") == pytest.approx(1e-4)
+    assert train.lr_at(10, base, 10, 100, "cosine") == pytest.approx(base)
+    mid = train.lr_at(55, base, 10, 100, "cosine")
+    assert base * train.MIN_LR_RATIO < mid < base
+    assert train.lr_at(100, base, 10, 100, "cosine") == pytest.approx(base * train.MIN_LR_RATIO)
+    assert train.lr_at(50, base, 10, 100) == base
+    with pytest.raises(ValueError, match="schedule"):
+        train.lr_at(5, base, 0, 10, "step")
+
+
+def test_init_starts_from_a_checkpoints_weights(tmp_path: Path):
+    first, second = tmp_path / "a", tmp_path / "b"
+    assert train.main([*TINY, "--out", str(first), "--steps", "2"]) == 0
+    assert train.main([*TINY, "--out", str(second), "--steps", "2", "--init",
+                       str(first / "last.pt"), "--target-weight", "3",
+                       "--schedule", "cosine", "--lr", "1e-9"]) == 0
+    cfg = json.loads((second / "config.json").read_text())
+    assert cfg["model"]["box_target_weight"] == 3.0 and cfg["train"]["schedule"] == "cosine"
+    a = load_checkpoint(first / "last.pt").model.state_dict()
+    b = load_checkpoint(second / "last.pt").model.state_dict()
+    for k in a:  # started from a's weights (a negligible lr moves them by ~nothing)
+        if a[k].is_floating_point():
+            assert torch.allclose(a[k], b[k], atol=1e-5), k
+    assert train.main([*TINY, "--out", str(tmp_path / "c"), "--steps", "2", "--init",
+                       str(tmp_path / "missing.pt")]) == 2
+
+
+def test_top1_outcome_names_each_failure():
+    import numpy as np
+
+    scene = np.array([[50, 50, 0, 30, 10], [150, 150, 90, 30, 10]], np.float32)
+    rec = {"target": 0, "gt": scene[:1], "scene_grasps": scene, "owner": np.array([0, 1])}
+
+    def outcome(*pred):
+        return evaluate.top1_outcome({**rec, "pred": np.array(pred, np.float32).reshape(-1, 6)})
+
+    assert outcome() == "no_output"
+    assert outcome([51, 50, 5, 30, 10, 0.9]) == "correct"
+    assert outcome([150, 150, 90, 30, 10, 0.9]) == "other_object"
+    assert outcome([50, 50, 60, 30, 10, 0.9]) == "target_angle"
+    assert outcome([50, 62, 0, 30, 10, 0.9]) == "target_place"
+    records = [{**rec, "pred": np.zeros((0, 6))}, {**rec, "target": -1, "pred": np.zeros((0, 6))}]
+    assert evaluate.failure_breakdown(records)["no_output"] == 1.0

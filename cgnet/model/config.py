@@ -62,7 +62,11 @@ class CGNetConfig:
     ``box_category_classes`` > 0 adds an auxiliary training loss that is not in
     the paper: the object category of each positive ROI predicted from y_img
     (weight ``box_category_weight``), for a backbone without ImageNet features;
-    0 = off (the paper).
+    0 = off (the paper). ``box_target_weight`` weighs the orientation classes (the
+    labels of ROIs on the commanded object) in the classification cross-entropy
+    against BG and NT, a training-only setting that is not in the paper (1 = the
+    paper's plain cross-entropy); > 1 counters the few on-target ROIs among many NT
+    and BG ones, which otherwise teach the head to reject (docs/cgnet_network.md).
     """
 
     image_size: int = 320
@@ -106,6 +110,7 @@ class CGNetConfig:
     box_detections_per_command: int = 100
     box_category_classes: int = 0
     box_category_weight: float = 1.0
+    box_target_weight: float = 1.0
 
     def __post_init__(self) -> None:
         if self.backbone not in BACKBONES:
@@ -123,6 +128,8 @@ class CGNetConfig:
                               f"got {self.image_size}")
         if not 0.0 <= self.cmd_word_dropout < 1.0:
             raise ConfigError(f"cmd_word_dropout must be in [0, 1), got {self.cmd_word_dropout}")
+        if self.box_target_weight <= 0:
+            raise ConfigError(f"box_target_weight must be > 0, got {self.box_target_weight}")
         if self.roi_sampling_ratio < 1:
             raise ConfigError(f"roi_sampling_ratio must be >= 1, got {self.roi_sampling_ratio}")
 

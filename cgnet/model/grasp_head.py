@@ -85,6 +85,9 @@ class GraspHead(nn.Module):
                          if config.box_category_classes > 0 else None)
         nn.init.normal_(self.loc.weight, std=0.001)
         nn.init.zeros_(self.loc.bias)
+        class_weight = torch.ones(N_CLASSES)
+        class_weight[:N_ORIENT] = config.box_target_weight
+        self.register_buffer("class_weight", class_weight, persistent=False)
         self.coder = box_ops.GraspCoder()
         self.matcher = Matcher(config.box_fg_iou_thresh, config.box_bg_iou_thresh)
         self.sampler = BalancedPositiveNegativeSampler(config.box_batch_size_per_image,
@@ -157,7 +160,7 @@ class GraspHead(nn.Module):
             labels = assign_grasp_labels(matches[i], t["owner"], grasp_class[i], t["target"])
             logits = self.cls(self.f_red(y)[None] * commands[i][:, None])  # [C, R, 21]
             cls_terms.append(
-                functional.cross_entropy(logits.reshape(-1, N_CLASSES), labels.reshape(-1))
+                self._classifier_loss(logits.reshape(-1, N_CLASSES), labels.reshape(-1))
                 if labels.numel() else logits.sum() * 0.0)
             p = n_pos[i]
             if p:
@@ -177,6 +180,13 @@ class GraspHead(nn.Module):
             losses["loss_grasp_category"] = (cfg.box_category_weight
                                              * torch.stack(cat_terms).sum() / b)
         return losses
+
+    def _classifier_loss(self, logits: Tensor, labels: Tensor) -> Tensor:
+        """Cross-entropy over the 21 classes; orientation labels weighted by
+        ``box_target_weight`` (a weighted mean; 1 = the paper's plain mean)."""
+        if self.config.box_target_weight == 1.0:
+            return functional.cross_entropy(logits, labels)
+        return functional.cross_entropy(logits, labels, weight=self.class_weight)
 
     def _category_loss(self, y_pos: Tensor, matched: Tensor, target: dict[str, Tensor]
                        ) -> Tensor:
