@@ -10,8 +10,9 @@ object the command names; ``--objects`` / ``--target`` fix what is there),
 renders the top-down frame, runs CGNet on the shipped weights, executes the
 top-ranked grasp with the simulated Panda and hands the object over,
 printing each stage. ``--out DIR`` writes the frame with the ranked grasps
-drawn (the executed one highlighted) and the trial record; ``--json FILE``
-writes the record alone.
+drawn (the executed one highlighted) and the trial record, and with
+``--video`` an MP4 of the execution from the side; ``--json FILE`` writes the
+record alone.
 """
 
 from __future__ import annotations
@@ -125,8 +126,11 @@ def serve_once(session: DemoSession, detector: Detector, command: str, heard: He
     text = heard.transcript if heard.transcript is not None else command
     named = named_categories(text)
     frame = session.capture()
+    video = None
+    if args.video:
+        video = args.out / ("trial.mp4" if index == 0 else f"trial_{index:02d}.mp4")
     record = session.serve(command, detector, target=commanded_target(named, session),
-                           heard=heard)
+                           heard=heard, video=video)
     if args.out is not None:
         save_outputs(args.out, frame.rgb, record, index)
     if args.json is not None:
@@ -186,7 +190,12 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     p.add_argument("--checkpoint", type=Path, default=None, help="CGNet weights (default: shipped)")
     p.add_argument("--out", type=Path, default=None, help="write pictures and the record here")
     p.add_argument("--json", type=Path, default=None, help="write the trial record here")
-    return p.parse_args(argv)
+    p.add_argument("--video", action="store_true",
+                   help="also write an MP4 of the execution to --out (side view)")
+    args = p.parse_args(argv)
+    if args.video and args.out is None:
+        p.error("--video needs --out DIR")
+    return args
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -16,6 +16,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Protocol
 
 import numpy as np
@@ -38,6 +39,7 @@ from robots.grasping import (
 )
 from robots.panda import Panda
 from robots.sim import Sim
+from robots.video import VideoRecorder
 
 Report = Callable[[str], None]
 
@@ -137,13 +139,14 @@ class DemoSession:
 
     # ------------------------------------------------------------ one command
     def serve(self, command: str, detector: Detector, target: str | None = "auto",
-              heard: Heard | None = None) -> TrialRecord:
+              heard: Heard | None = None, video: Path | None = None) -> TrialRecord:
         """Detect, execute and hand over for one command; the record says what happened.
 
         ``target`` is the category the command asks for when it is on the
         table (None = the commanded object is absent); "auto" reads it from
-        the scene config. Robot and detector errors become an ``error``
-        record; they never escape.
+        the scene config. ``video``: an MP4 of the execution is written there
+        (side view, ``robots.video``; nothing when the robot does not move).
+        Robot and detector errors become an ``error`` record; they never escape.
         """
         heard = heard or Heard()
         target = self.config.target if target == "auto" else target
@@ -186,7 +189,12 @@ class DemoSession:
                      f" on {self._category(body) or 'nothing'}")
             if body is None:  # nothing under the grasp: the fingers would close on air
                 body = target_body
-            result = self._execute(pose, body)
+            if video is None:
+                result = self._execute(pose, body)
+            else:
+                with VideoRecorder(self.sim, video) as recorder:
+                    result = self._execute(pose, body)
+                self.say(f"video: {video} ({recorder.frames} frames)")
             timings.update(robot_timings(result))
             say_result(self.say, result)
             if result.handover and body is not None:

@@ -7,7 +7,7 @@ name. Time is simulated time (``Sim.time``), advanced only by ``step``.
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -110,6 +110,7 @@ class Sim:
         )
         self._bodies: dict[str, int] = {}
         self._steps = 0
+        self._step_hooks: list[Callable[[], None]] = []
         c = self.client
         c.setAdditionalSearchPath(pybullet_data.getDataPath())
         c.setGravity(0.0, 0.0, gravity)
@@ -149,10 +150,20 @@ class Sim:
         return self._steps * TIMESTEP
 
     def step(self, n: int = 1) -> None:
-        """Advance the simulation ``n`` fixed steps of 1/240 s."""
+        """Advance the simulation ``n`` fixed steps of 1/240 s (step hooks run after each)."""
         for _ in range(n):
             self.client.stepSimulation()
-        self._steps += n
+            self._steps += 1
+            for hook in self._step_hooks:
+                hook()
+
+    def add_step_hook(self, hook: Callable[[], None]) -> None:
+        """Call ``hook()`` after every simulation step (a video recorder, say)."""
+        self._step_hooks.append(hook)
+
+    def remove_step_hook(self, hook: Callable[[], None]) -> None:
+        if hook in self._step_hooks:
+            self._step_hooks.remove(hook)
 
     # ------------------------------------------------------------ bodies
     @property
