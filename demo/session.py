@@ -69,12 +69,16 @@ class DemoSession:
 
         with DemoSession(SceneConfig("clutter", target="pliers"), seed=3) as s:
             record = s.serve("pass me the pliers", detector)
+
+    ``visible_target``: resample a layout where the config's target shows no
+    visible ground-truth grasp (hidden under another object), so that a trial
+    asks for something that can be seen and grasped.
     """
 
     def __init__(self, config: SceneConfig, seed: int, gui: bool = False,
                  camera: CameraConfig | None = None, handover: HandoverPose | None = None,
                  receiver: ReceiverZone | None = None, pick: PickConfig | None = None,
-                 report: Report | None = print) -> None:
+                 report: Report | None = print, visible_target: bool = True) -> None:
         self.config = config
         self.seed = seed
         self.gui = gui
@@ -88,7 +92,9 @@ class DemoSession:
         try:
             self.panda = Panda(self.sim)
             receiver.spawn(self.sim)
-            self.scene: Scene = build_scene(self.sim, np.random.default_rng(seed), config)
+            self.scene: Scene = build_scene(
+                self.sim, np.random.default_rng(seed), config,
+                accept=self._target_graspable if visible_target else None)
         except BaseException:
             self.sim.close()
             raise
@@ -98,6 +104,18 @@ class DemoSession:
                  f"{', '.join(self.scene.categories)}; seed {seed}"
                  f"{', unseen instances' if config.split == 'unseen' else ''}"
                  f" ({self.scene_seconds:.2f} s)")
+
+    def _target_graspable(self, scene: Scene) -> str | None:
+        """A layout check: the target (when the config names one) keeps at least one visible
+        ground-truth grasp, so "partly covered" stays partly graspable, as the paper's
+        hand-arranged scenes are."""
+        target = scene.target
+        if target is None:
+            return None
+        frame = self.camera.capture(self.sim)
+        if not visible_grasps(self.sim, self.camera, frame, scene).get(target.name):
+            return f"the {target.category} shows no graspable part"
+        return None
 
     def __enter__(self) -> DemoSession:
         return self

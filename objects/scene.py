@@ -8,7 +8,7 @@ did not happen) is removed and resampled, never returned.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -140,8 +140,13 @@ def choose_categories(rng: np.random.Generator, config: SceneConfig) -> list[str
 
 
 def build_scene(sim: Sim, rng: np.random.Generator, config: SceneConfig,
-                max_attempts: int = 20) -> Scene:
-    """Add the table (once) and a settled, checked layout of objects to ``sim``."""
+                max_attempts: int = 20,
+                accept: Callable[[Scene], str | None] | None = None) -> Scene:
+    """Add the table (once) and a settled, checked layout of objects to ``sim``.
+
+    ``accept``: a further check of a layout that passed ``check_layout``
+    (None = accept it, else what is wrong with it), e.g. that the target still
+    shows a graspable part; a refused layout is resampled like any other."""
     if TABLE_NAME not in sim.names:
         add_table(sim)
     cats = choose_categories(rng, config)
@@ -149,6 +154,8 @@ def build_scene(sim: Sim, rng: np.random.Generator, config: SceneConfig,
         objects = _place(sim, rng, config, cats)
         settle(sim, [o.name for o in objects])
         problem = check_layout(sim, config, objects)
+        if problem is None and accept is not None:
+            problem = accept(Scene(config, objects, attempt))
         if problem is None:
             return Scene(config, objects, attempt)
         for o in objects:
@@ -207,11 +214,20 @@ def _drop_free(sim: Sim, rng: np.random.Generator, name: str, yaw: float,
 
 def _drop_over(sim: Sim, rng: np.random.Generator, name: str, below: str, yaw: float,
                partly: bool) -> None:
-    """Drop ``name`` onto ``below``: centred over it, or offset so it covers it partly."""
+    """Drop ``name`` onto ``below``: centred over it, or offset so it covers it partly.
+
+    Partly: the centres lie apart by 55-85% of the sum of the two half spans, so
+    the upper object's edge lies over the lower one and a part of the lower one
+    stays in view, whatever their sizes (a towel over an apple included)."""
     lo, hi = sim.aabb(below)
     centre = (lo + hi) / 2.0
     span = float(np.max(hi[:2] - lo[:2]))
-    offset = rng.uniform(0.25, 0.45) * span if partly else rng.uniform(0.0, 0.1) * span
+    if partly:
+        ulo, uhi = sim.aabb(name)
+        reach = 0.5 * (span + float(np.min(uhi[:2] - ulo[:2])))
+        offset = rng.uniform(0.55, 0.85) * reach
+    else:
+        offset = rng.uniform(0.0, 0.1) * span
     angle = rng.uniform(-np.pi, np.pi)
     x = centre[0] + offset * np.cos(angle)
     y = centre[1] + offset * np.sin(angle)

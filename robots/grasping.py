@@ -324,7 +324,7 @@ def pick_and_handover(pose: GraspPose, motion: Motion, sense: Sense,
     stages["grasped"] = all(sense.finger_contacts())
     clock.lap("pick")
     try:
-        motion.move_line(lift, yaw, config.lift_speed)
+        _lift(motion, grasp_at, lift, yaw, config)
     except (Unreachable, TrajectoryError) as e:
         _retreat(motion)
         return result("unreachable", f"lift: {e}", yaw)
@@ -365,6 +365,23 @@ def pick_and_handover(pose: GraspPose, motion: Motion, sense: Sense,
         return result("dropped", "let go, but the object stayed on a finger" if stuck
                       else "let go, but the object landed outside the receiver zone", yaw)
     return result("handed_over", None, yaw)
+
+
+def _lift(motion: Motion, grasp_at: np.ndarray, lift: np.ndarray, yaw: float,
+          config: PickConfig) -> None:
+    """Straight up to ``lift``; where that line crosses an IK branch change (the arm would
+    jump), straight up clear of the clutter first and the rest as a free move."""
+    try:
+        motion.move_line(lift, yaw, config.lift_speed)
+        return
+    except (Unreachable, TrajectoryError) as line_error:
+        clear = grasp_at.copy()
+        clear[2] = min(lift[2], grasp_at[2] + config.min_lift + 0.03)
+        try:
+            motion.move_line(clear, yaw, config.lift_speed)
+        except (Unreachable, TrajectoryError):
+            raise line_error from None
+    motion.move_to(lift, yaw)
 
 
 def _centre(sense: Sense) -> np.ndarray:

@@ -119,6 +119,7 @@ class FakeWorld:
     receiver_hit: bool = True
     unreachable: bool = False
     sticky: int = 0  # releases after which the object stays on a finger
+    line_fails_above: float = np.inf  # straight lines ending higher than this are Unreachable
 
     def __post_init__(self) -> None:
         self.stuck = False
@@ -146,6 +147,9 @@ class FakeWorld:
             self.advance(1.0, np.asarray(p, float))
 
         def move_line(p: np.ndarray, yaw: float, speed: float) -> None:
+            if p[2] > self.line_fails_above:
+                self.calls.append("line refused")
+                raise Unreachable("fake: IK jumps along the line")
             self.calls.append("line")
             self.advance(1.0, np.asarray(p, float))
 
@@ -243,6 +247,16 @@ def test_object_that_never_lets_go_is_not_handed_over() -> None:
     res = run(world)
     assert res.outcome == "dropped" and res.stages["released"] is False
     assert world.calls.count("close") == 1 + PickConfig().release_attempts - 2  # regrips
+
+
+def test_lift_falls_back_to_a_short_line_then_a_free_move() -> None:
+    world = FakeWorld(line_fails_above=0.3)
+    res = run(world)
+    assert res.outcome == "handed_over"
+    assert world.calls[3:8] == ["close", "line refused", "line", "move_to", "wait 3"]
+    world = FakeWorld(line_fails_above=0.05)  # not even clear of the table
+    res = run(world)
+    assert res.outcome == "unreachable" and res.detail.startswith("lift: fake: IK jumps")
 
 
 def test_unreachable_grasp_is_reported_not_raised() -> None:

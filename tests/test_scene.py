@@ -80,3 +80,33 @@ def test_bad_configs_are_clear_errors():
         SceneConfig("multi", arrangement="covered")
     with pytest.raises(SceneError, match="one object"):
         SceneConfig("single", objects=("apple", "banana"))
+
+
+def test_accept_resamples_refused_layouts():
+    seen = []
+
+    def accept(scene):
+        seen.append(scene.attempts)
+        return "try again" if len(seen) < 3 else None
+
+    with Sim() as sim:
+        scene = build_scene(sim, np.random.default_rng(0), SceneConfig("single", target="apple"),
+                            accept=accept)
+        assert scene.attempts == 3 and seen == [1, 2, 3]
+        assert len([n for n in sim.names if n.startswith("obj")]) == 1  # refused ones removed
+    with Sim() as sim, pytest.raises(SceneError, match="never"):
+        build_scene(sim, np.random.default_rng(0), SceneConfig("single", target="apple"),
+                    max_attempts=2, accept=lambda scene: "never")
+
+
+def test_demo_scenes_keep_a_covered_target_graspable():
+    from demo.session import DemoSession
+
+    # the first covered `multi` trial: before the check, its apple showed no visible grasp
+    config = SceneConfig("multi", objects=("apple", "mobile phone", "cup", "bottle",
+                                           "screwdriver"), target="apple", split="unseen",
+                         arrangement="covered")
+    with DemoSession(config, seed=100901, report=None) as session:
+        target = session.scene.target
+        gts = session.ground_truth(session.capture())
+        assert gts[target.name], "the covered apple shows a visible grasp"

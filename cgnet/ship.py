@@ -1,0 +1,87 @@
+"""Ship a trained checkpoint as the default weights, with the figures its model card quotes.
+
+    python -m cgnet.ship --checkpoint runs/RUN/last.pt [--data data/cgnet]
+                         [--out cgnet/weights/cgnet_small.pt]
+
+Writes the weights as float16 with their config and vocabulary
+(``save_checkpoint(..., half=True)``), then evaluates *the written file* on the
+whole test split of ``--data`` and on the 20-sample fixture the tests use
+(``tests/data/cgnet_test20``: the first test scenes of the default dataset), and
+writes both sets of metrics next to the weights (``cgnet_small.json``).
+``tests/test_cgnet_shipped.py`` checks that the shipped file still scores its
+fixture figures, so weights and card cannot drift apart.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import sys
+from pathlib import Path
+
+import torch
+
+from cgnet.checkpoint import DEFAULT_WEIGHTS, CheckpointError, load_checkpoint, save_checkpoint
+from cgnet.evaluate import DEFAULT_DATA_DIR, failure_breakdown, predict_scenes
+from cgnet.metrics import grasp_metrics
+
+ROOT = Path(__file__).resolve().parents[1]
+FIXTURE = ROOT / "tests" / "data" / "cgnet_test20"
+
+
+def card_path(weights: Path) -> Path:
+    """The JSON of figures that belongs to a weights file."""
+    return weights.with_suffix(".json")
+
+
+def evaluate_dir(model: torch.nn.Module, vocab: object, data: Path) -> dict:
+    """Metrics and the top-1 breakdown of ``model`` on the test split of ``data``."""
+    from cgnet.data.dataset import CommandGraspDataset
+
+    ds = CommandGraspDataset(data, "test", vocab=vocab, augment=False)
+    records = predict_scenes(model, (ds[i] for i in range(len(ds))))
+    metrics = grasp_metrics([r["pred"] for r in records], [r["gt"] for r in records])
+    return {"metrics": metrics, "top1": failure_breakdown(records)}
+
+
+def ship(checkpoint: Path, data: Path, out: Path = DEFAULT_WEIGHTS, threads: int = 2) -> dict:
+    """Write ``checkpoint`` as float16 weights at ``out`` and its figures beside it."""
+    torch.set_num_threads(threads)
+    source = load_checkpoint(checkpoint)
+    save_checkpoint(out, source.model, source.vocab, half=True)
+    shipped = load_checkpoint(out)  # measure what was written, float16 rounding included
+    model = shipped.model.eval()
+    step = (source.train or {}).get("step")
+    card = {"weights": out.name, "sha256": hashlib.sha256(out.read_bytes()).hexdigest(),
+            "source": str(checkpoint), "step": step, "data": str(data),
+            "test": evaluate_dir(model, shipped.vocab, data),
+            "fixture": {"path": str(FIXTURE.relative_to(ROOT)),
+                        **evaluate_dir(model, shipped.vocab, FIXTURE)}}
+    card_path(out).write_text(json.dumps(card, indent=1) + "\n")
+    return card
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--checkpoint", type=Path, required=True, help="trained checkpoint")
+    p.add_argument("--data", type=Path, default=DEFAULT_DATA_DIR, help="dataset directory")
+    p.add_argument("--out", type=Path, default=DEFAULT_WEIGHTS, help="weights file to write")
+    p.add_argument("--threads", type=int, default=2)
+    args = p.parse_args(argv)
+    from cgnet.data.records import DataError
+
+    try:
+        card = ship(args.checkpoint, args.data, args.out, args.threads)
+    except (CheckpointError, DataError) as e:
+        print(f"cgnet.ship: {e}", file=sys.stderr)
+        return 2
+    m = card["test"]["metrics"]
+    print(f"{args.out}: step {card['step']}, test R@1 {m['R@1']:.3f} P@1 {m['P@1']:.3f} "
+          f"no-target {m['no_target_success']:.3f} ({m['n_samples']} samples); "
+          f"figures in {card_path(args.out)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
