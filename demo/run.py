@@ -11,7 +11,8 @@ renders the top-down frame, runs CGNet on the shipped weights, executes the
 top-ranked grasp with the simulated Panda and hands the object over,
 printing each stage. ``--out DIR`` writes the frame with the ranked grasps
 drawn (the executed one highlighted) and the trial record, and with
-``--video`` an MP4 of the execution from the side; ``--json FILE`` writes the
+``--video`` an MP4 of the execution from the side (and six of its frames
+tiled in ``trial_video.png``); ``--json FILE`` writes the
 record alone.
 """
 
@@ -133,6 +134,12 @@ def serve_once(session: DemoSession, detector: Detector, command: str, heard: He
                            heard=heard, video=video)
     if args.out is not None:
         save_outputs(args.out, frame.rgb, record, index)
+    if video is not None and video.exists():
+        from robots.video import contact_sheet, read_frames
+
+        sheet = contact_sheet(read_frames(video))
+        cv2.imwrite(str(video.with_suffix(".png").with_stem(video.stem + "_video")),
+                    cv2.cvtColor(sheet, cv2.COLOR_RGB2BGR))
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(record.to_json(indent=2) + "\n")

@@ -62,6 +62,9 @@ class Heard:
     seconds: float | None = None
 
 
+MAX_LAYOUTS = 40  # layouts tried per scene (a visible target refuses some more)
+
+
 class DemoSession:
     """A scene with the Panda, served command by command.
 
@@ -93,7 +96,7 @@ class DemoSession:
             self.panda = Panda(self.sim)
             receiver.spawn(self.sim)
             self.scene: Scene = build_scene(
-                self.sim, np.random.default_rng(seed), config,
+                self.sim, np.random.default_rng(seed), config, max_attempts=MAX_LAYOUTS,
                 accept=self._target_graspable if visible_target else None)
         except BaseException:
             self.sim.close()

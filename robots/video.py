@@ -140,3 +140,18 @@ def read_frames(path: str | Path) -> list[np.ndarray]:
     finally:
         cap.release()
     return frames
+
+
+def contact_sheet(frames: list[np.ndarray], n: int = 6, columns: int = 3) -> np.ndarray:
+    """``n`` evenly spaced frames (first and last included) tiled ``columns`` wide, RGB."""
+    if not frames:
+        raise VideoError("no frames to tile")
+    n = max(1, min(n, len(frames)))
+    picks = [frames[round(i * (len(frames) - 1) / max(1, n - 1))] for i in range(n)]
+    h, w = picks[0].shape[:2]
+    rows = -(-n // columns)
+    sheet = np.full((rows * h, columns * w, 3), 255, np.uint8)
+    for i, f in enumerate(picks):
+        r, c = divmod(i, columns)
+        sheet[r * h:(r + 1) * h, c * w:(c + 1) * w] = f
+    return sheet

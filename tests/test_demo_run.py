@@ -6,6 +6,7 @@ import importlib.util
 import json
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 
@@ -54,6 +55,8 @@ def test_oracle_run_writes_an_mp4_of_the_execution(tmp_path: Path):
     assert len(frames) > 60 and frames[0].shape == (360, 480, 3)
     change = [np.abs(f.astype(int) - frames[0].astype(int)).mean() for f in frames[::10]]
     assert max(change) > 3.0  # the arm moved in view
+    sheet = cv2.imread(str(out / "trial_video.png"))
+    assert sheet.shape == (2 * 360, 3 * 480, 3)
 
 
 def test_video_needs_out(capsys):
