@@ -7,6 +7,9 @@ name. Time is simulated time (``Sim.time``), advanced only by ``step``.
 
 from __future__ import annotations
 
+import contextlib
+import os
+import sys
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,6 +22,26 @@ from pybullet_utils.bullet_client import BulletClient
 SHAPE_KINDS = ("box", "cylinder", "capsule", "sphere", "mesh")
 SHAPES_PER_ARRAY = 16  # pybullet's shape arrays truncate (collision) or crash (visual) beyond
 TIMESTEP = 1.0 / 240.0  # [s] fixed stepping, pybullet's default and the paper-era standard
+
+
+@contextlib.contextmanager
+def _stdout_silenced() -> Iterator[None]:
+    """Send what C code writes to file descriptor 1 to /dev/null meanwhile (Python's
+    ``sys.stdout`` is flushed first; its own writes are not affected afterwards)."""
+    with contextlib.suppress(AttributeError, OSError, ValueError):
+        sys.stdout.flush()
+    try:
+        saved = os.dup(1)
+    except OSError:  # no descriptor 1 at all
+        yield
+        return
+    try:
+        with open(os.devnull, "w") as devnull:
+            os.dup2(devnull.fileno(), 1)
+        yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
 
 
 class SimError(RuntimeError):
@@ -105,9 +128,10 @@ class Sim:
 
     def __init__(self, gui: bool = False, gravity: float = -9.81) -> None:
         self.gui = gui
-        self._client: BulletClient | None = BulletClient(
-            connection_mode=pybullet.GUI if gui else pybullet.DIRECT
-        )
+        with _stdout_silenced():  # pybullet's C code prints "argv[0]=" on every connect
+            self._client: BulletClient | None = BulletClient(
+                connection_mode=pybullet.GUI if gui else pybullet.DIRECT
+            )
         self._bodies: dict[str, int] = {}
         self._steps = 0
         self._step_hooks: list[Callable[[], None]] = []

@@ -50,3 +50,12 @@ def test_image_orientation_convention(camera: Camera):
 def test_intrinsics_are_data():
     c = CameraConfig(width=640, height=480, fov_deg=50.0)
     assert c.K[0, 2] == 320 and c.K[1, 2] == 240 and c.fx == c.fy
+
+
+def test_connecting_prints_nothing_on_stdout(capfd):
+    from robots.sim import Sim
+
+    print("before")
+    with Sim():
+        pass
+    assert capfd.readouterr().out == "before\n"
