@@ -3,9 +3,10 @@
 For each STT engine (vosk only with an English model: --vosk-model or
 $VOSK_MODEL_PATH), each vocabulary condition, each TTS voice and each noise level
 (clean and white noise at --snr dB), it transcribes the 20 commands below and
-reports the exact-match rate (after demo.speech.normalize_text: lower case,
-punctuation stripped, numbers as words), the rate at which the object name was
-heard, and the transcription time per utterance [s]. Prints JSON; progress on stderr.
+reports the exact-match rate (demo.speech.same_words: equal after normalize_text,
+i.e. lower case, punctuation stripped, numbers as words, wherever words are split),
+the rate at which the object name was heard, and the transcription time per utterance
+[s]. Prints JSON; progress on stderr.
 
 Vocabulary conditions (the `phrases` given to the recogniser):
   open            none: the engine's own language model
@@ -29,7 +30,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from cgnet.commands import registry_aliases, templates, training_vocabulary
-from demo.speech import make_transcriber, normalize_text, synthesize
+from demo.speech import make_transcriber, normalize_text, same_words, synthesize
 from demo.speech.audio import add_noise
 from demo.speech.errors import SpeechError
 from demo.speech.stt import VOSK_MODEL_ENV, Transcriber, installed_engines
@@ -98,7 +99,7 @@ def score(transcriber: Transcriber, clips: list[dict]) -> list[dict]:
         groups.setdefault(key, []).append((clip, heard.text, heard.seconds))
     rows = []
     for (voice, noise), items in groups.items():
-        exact = [normalize_text(c["text"]) == normalize_text(t) for c, t, _ in items]
+        exact = [same_words(c["text"], t) for c, t, _ in items]
         found = [f" {c['object']} " in f" {normalize_text(t)} " for c, t, _ in items]
         seconds = np.array([s for _, _, s in items])
         pairs = zip(items, exact, strict=True)

@@ -40,13 +40,13 @@ def hear(audio: np.ndarray, rate: int, engine: str = "auto",
     """Transcribe one utterance (float32 mono ``audio`` at ``rate`` [Hz]).
 
     ``said``: the words actually spoken, when known (synthesized speech); then
-    ``Heard.exact`` says whether the transcript matches them after
-    ``normalize_text``, else it is None.
+    ``Heard.exact`` says whether the transcript says them (``same_words``: equal after
+    ``normalize_text``, wherever words are split), else it is None.
     """
-    from demo.speech import normalize_text
+    from demo.speech import same_words
 
     heard = transcriber(engine, vosk_model, phrases).transcribe(audio, rate)
     if report is not None:
         report(f"speech ({heard.engine}, {heard.seconds:.2f} s): heard {heard.text!r}")
-    exact = None if said is None else normalize_text(heard.text) == normalize_text(said)
+    exact = None if said is None else same_words(heard.text, said)
     return Heard(transcript=heard.text, exact=exact, engine=heard.engine, seconds=heard.seconds)

@@ -93,12 +93,31 @@ def _transcribe(audio: np.ndarray, rate: int, args: argparse.Namespace,
     return hear(audio, rate, args.stt, args.vosk_model, phrases)
 
 
+SPOKEN_FORMS = ("{}.", "Could you {} please?", "{} on the table.", "Please {}.")
+
+
 def command_phrases() -> list[str]:
-    """Phrases for the recognisers' vocabulary: template commands over every alias."""
+    """Phrases for the recognisers' vocabulary: the first 20 train templates over every
+    alias, each pair once, in the words people add ("could you", "please", "on the
+    table") for the verb-object templates.
+
+    Ordered so that any first stretch is varied (whisper's prompt reads only the first
+    150 words): the first aliases of all categories, then the second ones, and so on,
+    with the template and the form turning over at each phrase."""
     from cgnet.commands import registry_aliases, templates
 
-    aliases = [a for names in registry_aliases().values() for a in names]
-    return sorted({t.fill(a) for t in templates("train")[:20] for a in aliases})
+    names = list(registry_aliases().values())
+    aliases = [n[j] for j in range(max(map(len, names))) for n in names if j < len(n)]
+    chosen = templates("train")[:20]
+    out: list[str] = []
+    for r in range(len(chosen)):
+        for i, alias in enumerate(aliases):
+            t = chosen[(i + r) % len(chosen)]
+            text = t.fill(alias).rstrip(".?!")
+            if t.structure == "verb_object":
+                text = SPOKEN_FORMS[(i + r) % len(SPOKEN_FORMS)].format(text[0].lower() + text[1:])
+            out.append(text[0].upper() + text[1:])
+    return list(dict.fromkeys(out))
 
 
 def save_frame(path: Path, frame_rgb: np.ndarray, record: TrialRecord) -> None:

@@ -200,3 +200,12 @@ def test_number_to_words(n, words):
 def test_vocabulary_keeps_first_use_order():
     assert vocabulary(["Pass me the pliers", "give me the tape"]) == [
         "pass", "me", "the", "pliers", "give", "tape"]
+
+
+def test_same_words_ignores_case_punctuation_and_compound_splits():
+    from demo.speech import same_words
+
+    assert same_words("Please pass me the screwdriver.", "please pass me the screw driver")
+    assert same_words("Give me the cellphone!", "give me the cell phone")
+    assert not same_words("Can you pass me the wrench?", "could you pass me the wrench")
+    assert not same_words("pass me the roll on tape", "pass me the roll of tape")

@@ -20,7 +20,7 @@ from demo.speech.stt import (
     installed_engines,
     make_transcriber,
 )
-from demo.speech.text import normalize_text
+from demo.speech.text import normalize_text, same_words
 from demo.speech.tts import VOICES, Voice, synthesize
 from demo.speech.wav import load_wav, save_wav
 
@@ -45,6 +45,7 @@ __all__ = [
     "load_wav",
     "make_transcriber",
     "normalize_text",
+    "same_words",
     "record",
     "resample",
     "save_wav",

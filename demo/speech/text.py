@@ -58,6 +58,12 @@ def normalize_text(text: str) -> str:
     return " ".join(text.split())
 
 
+def same_words(heard: str, said: str) -> bool:
+    """Whether a transcript says what was said: equal after ``normalize_text``, ignoring
+    where words are split ("screw driver" = "screwdriver", "cell phone" = "cellphone")."""
+    return normalize_text(heard).replace(" ", "") == normalize_text(said).replace(" ", "")
+
+
 def vocabulary(phrases: Sequence[str]) -> list[str]:
     """The distinct normalised words of `phrases`, in order of first use."""
     return list(dict.fromkeys(word for p in phrases for word in normalize_text(p).split()))
