@@ -152,3 +152,16 @@ def test_spoken_command_through_vosk(spoken_apple: Path, tmp_path: Path, capsys)
     assert "Traceback" not in captured.err
     assert rc in (0, 2)
     assert "vosk" in captured.out.lower() or captured.err.startswith("error:")
+
+
+def test_recogniser_phrases_are_varied_from_the_start():
+    from cgnet.commands import mentions, registry_aliases
+
+    phrases = run.command_phrases()
+    assert len(phrases) == len(set(phrases)) >= 2000
+    aliases = registry_aliases()
+    first = phrases[:len(aliases)]
+    named = {c for p in first for c in mentions(p, aliases)}
+    assert named == set(aliases)  # every category in the first stretch
+    assert any(p.startswith("Could you") and p.endswith("please?") for p in first)
+    assert any(p.endswith("on the table.") for p in first)
