@@ -1,0 +1,47 @@
+"""The shipped weights: they load safely, belong to their figures, and still score them."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+
+import pytest
+import torch
+
+from cgnet.checkpoint import DEFAULT_WEIGHTS, load_checkpoint
+from cgnet.model.threads import torch_threads
+from cgnet.ship import FIXTURE, card_path, evaluate_dir
+
+CARD = card_path(DEFAULT_WEIGHTS)
+
+
+@pytest.fixture(scope="module")
+def card() -> dict:
+    return json.loads(CARD.read_text())
+
+
+def test_shipped_weights_load_with_weights_only():
+    raw = torch.load(DEFAULT_WEIGHTS, weights_only=True)
+    assert {"model", "config", "vocab"} <= set(raw)
+    assert DEFAULT_WEIGHTS.stat().st_size < 50 * 2**20
+    ckpt = load_checkpoint(DEFAULT_WEIGHTS)
+    assert ckpt.model.config.backbone == "small" and not ckpt.model.training
+
+
+def test_the_figures_belong_to_the_shipped_file(card: dict):
+    assert card["sha256"] == hashlib.sha256(DEFAULT_WEIGHTS.read_bytes()).hexdigest(), (
+        "cgnet_small.pt changed without its figures: run python -m cgnet.ship")
+    assert card["test"]["metrics"]["n_samples"] >= 1800  # the whole default test split
+
+
+def test_shipped_weights_score_their_fixture_figures(card: dict):
+    ckpt = load_checkpoint(DEFAULT_WEIGHTS)
+    with torch_threads(1):
+        got = evaluate_dir(ckpt.model, ckpt.vocab, FIXTURE)["metrics"]
+    want = card["fixture"]["metrics"]
+    assert got["n_samples"] == want["n_samples"] == 20
+    # within one sample's worth (float rounding can flip a near tie)
+    for k in ("R@1", "R@5", "no_target_success"):
+        n = want["n_no_target"] if k == "no_target_success" else want["n_target"]
+        assert got[k] == pytest.approx(want[k], abs=1.0 / n + 1e-6), k
+    assert got["P@1"] == pytest.approx(want["P@1"], abs=0.1), "P@1"
