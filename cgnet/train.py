@@ -81,6 +81,7 @@ class TrainConfig:
     target_weight: float | None = None
     schedule: str = "constant"
     init: str | None = None
+    object_hue: float = 0.0
 
     def learning_rate(self, config: CGNetConfig) -> float:
         return self.lr if self.lr is not None else DEFAULT_LR[config.backbone]
@@ -152,7 +153,7 @@ def lr_at(step: int, base: float, warmup: int, steps: int = 0,
     return low + 0.5 * (base - low) * (1.0 + math.cos(math.pi * t))
 
 
-def open_data(data: Path | None, tiny: bool, seed: int
+def open_data(data: Path | None, tiny: bool, seed: int, object_hue: float = 0.0
               ) -> tuple[Scenes, Scenes | None, Vocabulary, list[str]]:
     """(train scenes, test scenes or None, vocabulary, object categories) of a dataset dir
     or the tiny set. Train items carry "category" [M]: each object's index in the
@@ -164,9 +165,11 @@ def open_data(data: Path | None, tiny: bool, seed: int
         test = synthetic_scenes(4, seed=seed + 1)
         return (Scenes(train.__getitem__, len(train)), Scenes(test.__getitem__, len(test)),
                 synthetic_vocabulary(), list(COLOURS))
+    from cgnet.data.augment import AugmentConfig
     from cgnet.data.dataset import CommandGraspDataset
 
-    ds = CommandGraspDataset(data, "train", seed=seed)
+    ds = CommandGraspDataset(data, "train", seed=seed,
+                             augment_config=AugmentConfig(object_hue=object_hue))
     try:
         test_ds = CommandGraspDataset(data, "test", vocab=ds.vocab, augment=False)
         test = Scenes(test_ds.__getitem__, len(test_ds)) if len(test_ds) else None
@@ -279,7 +282,8 @@ def train(out: Path, config: CGNetConfig, cfg: TrainConfig, data: Path | None = 
     torch.set_num_threads(cfg.threads)
     out.mkdir(parents=True, exist_ok=True)
     last, log_path = out / LAST, out / LOG
-    train_scenes, test_scenes, vocab, categories = open_data(data, tiny, cfg.seed)
+    train_scenes, test_scenes, vocab, categories = open_data(data, tiny, cfg.seed,
+                                                             cfg.object_hue)
     if last.exists() and not resume:
         raise CheckpointError(f"{out} already holds a run ({LAST}); pass --resume or use "
                               "another --out")
@@ -393,6 +397,8 @@ def main(argv: list[str] | None = None) -> int:
                    help="lr schedule after the warm-up (default constant)")
     p.add_argument("--init", type=Path, default=None,
                    help="start from this checkpoint's weights (step 0, new optimizer)")
+    p.add_argument("--object-hue", type=float, default=0.0,
+                   help="chance per object of a random hue turn in augmentation (default 0)")
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args(argv)
     if args.data is None and not args.tiny:
@@ -406,6 +412,7 @@ def main(argv: list[str] | None = None) -> int:
     cfg = TrainConfig(lr=args.lr, batch=args.batch, seed=args.seed, threads=args.threads,
                       val_samples=args.val_samples, category_weight=args.category_weight,
                       target_weight=args.target_weight, schedule=args.schedule,
+                      object_hue=args.object_hue,
                       init=None if args.init is None else str(args.init), **chosen)
     overrides = {}
     if args.image_size or tiny:

@@ -255,3 +255,17 @@ def test_data_card_is_written_with_pictures(data: Path, tmp_path: Path):
     assert "## Per category" in text and "## Sample pictures" in text
     pictures = sorted((tmp_path / "img").glob("*.png"))
     assert pictures and all(f"img/{p.name}" in text for p in pictures)
+
+
+def test_object_hue_turns_only_object_pixels():
+    from cgnet.data.augment import turn_object_hues
+
+    image = np.zeros((8, 8, 3), np.uint8)
+    image[...] = (200, 180, 160)  # the table
+    image[2:4, 2:4] = (220, 30, 30)  # object 1: red
+    mask = np.zeros((8, 8), np.uint8)
+    mask[2:4, 2:4] = 1
+    out = turn_object_hues(image, mask, np.random.default_rng(0), p=1.0)
+    assert np.array_equal(out[mask == 0], image[mask == 0])
+    assert not np.array_equal(out[mask == 1], image[mask == 1])
+    assert np.array_equal(turn_object_hues(image, mask, np.random.default_rng(0), p=0.0), image)

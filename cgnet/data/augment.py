@@ -5,7 +5,7 @@ its grasps together: grasp centres go through the same pixel map as the
 image (continuous coordinates, pixel (i, j) covers [i, i+1) x [j, j+1)),
 ``theta`` turns with the image and is wrapped to [-90, 90), ``w`` and ``h``
 stay. Shifts are limited so every grasp centre stays inside the image, so
-no grasp is lost. Colour jitter touches the image only.
+no grasp is lost. Colour jitter (and the optional per-object hue turn) touches the image only.
 """
 
 from __future__ import annotations
@@ -20,7 +20,9 @@ import numpy as np
 class AugmentConfig:
     """Probabilities and ranges: flips each with ``flip_p``; a turn by k * 90 degrees with
     k uniform in 0..3 when ``rotate``; a shift of up to ``max_shift`` [px] per axis;
-    brightness, contrast and saturation factors in 1 +- the given amount."""
+    brightness, contrast and saturation factors in 1 +- the given amount; ``object_hue``:
+    the chance that each object's pixels (by the mask) get their hue turned by a random
+    amount, so that colour alone cannot name an object (0 = off, the default)."""
 
     flip_p: float = 0.5
     rotate: bool = True
@@ -28,6 +30,7 @@ class AugmentConfig:
     brightness: float = 0.15
     contrast: float = 0.15
     saturation: float = 0.15
+    object_hue: float = 0.0
 
 
 def transform_grasps(grasps: np.ndarray, affine: np.ndarray) -> np.ndarray:
@@ -106,6 +109,23 @@ def jitter_colour(image: np.ndarray, rng: np.random.Generator,
     return np.clip(np.round(img), 0, 255).astype(np.uint8)
 
 
+def turn_object_hues(image: np.ndarray, mask: np.ndarray, rng: np.random.Generator,
+                     p: float) -> np.ndarray:
+    """Each object of ``mask`` (ids 1..) with probability ``p`` gets its pixels' hue turned
+    by a uniform random angle; the table and the other objects keep theirs."""
+    ids = [int(i) for i in np.unique(mask) if i > 0]
+    turns = {i: int(rng.integers(1, 180)) for i in ids if rng.random() < p}  # OpenCV: 0-179
+    if not turns:
+        return image
+    hsv = cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_RGB2HSV)
+    hue = hsv[..., 0].astype(np.int32)
+    for i, turn in turns.items():
+        sel = mask == i
+        hue[sel] = (hue[sel] + turn) % 180
+    hsv[..., 0] = hue.astype(np.uint8)
+    return cv2.cvtColor(hsv, cv2.COLOR_HSV2RGB)
+
+
 def augment(image: np.ndarray, mask: np.ndarray, grasps: np.ndarray, rng: np.random.Generator,
             config: AugmentConfig | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A random augmentation of (RGB [H, W, 3], mask [H, W], grasps [N, 5]).
@@ -130,5 +150,7 @@ def augment(image: np.ndarray, mask: np.ndarray, grasps: np.ndarray, rng: np.ran
         dy = _draw_shift(rng, g[:, 1], h, config.max_shift)
         image, mask, step = shift(image, mask, dx, dy)
         g = transform_grasps(g, step)
+    if config.object_hue > 0:
+        image = turn_object_hues(image, mask, rng, config.object_hue)
     image = jitter_colour(image, rng, config)
     return np.ascontiguousarray(image), np.ascontiguousarray(mask), g
