@@ -8,7 +8,8 @@ once, by its last record.
 
 - grasp detection: the record's ``grasp_detection`` stage (the top grasp lies
   on the commanded object; for an absent object: no grasp output);
-- execution: picked up and held 3 s; handover: released to the person;
+- execution: the commanded object picked up and held 3 s; handover: it was released
+  to the person (a wrong object picked and handed over counts for neither);
 - refused: a command naming an object that is not on the table gave no grasp;
 - speech exact: the transcript equals the spoken text after normalisation.
 """
@@ -67,6 +68,9 @@ def measure(record: Record, name: str) -> bool:
         return record.get("outcome") != "error" and not record.get("grasps")
     if name == "speech exact":
         return stage(record, "voice")
+    if name in ("execution", "handover"):
+        picked = record.get("grasped_object", record.get("target"))
+        return stage(record, name) and picked == record.get("target")
     return stage(record, name.replace(" ", "_"))
 
 

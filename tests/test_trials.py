@@ -421,3 +421,12 @@ def test_no_shell_anywhere(module: str):
             assert isinstance(node.value, ast.Constant) and node.value.value is False
         if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name):
             assert (node.value.id, node.attr) not in {("os", "system"), ("os", "popen")}
+
+
+def test_summary_does_not_count_a_wrong_object_handed_over():
+    right = made_record("w0", "multi", "wrench", ["wrench"] * 5, True, True, True, "on_top")
+    wrong = made_record("w1", "multi", "wrench", ["wrench"] * 5, False, True, True, "on_top")
+    wrong["grasped_object"] = "cup"
+    right["grasped_object"] = "wrench"
+    assert summary.count([right, wrong], "execution") == (1, 2)
+    assert summary.count([right, wrong], "handover") == (1, 2)
