@@ -151,7 +151,7 @@ def build_scene(sim: Sim, rng: np.random.Generator, config: SceneConfig,
         add_table(sim)
     cats = choose_categories(rng, config)
     for attempt in range(1, max_attempts + 1):
-        objects = _place(sim, rng, config, cats, overlap=min(1.0, (attempt - 1) / 20))
+        objects = _place(sim, rng, config, cats)
         settle(sim, [o.name for o in objects])
         problem = check_layout(sim, config, objects)
         if problem is None and accept is not None:
@@ -165,7 +165,7 @@ def build_scene(sim: Sim, rng: np.random.Generator, config: SceneConfig,
 
 
 def _place(sim: Sim, rng: np.random.Generator, config: SceneConfig,
-           cats: Sequence[str], overlap: float = 0.0) -> list[SceneObject]:
+           cats: Sequence[str]) -> list[SceneObject]:
     objects: list[SceneObject] = []
     order = list(cats)
     target = config.target
@@ -192,8 +192,7 @@ def _place(sim: Sim, rng: np.random.Generator, config: SceneConfig,
         sim.add_compound(name, inst.body.shapes, inst.body.mass, pos=(0.5, 0.0, -5.0 - i),
                          quat=quat_z(yaw), friction=inst.body.friction)
         if stacked_on is not None:
-            _drop_over(sim, rng, name, stacked_on, yaw, partly=config.arrangement == "covered",
-                       overlap=overlap)
+            _drop_over(sim, rng, name, stacked_on, yaw, partly=config.arrangement == "covered")
         else:
             _drop_free(sim, rng, name, yaw, [o.name for o in objects])
         objects.append(SceneObject(name, cat, inst))
@@ -214,21 +213,19 @@ def _drop_free(sim: Sim, rng: np.random.Generator, name: str, yaw: float,
 
 
 def _drop_over(sim: Sim, rng: np.random.Generator, name: str, below: str, yaw: float,
-               partly: bool, overlap: float = 0.0) -> None:
+               partly: bool) -> None:
     """Drop ``name`` onto ``below``: centred over it, or offset so it covers it partly.
 
     Partly: the centres lie apart by 55-85% of the sum of the two half spans, so
     the upper object's edge lies over the lower one and a part of the lower one
-    stays in view, whatever their sizes (a towel over an apple included).
-    ``overlap`` in [0, 1] moves them up to 40% closer (later layout attempts, where a
-    cover kept sliding off a round target)."""
+    stays in view, whatever their sizes (a towel over an apple included)."""
     lo, hi = sim.aabb(below)
     centre = (lo + hi) / 2.0
     span = float(np.max(hi[:2] - lo[:2]))
     if partly:
         ulo, uhi = sim.aabb(name)
         reach = 0.5 * (span + float(np.min(uhi[:2] - ulo[:2])))
-        offset = rng.uniform(0.55, 0.85) * (1.0 - 0.4 * overlap) * reach
+        offset = rng.uniform(0.55, 0.85) * reach
     else:
         offset = rng.uniform(0.0, 0.1) * span
     angle = rng.uniform(-np.pi, np.pi)
