@@ -84,6 +84,16 @@ def read_checkpoint(path: str | Path) -> dict:
     return payload
 
 
+def load_weights(model: CGNet, payload: dict, misfit: str) -> None:
+    """Load a checkpoint dict's weights into ``model`` as float32 (the shipped file is
+    float16); a state dict that does not fit is a ``CheckpointError`` starting ``misfit``."""
+    state = {k: v.float() if v.is_floating_point() else v for k, v in payload["model"].items()}
+    try:
+        model.load_state_dict(state)
+    except RuntimeError as e:
+        raise CheckpointError(f"{misfit}: {e}") from e
+
+
 def load_checkpoint(path: str | Path, device: str | torch.device = "cpu") -> Checkpoint:
     """Build the model the checkpoint describes and load its weights (float32, eval)."""
     payload = read_checkpoint(path)
@@ -93,11 +103,7 @@ def load_checkpoint(path: str | Path, device: str | torch.device = "cpu") -> Che
     except (ConfigError, VocabularyError, TypeError) as e:
         raise CheckpointError(f"checkpoint {path}: {e}") from e
     model = CGNet(config, len(vocab))
-    state = {k: v.float() if v.is_floating_point() else v for k, v in payload["model"].items()}
-    try:
-        model.load_state_dict(state)
-    except RuntimeError as e:
-        raise CheckpointError(f"checkpoint {path} does not fit its config: {e}") from e
+    load_weights(model, payload, f"checkpoint {path} does not fit its config")
     return Checkpoint(model.to(device).eval(), vocab, payload.get("train", {}))
 
 

@@ -73,7 +73,11 @@ def predict_scenes(model: CGNet, scenes: Iterable[dict], max_samples: int | None
 def evaluate_scenes(model: CGNet, scenes: Iterable[dict],
                     max_samples: int | None = None) -> dict[str, float | int | None]:
     """The ``cgnet.metrics.grasp_metrics`` of the model on scene items."""
-    records = predict_scenes(model, scenes, max_samples)
+    return record_metrics(predict_scenes(model, scenes, max_samples))
+
+
+def record_metrics(records: Sequence[dict]) -> dict[str, float | int | None]:
+    """``cgnet.metrics.grasp_metrics`` of ``predict_scenes`` records."""
     return grasp_metrics([r["pred"] for r in records], [r["gt"] for r in records])
 
 
@@ -195,7 +199,7 @@ def main(argv: list[str] | None = None) -> int:
     model = ckpt.model
     records = predict_scenes(model, (data[i] for i in range(len(data))), args.max_samples,
                              keep_images=args.n_images)
-    metrics = grasp_metrics([r["pred"] for r in records], [r["gt"] for r in records])
+    metrics = record_metrics(records)
     first = data[0]
     fps = measure_fps(model, ckpt.vocab, first["image"].permute(1, 2, 0).numpy(),
                       first["texts"][0], iters=args.fps_iters, threads=args.threads)

@@ -20,11 +20,11 @@ import json
 import sys
 from pathlib import Path
 
-import torch
-
 from cgnet.checkpoint import DEFAULT_WEIGHTS, CheckpointError, load_checkpoint, save_checkpoint
-from cgnet.evaluate import DEFAULT_DATA_DIR, failure_breakdown, predict_scenes
-from cgnet.metrics import grasp_metrics
+from cgnet.evaluate import DEFAULT_DATA_DIR, failure_breakdown, predict_scenes, record_metrics
+from cgnet.model import CGNet
+from cgnet.model.threads import torch_threads
+from cgnet.vocab import Vocabulary
 
 ROOT = Path(__file__).resolve().parents[1]
 FIXTURE = ROOT / "tests" / "data" / "cgnet_test20"
@@ -35,29 +35,26 @@ def card_path(weights: Path) -> Path:
     return weights.with_suffix(".json")
 
 
-def evaluate_dir(model: torch.nn.Module, vocab: object, data: Path) -> dict:
+def evaluate_dir(model: CGNet, vocab: Vocabulary, data: Path) -> dict:
     """Metrics and the top-1 breakdown of ``model`` on the test split of ``data``."""
     from cgnet.data.dataset import CommandGraspDataset
 
     ds = CommandGraspDataset(data, "test", vocab=vocab, augment=False)
     records = predict_scenes(model, (ds[i] for i in range(len(ds))))
-    metrics = grasp_metrics([r["pred"] for r in records], [r["gt"] for r in records])
-    return {"metrics": metrics, "top1": failure_breakdown(records)}
+    return {"metrics": record_metrics(records), "top1": failure_breakdown(records)}
 
 
 def ship(checkpoint: Path, data: Path, out: Path = DEFAULT_WEIGHTS, threads: int = 2) -> dict:
     """Write ``checkpoint`` as float16 weights at ``out`` and its figures beside it."""
-    torch.set_num_threads(threads)
     source = load_checkpoint(checkpoint)
     save_checkpoint(out, source.model, source.vocab, half=True)
     shipped = load_checkpoint(out)  # measure what was written, float16 rounding included
-    model = shipped.model.eval()
-    step = (source.train or {}).get("step")
+    with torch_threads(threads):
+        test = evaluate_dir(shipped.model, shipped.vocab, data)
+        fixture = evaluate_dir(shipped.model, shipped.vocab, FIXTURE)
     card = {"weights": out.name, "sha256": hashlib.sha256(out.read_bytes()).hexdigest(),
-            "source": str(checkpoint), "step": step, "data": str(data),
-            "test": evaluate_dir(model, shipped.vocab, data),
-            "fixture": {"path": str(FIXTURE.relative_to(ROOT)),
-                        **evaluate_dir(model, shipped.vocab, FIXTURE)}}
+            "source": str(checkpoint), "step": source.train.get("step"), "data": str(data),
+            "test": test, "fixture": {"path": str(FIXTURE.relative_to(ROOT)), **fixture}}
     card_path(out).write_text(json.dumps(card, indent=1) + "\n")
     return card
 

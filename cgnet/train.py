@@ -23,6 +23,8 @@ than from random weights. ``--schedule cosine`` decays the lr from the base
 to 1/50 of it over the run (after the warm-up); ``constant`` (the default)
 keeps it. ``--target-weight W`` weighs the on-target orientation labels of the
 classification loss (``CGNetConfig.box_target_weight``; 1 = the paper).
+``--object-hue P`` turns each object's hue at random with probability P in
+augmentation (``cgnet.data.augment.turn_object_hues``; 0 = off).
 
 ``--resume`` continues from RUN_DIR/last.pt (same data order, augmentation and
 random state); without it an existing run is an error. Validation: R@1 and
@@ -44,7 +46,7 @@ from pathlib import Path
 import torch
 from tqdm import tqdm
 
-from cgnet.checkpoint import CheckpointError, read_checkpoint, save_checkpoint
+from cgnet.checkpoint import CheckpointError, load_weights, read_checkpoint, save_checkpoint
 from cgnet.data.records import DataError
 from cgnet.evaluate import evaluate_scenes
 from cgnet.model import CGNet, CGNetConfig
@@ -250,8 +252,7 @@ def restore(payload: dict, model: CGNet, opt: torch.optim.Optimizer, log_path: P
     """Load a training checkpoint's weights, optimizer and RNG state, cut the log back to
     its step; returns the step."""
     state = payload["train"]
-    model.load_state_dict({k: v.float() if v.is_floating_point() else v
-                           for k, v in payload["model"].items()})
+    load_weights(model, payload, f"{log_path.parent / LAST} does not fit its config")
     opt.load_state_dict(state["optimizer"])
     torch.set_rng_state(state["torch_rng"])
     step = int(state["step"])
@@ -306,12 +307,8 @@ def train(out: Path, config: CGNetConfig, cfg: TrainConfig, data: Path | None = 
     torch.manual_seed(cfg.seed)
     model = CGNet(config, len(vocab))
     if init is not None:
-        try:
-            model.load_state_dict({k: v.float() if v.is_floating_point() else v
-                                   for k, v in init["model"].items()})
-        except RuntimeError as e:
-            raise CheckpointError(f"--init {cfg.init} does not fit this network "
-                                  f"(other categories or config?): {e}") from e
+        load_weights(model, init, f"--init {cfg.init} does not fit this network "
+                                  "(other categories or config?)")
     base_lr = cfg.learning_rate(config)
     opt = torch.optim.Adam(model.parameters(), lr=base_lr)
     start = 0

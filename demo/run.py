@@ -134,9 +134,14 @@ def save_frame(path: Path, frame_rgb: np.ndarray, record: TrialRecord) -> None:
     cv2.imwrite(str(path), cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
 
 
+def trial_stem(index: int = 0) -> str:
+    """File stem of a trial's outputs: "trial", or "trial_03" in the interactive loop."""
+    return "trial" if index == 0 else f"trial_{index:02d}"
+
+
 def save_outputs(out: Path, frame_rgb: np.ndarray, record: TrialRecord, index: int = 0) -> None:
     """The annotated frame and the record, under ``out``."""
-    stem = "trial" if index == 0 else f"trial_{index:02d}"
+    stem = trial_stem(index)
     save_frame(out / f"{stem}.png", frame_rgb, record)
     (out / f"{stem}.json").write_text(record.to_json(indent=2) + "\n")
 
@@ -146,9 +151,7 @@ def serve_once(session: DemoSession, detector: Detector, command: str, heard: He
     text = heard.transcript if heard.transcript is not None else command
     named = named_categories(text)
     frame = session.capture()
-    video = None
-    if args.video:
-        video = args.out / ("trial.mp4" if index == 0 else f"trial_{index:02d}.mp4")
+    video = args.out / f"{trial_stem(index)}.mp4" if args.video else None
     record = session.serve(command, detector, target=commanded_target(named, session),
                            heard=heard, video=video)
     if args.out is not None:
@@ -157,7 +160,7 @@ def serve_once(session: DemoSession, detector: Detector, command: str, heard: He
         from robots.video import contact_sheet, read_frames
 
         sheet = contact_sheet(read_frames(video))
-        cv2.imwrite(str(video.with_suffix(".png").with_stem(video.stem + "_video")),
+        cv2.imwrite(str(args.out / f"{trial_stem(index)}_video.png"),
                     cv2.cvtColor(sheet, cv2.COLOR_RGB2BGR))
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)

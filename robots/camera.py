@@ -85,6 +85,14 @@ class Frame:
     config: CameraConfig = field(repr=False)
 
 
+def perspective(fov_deg: float, aspect: float, near: float, far: float) -> np.ndarray:
+    """4x4 OpenGL projection matrix (vertical field of view ``fov_deg``, width / height)."""
+    f = 1.0 / np.tan(np.radians(fov_deg) / 2.0)
+    return np.array([[f / aspect, 0.0, 0.0, 0.0], [0.0, f, 0.0, 0.0],
+                     [0.0, 0.0, (far + near) / (near - far), 2.0 * far * near / (near - far)],
+                     [0.0, 0.0, -1.0, 0.0]])
+
+
 class Camera:
     """Renders top-down frames and maps pixels to world points and back."""
 
@@ -103,17 +111,7 @@ class Camera:
 
     def projection_matrix(self) -> np.ndarray:
         c = self.config
-        f = 1.0 / np.tan(np.radians(c.fov_deg) / 2.0)
-        aspect = c.width / c.height
-        n, fa = c.near, c.far
-        return np.array(
-            [
-                [f / aspect, 0.0, 0.0, 0.0],
-                [0.0, f, 0.0, 0.0],
-                [0.0, 0.0, (fa + n) / (n - fa), 2.0 * fa * n / (n - fa)],
-                [0.0, 0.0, -1.0, 0.0],
-            ]
-        )
+        return perspective(c.fov_deg, c.width / c.height, c.near, c.far)
 
     # ------------------------------------------------------------ capture
     def capture(self, sim: Sim) -> Frame:

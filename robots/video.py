@@ -20,6 +20,7 @@ from types import TracebackType
 import cv2
 import numpy as np
 
+from robots.camera import perspective
 from robots.sim import TIMESTEP, Sim
 
 
@@ -62,14 +63,6 @@ def look_at(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
     V[0, :3], V[1, :3], V[2, :3] = s, u, -f
     V[:3, 3] = -V[:3, :3] @ eye
     return V
-
-
-def perspective(fov_deg: float, aspect: float, near: float, far: float) -> np.ndarray:
-    """4x4 OpenGL projection matrix (vertical field of view)."""
-    f = 1.0 / np.tan(np.radians(fov_deg) / 2.0)
-    return np.array([[f / aspect, 0.0, 0.0, 0.0], [0.0, f, 0.0, 0.0],
-                     [0.0, 0.0, (far + near) / (near - far), 2.0 * far * near / (near - far)],
-                     [0.0, 0.0, -1.0, 0.0]])
 
 
 class VideoRecorder:
