@@ -24,11 +24,14 @@ to 1/50 of it over the run (after the warm-up); ``constant`` (the default)
 keeps it. ``--target-weight W`` weighs the on-target orientation labels of the
 classification loss (``CGNetConfig.box_target_weight``; 1 = the paper).
 ``--object-hue P`` turns each object's hue at random with probability P in
-augmentation (``cgnet.data.augment.turn_object_hues``; 0 = off).
+augmentation (``cgnet.data.augment.turn_object_hues``; 0 = off); ``--scale S``
+zooms each scene by a factor in 1 +- S (``cgnet.data.augment.zoom``; 0 = off).
 
 ``--resume`` continues from RUN_DIR/last.pt (same data order, augmentation and
 random state); without it an existing run is an error. Validation: R@1 and
-no-target success on the first --val-samples samples of the test split. ``--tiny``
+no-target success on the first --val-samples samples of the test split (of
+``--val-data DIR`` when given: a separately generated set keeps the test split
+out of model selection). ``--tiny``
 trains the small net at 128 px on synthetic scenes for a few steps (tests).
 """
 
@@ -84,6 +87,8 @@ class TrainConfig:
     schedule: str = "constant"
     init: str | None = None
     object_hue: float = 0.0
+    scale: float = 0.0
+    val_data: str | None = None
 
     def learning_rate(self, config: CGNetConfig) -> float:
         return self.lr if self.lr is not None else DEFAULT_LR[config.backbone]
@@ -155,11 +160,13 @@ def lr_at(step: int, base: float, warmup: int, steps: int = 0,
     return low + 0.5 * (base - low) * (1.0 + math.cos(math.pi * t))
 
 
-def open_data(data: Path | None, tiny: bool, seed: int, object_hue: float = 0.0
+def open_data(data: Path | None, tiny: bool, seed: int, object_hue: float = 0.0,
+              scale: float = 0.0, val_data: Path | None = None
               ) -> tuple[Scenes, Scenes | None, Vocabulary, list[str]]:
     """(train scenes, test scenes or None, vocabulary, object categories) of a dataset dir
-    or the tiny set. Train items carry "category" [M]: each object's index in the
-    categories (the sorted categories of the train scenes)."""
+    (the test scenes from ``val_data`` when given) or the tiny set. Train items carry
+    "category" [M]: each object's index in the categories (the sorted categories of the
+    train scenes)."""
     if tiny and data is None:
         from cgnet.synthetic import COLOURS, synthetic_scenes, synthetic_vocabulary
 
@@ -171,9 +178,9 @@ def open_data(data: Path | None, tiny: bool, seed: int, object_hue: float = 0.0
     from cgnet.data.dataset import CommandGraspDataset
 
     ds = CommandGraspDataset(data, "train", seed=seed,
-                             augment_config=AugmentConfig(object_hue=object_hue))
+                             augment_config=AugmentConfig(object_hue=object_hue, scale=scale))
     try:
-        test_ds = CommandGraspDataset(data, "test", vocab=ds.vocab, augment=False)
+        test_ds = CommandGraspDataset(val_data or data, "test", vocab=ds.vocab, augment=False)
         test = Scenes(test_ds.__getitem__, len(test_ds)) if len(test_ds) else None
     except DataError:
         test = None
@@ -283,8 +290,9 @@ def train(out: Path, config: CGNetConfig, cfg: TrainConfig, data: Path | None = 
     torch.set_num_threads(cfg.threads)
     out.mkdir(parents=True, exist_ok=True)
     last, log_path = out / LAST, out / LOG
-    train_scenes, test_scenes, vocab, categories = open_data(data, tiny, cfg.seed,
-                                                             cfg.object_hue)
+    train_scenes, test_scenes, vocab, categories = open_data(
+        data, tiny, cfg.seed, cfg.object_hue, cfg.scale,
+        None if cfg.val_data is None else Path(cfg.val_data))
     if last.exists() and not resume:
         raise CheckpointError(f"{out} already holds a run ({LAST}); pass --resume or use "
                               "another --out")
@@ -396,6 +404,10 @@ def main(argv: list[str] | None = None) -> int:
                    help="start from this checkpoint's weights (step 0, new optimizer)")
     p.add_argument("--object-hue", type=float, default=0.0,
                    help="chance per object of a random hue turn in augmentation (default 0)")
+    p.add_argument("--scale", type=float, default=0.0,
+                   help="zoom each scene by a factor in 1 +- SCALE in augmentation (default 0)")
+    p.add_argument("--val-data", type=Path, default=None,
+                   help="validate on this dataset's test split (default: --data's)")
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args(argv)
     if args.data is None and not args.tiny:
@@ -409,7 +421,8 @@ def main(argv: list[str] | None = None) -> int:
     cfg = TrainConfig(lr=args.lr, batch=args.batch, seed=args.seed, threads=args.threads,
                       val_samples=args.val_samples, category_weight=args.category_weight,
                       target_weight=args.target_weight, schedule=args.schedule,
-                      object_hue=args.object_hue,
+                      object_hue=args.object_hue, scale=args.scale,
+                      val_data=None if args.val_data is None else str(args.val_data),
                       init=None if args.init is None else str(args.init), **chosen)
     overrides = {}
     if args.image_size or tiny:

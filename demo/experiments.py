@@ -62,6 +62,10 @@ SPOKEN_VERBS = ("pass me", "hand me", "give me", "bring me", "get me")
 # flat objects on which (under which) every test object settles in the simulation.
 SUPPORTS = ("box", "notebook", "towel", "wallet", "mobile phone", "card", "remote controller")
 COVERS = ("towel", "wallet", "mobile phone", "remote controller", "card")
+# ... except these: a stiff flat cover slides off the round apple (0 of 6 layouts settled
+# with the remote controller or the card, against 2-3 of 6 for the others; 1 of 6
+# for the other covers with any test object at worst).
+NOT_COVERING = {"apple": ("remote controller", "card")}
 PIPER_VOICES = ("piper-joe",)
 ESPEAK_VOICES = ("espeak-en-us", "espeak-en-gb", "espeak-en-us-f")
 
@@ -274,7 +278,8 @@ def _distractors(rng: np.random.Generator, target: str, arrangement: str) -> lis
     first = {"on_top": SUPPORTS, "covered": COVERS}.get(arrangement)
     if first is None:
         return _others(rng, [target], MULTI_DISTRACTORS)
-    pool = [c for c in first if c != target]
+    pool = [c for c in first if c != target
+            and not (arrangement == "covered" and c in NOT_COVERING.get(target, ()))]
     lead = pool[int(rng.integers(len(pool)))]
     return [lead, *_others(rng, [target, lead], MULTI_DISTRACTORS - 1)]
 

@@ -81,6 +81,34 @@ def test_head_rejects_everything_when_nt_dominates():
         assert (g[:-1, 5] >= g[1:, 5]).all()  # ranked by score
 
 
+@pytest.mark.parametrize("box_score", ["target", "orientation"])
+def test_ranking_by_on_target_or_best_orientation_probability(box_score: str):
+    config = CGNetConfig.small(image_size=64, box_score=box_score)
+    _, roi_features = build_backbone(config)
+    head = GraspHead(roi_features, config).eval()
+    props = torch.tensor([[4.0, 4, 20, 14], [40.0, 40, 56, 50], [4.0, 40, 20, 50]])
+    probs = torch.zeros(3, N_CLASSES)
+    probs[0, 4], probs[0, BG], probs[0, NT] = 0.5, 0.49, 0.01  # peaked: best = on target 0.5
+    probs[1, 5:8] = torch.tensor([0.15, 0.4, 0.15])  # spread: best 0.4 (class 6), on target 0.7
+    probs[1, BG], probs[1, NT] = 0.2, 0.1
+    probs[2, 7], probs[2, NT] = 0.3, 0.7  # rejected: NT wins
+    g = head._select(probs, torch.zeros(3, N_ORIENT, 4), props)
+    assert g.shape[0] == 2
+    if box_score == "target":
+        assert g[:, 5].tolist() == pytest.approx([0.7, 0.5])
+        assert g[0, 2] == pytest.approx(float(class_theta(torch.tensor([6]))[0]))
+    else:
+        assert g[:, 5].tolist() == pytest.approx([0.5, 0.4])
+        assert g[0, 2] == pytest.approx(float(class_theta(torch.tensor([4]))[0]))
+
+
+def test_unknown_box_score_is_a_config_error():
+    from cgnet.model.config import ConfigError
+
+    with pytest.raises(ConfigError, match="box_score"):
+        CGNetConfig.small(box_score="max")
+
+
 def test_auxiliary_category_loss():
     from cgnet.model import CGNet
     from cgnet.synthetic import synthetic_scenes, synthetic_vocabulary

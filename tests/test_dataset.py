@@ -249,6 +249,38 @@ def test_shift_never_pushes_a_grasp_out():
         assert np.all(g[:, :2] >= 0) and np.all(g[:, :2] < 40)
 
 
+@pytest.mark.parametrize("factor", [2.0, 0.5])
+def test_zoom_moves_points_with_pixels(factor: float):
+    from cgnet.data.augment import zoom
+
+    img, mask = np.zeros((24, 20, 3), np.uint8), np.zeros((24, 20), np.uint8)
+    img[9:13, 6:10] = 200  # a 4 x 4 block centred at (x, y) = (8, 11); image centre (10, 12)
+    mask[9:13, 6:10] = 1
+    out, out_mask, affine = zoom(img, mask, factor)
+    g = transform_grasps(np.array([[8.0, 11.0, 30.0, 4.0, 2.0]]), affine)[0]
+    weight = out[..., 0].astype(float)
+    v, u = np.mgrid[:24, :20] + 0.5
+    centroid = ((weight * u).sum() / weight.sum(), (weight * v).sum() / weight.sum())
+    assert (g[0], g[1]) == pytest.approx(centroid, abs=0.05)
+    assert out_mask.sum() == pytest.approx(16 * factor**2, rel=0.3)
+    assert (g[0], g[1]) == pytest.approx((10 + factor * (8 - 10), 12 + factor * (11 - 12)))
+    assert g[2] == pytest.approx(30.0)
+
+
+def test_zoom_scales_grasps_and_keeps_them_in_view():
+    img, mask = np.zeros((40, 40, 3), np.uint8), np.zeros((40, 40), np.uint8)
+    grasps = np.array([[2.0, 20.0, 0.0, 4.0, 2.0], [30.0, 35.0, 10.0, 6.0, 3.0]])
+    cfg = AugmentConfig(flip_p=0.0, rotate=False, max_shift=0, scale=0.3)
+    ratios = []
+    for seed in range(40):
+        _, _, g = augment(img, mask, grasps, np.random.default_rng(seed), cfg)
+        assert np.all(g[:, :2] >= 0) and np.all(g[:, :2] < 40)
+        r = g[:, 3:5] / grasps[:, 3:5]
+        assert np.allclose(r, r[0, 0])  # one factor for every size
+        ratios.append(r[0, 0])
+    assert min(ratios) < 0.9 and max(ratios) > 1.0 and 0.7 <= min(ratios) and max(ratios) <= 1.3
+
+
 def test_data_card_is_written_with_pictures(data: Path, tmp_path: Path):
     card = write_card(data, tmp_path / "card.md", tmp_path / "img")
     text = card.read_text()

@@ -10,6 +10,7 @@ import subprocess
 from collections import Counter
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from cgnet.commands import mentions, registry_aliases, templates
@@ -301,7 +302,22 @@ def test_multi_experiment():
         assert all(len(set(s.objects)) == 5 and s.objects[0] == obj for s in mine)
         lead = {"on_top": experiments.SUPPORTS, "covered": experiments.COVERS}
         assert all(s.objects[1] in lead[s.arrangement] for s in mine)
+        assert not any(s.objects[1] in experiments.NOT_COVERING.get(obj, ())
+                       for s in mine if s.arrangement == "covered")
     assert all(s.unseen and s.scene == "multi" and s.voice is None for s in specs)
+
+
+@pytest.mark.parametrize("cover", [c for c in experiments.COVERS
+                                   if c not in experiments.NOT_COVERING["apple"]])
+def test_every_cover_left_for_the_apple_settles_over_it(cover: str):
+    from objects.scene import SceneConfig, build_scene
+    from robots.sim import Sim
+
+    config = SceneConfig(kind="multi", objects=("apple", cover), n_objects=2, target="apple",
+                         split="unseen", arrangement="covered")
+    with Sim() as sim:
+        scene = build_scene(sim, np.random.default_rng(0), config, max_attempts=12)
+    assert [o.category for o in scene.objects][:2] == ["apple", cover]
 
 
 def test_voice_experiment():

@@ -1,11 +1,12 @@
-"""Training augmentation of a scene: flips, 90-degree turns, small shifts, colour jitter.
+"""Training augmentation of a scene: flips, 90-degree turns, zoom, small shifts, colour jitter.
 
 Pure numpy + OpenCV. The geometric steps move the image, its object mask and
 its grasps together: grasp centres go through the same pixel map as the
 image (continuous coordinates, pixel (i, j) covers [i, i+1) x [j, j+1)),
 ``theta`` turns with the image and is wrapped to [-90, 90), ``w`` and ``h``
-stay. Shifts are limited so every grasp centre stays inside the image, so
-no grasp is lost. Colour jitter (and the optional per-object hue turn) touches the image only.
+stay (the optional zoom scales them too). Zoom and shifts are limited so every
+grasp centre stays inside the image, so no grasp is lost. Colour jitter (and
+the optional per-object hue turn) touches the image only.
 """
 
 from __future__ import annotations
@@ -22,7 +23,10 @@ class AugmentConfig:
     k uniform in 0..3 when ``rotate``; a shift of up to ``max_shift`` [px] per axis;
     brightness, contrast and saturation factors in 1 +- the given amount; ``object_hue``:
     the chance that each object's pixels (by the mask) get their hue turned by a random
-    amount, so that colour alone cannot name an object (0 = off, the default)."""
+    amount, so that colour alone cannot name an object (0 = off, the default); ``scale``:
+    a zoom about the image centre by a factor uniform in 1 +- ``scale`` (capped so every
+    grasp centre stays in view), so that size alone cannot name an object and instances
+    between the train sizes are seen (0 = off, the default)."""
 
     flip_p: float = 0.5
     rotate: bool = True
@@ -31,6 +35,7 @@ class AugmentConfig:
     contrast: float = 0.15
     saturation: float = 0.15
     object_hue: float = 0.0
+    scale: float = 0.0
 
 
 def transform_grasps(grasps: np.ndarray, affine: np.ndarray) -> np.ndarray:
@@ -86,6 +91,37 @@ def shift(image: np.ndarray, mask: np.ndarray, dx: int, dy: int) -> tuple[np.nda
     warp = dict(flags=cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE)
     return (cv2.warpAffine(np.ascontiguousarray(image), m, (w, h), **warp),
             cv2.warpAffine(np.ascontiguousarray(mask), m, (w, h), **warp), m)
+
+
+def zoom(image: np.ndarray, mask: np.ndarray, factor: float) -> tuple[np.ndarray, np.ndarray,
+                                                                      np.ndarray]:
+    """Scale by ``factor`` about the image centre (bilinear image, nearest mask, edges
+    replicated). Returns image, mask and the [2, 3] pixel map; grasp sizes scale by
+    ``factor`` as well (``transform_grasps`` moves only centres and angles)."""
+    h, w = mask.shape
+    # OpenCV indexes pixel centres (i at i + 0.5 here): the same zoom about index (W-1)/2
+    m = cv2.getRotationMatrix2D(((w - 1) / 2.0, (h - 1) / 2.0), 0.0, factor)
+    border = dict(borderMode=cv2.BORDER_REPLICATE)
+    return (cv2.warpAffine(np.ascontiguousarray(image), m, (w, h), flags=cv2.INTER_LINEAR,
+                           **border),
+            cv2.warpAffine(np.ascontiguousarray(mask), m, (w, h), flags=cv2.INTER_NEAREST,
+                           **border),
+            cv2.getRotationMatrix2D((w / 2.0, h / 2.0), 0.0, factor))
+
+
+def _draw_zoom(rng: np.random.Generator, centres: np.ndarray, shape: tuple[int, int],
+               amount: float) -> float:
+    """A zoom factor uniform in 1 +- ``amount``, lowered if needed so that every centre
+    [N, 2] stays inside the image of ``shape`` (H, W)."""
+    factor = float(rng.uniform(1.0 - amount, 1.0 + amount))
+    if factor <= 1.0 or not len(centres):
+        return factor
+    h, w = shape
+    half = np.array([w / 2.0, h / 2.0])
+    reach = np.abs(centres - half).max(axis=0)  # farthest centre from the middle, per axis
+    with np.errstate(divide="ignore"):
+        cap = np.min(np.where(reach > 0, (half - 1e-3) / reach, np.inf))
+    return float(min(factor, max(1.0, cap)))
 
 
 def _draw_shift(rng: np.random.Generator, centres: np.ndarray, size: int, limit: int) -> int:
@@ -144,6 +180,11 @@ def augment(image: np.ndarray, mask: np.ndarray, grasps: np.ndarray, rng: np.ran
     image, mask, step = rotate90(image, mask, int(rng.integers(4)) if config.rotate else 0)
     affine = _then(step, affine)
     g = transform_grasps(grasps, affine[:2])
+    if config.scale > 0:
+        factor = _draw_zoom(rng, g[:, :2], mask.shape, config.scale)
+        image, mask, step = zoom(image, mask, factor)
+        g = transform_grasps(g, step)
+        g[:, 3:5] *= factor
     if config.max_shift > 0:
         h, w = mask.shape
         dx = _draw_shift(rng, g[:, 0], w, config.max_shift)

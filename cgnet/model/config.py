@@ -21,6 +21,7 @@ N_CLASSES = N_ORIENT + 2  # 21 logits of the classification branch
 
 BACKBONES = ("resnet50", "small")
 NORMS = ("frozen_bn", "group")
+SCORES = ("target", "orientation")
 
 
 class ConfigError(ValueError):
@@ -67,6 +68,12 @@ class CGNetConfig:
     against BG and NT, a training-only setting that is not in the paper (1 = the
     paper's plain cross-entropy); > 1 counters the few on-target ROIs among many NT
     and BG ones, which otherwise teach the head to reject (docs/cgnet_network.md).
+    ``box_score`` is what ranks the kept grasps of a command at test: ``"target"``
+    the ROI's probability of lying on the commanded object (the sum of its 19
+    orientation probabilities; the default, 4-5 points of R@1 better on the
+    simulated test scenes) or ``"orientation"`` that of its best orientation class
+    alone (the paper). Either way the paper's rule rejects a candidate and the
+    best class gives the angle.
     """
 
     image_size: int = 320
@@ -111,6 +118,7 @@ class CGNetConfig:
     box_category_classes: int = 0
     box_category_weight: float = 1.0
     box_target_weight: float = 1.0
+    box_score: str = "target"
 
     def __post_init__(self) -> None:
         if self.backbone not in BACKBONES:
@@ -128,6 +136,8 @@ class CGNetConfig:
                               f"got {self.image_size}")
         if not 0.0 <= self.cmd_word_dropout < 1.0:
             raise ConfigError(f"cmd_word_dropout must be in [0, 1), got {self.cmd_word_dropout}")
+        if self.box_score not in SCORES:
+            raise ConfigError(f"box_score {self.box_score!r} unknown; use one of {SCORES}")
         if self.box_target_weight <= 0:
             raise ConfigError(f"box_target_weight must be > 0, got {self.box_target_weight}")
         if self.roi_sampling_ratio < 1:

@@ -16,8 +16,10 @@ for a negative ROI, NT for a positive one on an object other than the
 command's target, else the matched grasp's orientation class.
 
 Test: for each command and ROI the winning orientation class k* gives the
-grasp (its deltas, theta = the class centre, score = p(k*)); a candidate is
-rejected when max(p(BG), p(NT)) > p(k*); NMS on the grasps' bounds; ranked by
+grasp (its deltas, theta = the class centre); a candidate is rejected when
+max(p(BG), p(NT)) > p(k*); the score is the ROI's on-target probability, the
+sum of its orientation probabilities (``box_score="target"``, the default) or
+p(k*) (``"orientation"``, the paper); NMS on the grasps' bounds; ranked by
 score.
 """
 
@@ -128,7 +130,8 @@ class GraspHead(nn.Module):
 
     def _select(self, probs: Tensor, deltas: Tensor, props: Tensor) -> Tensor:
         """Grasps [G, 6] of one command from class probabilities [K, 21]."""
-        score, k = probs[:, :N_ORIENT].max(dim=1)
+        best, k = probs[:, :N_ORIENT].max(dim=1)
+        score = probs[:, :N_ORIENT].sum(dim=1) if self.config.box_score == "target" else best
         keep = torch.where(~reject(probs) & (score > self.config.box_score_thresh))[0]
         d = deltas[keep, k[keep]]
         grasps = self.coder.decode(d, props[keep], class_theta(k[keep]))
