@@ -32,6 +32,7 @@ import torch
 from cgnet.checkpoint import DEFAULT_WEIGHTS, CheckpointError, load_checkpoint
 from cgnet.metrics import KS, grasp_metrics
 from cgnet.model import CGNet
+from cgnet.model.config import SCORES
 from cgnet.model.threads import torch_threads
 from cgnet.vocab import Vocabulary
 from objects.grasps import angle_diff, draw_grasps, is_correct
@@ -182,6 +183,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--max-samples", type=int, default=None)
     p.add_argument("--threads", type=int, default=2, help="torch threads (FPS and the run)")
     p.add_argument("--fps-iters", type=int, default=20)
+    p.add_argument("--box-score", choices=SCORES, default=None,
+                   help="what ranks the kept grasps (default: the checkpoint's config; "
+                        "'orientation' = the paper)")
     args = p.parse_args(argv)
     from cgnet.data.dataset import CommandGraspDataset
     from cgnet.data.records import DataError
@@ -197,6 +201,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"cgnet.evaluate: no {args.split} scenes in {args.data}", file=sys.stderr)
         return 2
     model = ckpt.model
+    if args.box_score is not None:
+        model.set_box_score(args.box_score)
     records = predict_scenes(model, (data[i] for i in range(len(data))), args.max_samples,
                              keep_images=args.n_images)
     metrics = record_metrics(records)

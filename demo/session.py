@@ -34,6 +34,7 @@ from robots.grasping import (
     ReceiverZone,
     grasp_to_pose,
     pick_and_handover,
+    rectangle_mask,
     sim_motion,
     sim_sense,
 )
@@ -144,11 +145,19 @@ class DemoSession:
         return {k: v for k, v in gts.items() if k not in self.handed}
 
     def body_under(self, frame: Frame, grasp: Grasp) -> str | None:
-        """The scene object whose pixels lie under the grasp centre (None: none of them)."""
+        """The scene object whose pixels lie under the grasp centre, else the one with the
+        most pixels between the jaws (the grasp rectangle; a grasp across both grips of a
+        pair of pliers has the table under its centre); None: no object there."""
+        names = {o.name for o in self.scene.objects}
         u = int(np.clip(grasp.x, 0, frame.seg.shape[1] - 1))
         v = int(np.clip(grasp.y, 0, frame.seg.shape[0] - 1))
         name = self.sim.name_of(int(frame.seg[v, u]))
-        return name if name in {o.name for o in self.scene.objects} else None
+        if name in names:
+            return name
+        ids = frame.seg[rectangle_mask(frame.seg.shape, grasp)]
+        counts = {n: int((ids == self.sim.body_id(n)).sum()) for n in names}
+        best = max(counts, key=counts.get, default=None)
+        return best if best is not None and counts[best] > 0 else None
 
     def _target_body(self, target: str | None) -> str | None:
         if target is None:

@@ -143,3 +143,12 @@ def test_target_weight_changes_only_the_classifier_loss():
                               losses[4.0]["loss_grasp_classifier"])
     with pytest.raises(ValueError, match="box_target_weight"):
         CGNetConfig.small(box_target_weight=0.0)
+
+
+def test_set_box_score_switches_the_ranking_of_a_built_model():
+    from cgnet.model import CGNet
+
+    model = CGNet(CGNetConfig.small(image_size=64), 10)
+    assert model.config.box_score == "target"
+    model.set_box_score("orientation")
+    assert model.config.box_score == model.grasp_head.config.box_score == "orientation"

@@ -65,3 +65,17 @@ def test_cli_prints_stages_and_writes_the_record(tmp_path: Path,
 def test_bad_configuration_raises_before_running() -> None:
     with pytest.raises(ValueError, match="unknown"):
         run_trial("hovercraft", report=None)
+
+
+def test_pliers_are_grasped_across_both_grips_which_counts_as_on_the_pliers() -> None:
+    from demo.session import DemoSession
+    from objects.scene import SceneConfig
+
+    config = SceneConfig(kind="single", target="pliers", split="unseen")
+    with DemoSession(config, 3, report=None) as session:
+        frame = session.capture()
+        (body, grasps), = session.ground_truth(frame).items()
+        between = [g for g in grasps  # the grip pair: table pixels under the centre
+                   if session.sim.name_of(int(frame.seg[int(g.y), int(g.x)])) != body]
+        assert between, "no grasp across both grips is visible"
+        assert all(session.body_under(frame, g) == body for g in grasps)

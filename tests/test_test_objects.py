@@ -67,6 +67,14 @@ def test_grasps_lie_on_object_and_it_settles(name: str, split: str) -> None:
         hits = sim.client.rayTestBatch([[c[0], c[1], 0.3] for c in centres],
                                        [[c[0], c[1], -0.01] for c in centres])
         for g, c, hit in zip(body.grasps, centres, hits, strict=True):
+            if g.part == "handles":  # across two parts (pliers' grips): both under the jaws
+                yaw = SPAWN_YAW + g.yaw
+                side = np.array([np.cos(yaw), np.sin(yaw), 0.0]) * 0.35 * g.opening
+                ends = sim.client.rayTestBatch([[*(c + s * side)[:2], 0.3] for s in (-1, 1)],
+                                               [[*(c + s * side)[:2], -0.01] for s in (-1, 1)])
+                assert [e[0] for e in ends] == [obj, obj], f"{g.part} grasp misses a part"
+                assert all(e[3][2] >= c[2] - 1e-3 for e in ends)
+                continue
             assert hit[0] == obj, f"{g.part} grasp at {g.center} is off the object"
             assert hit[3][2] >= c[2] - 1e-3, f"{g.part} grasp at {g.center} is above the object"
         pos0, quat0 = sim.pose("obj")

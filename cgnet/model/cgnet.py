@@ -13,6 +13,7 @@ them the ranked grasps per image per command (and no losses).
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 
 import numpy as np
@@ -136,6 +137,12 @@ class CGNet(nn.Module):
         """Ranked grasps on the object ``text`` asks for in an RGB uint8 image [H, W, 3];
         the empty list = the object is not there."""
         return self.predict_many(image, [text], vocab)[0]
+
+    def set_box_score(self, box_score: str) -> None:
+        """Rank test grasps by ``box_score`` ("target" or "orientation", the paper's; see
+        ``CGNetConfig``): a test-time setting, the weights are the same."""
+        self.config = dataclasses.replace(self.config, box_score=box_score)
+        self.grasp_head.config = self.config
 
     def load_imagenet(self, weights: dict[str, Tensor] | str) -> list[str]:
         """Load torchvision ResNet-50 ImageNet weights (resnet50 config); the unused keys."""

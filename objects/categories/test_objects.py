@@ -404,7 +404,9 @@ def build_wrench(s: Sampler) -> Body:
 def build_pliers(s: Sampler) -> Body:
     """Pliers lying flat: steel jaws (combination or needle-nose) tapering to +x, a
     joint plate with its rivet, and two coloured handle grips spread in a narrow V;
-    grasped across each grip twice, across the joint and across the jaws."""
+    grasped across both grips together twice (the gap between them is narrower than
+    a Panda finger, so one grip alone cannot be taken from above), across the joint
+    and across the jaws."""
     color = s.color()
     needle = variant(s, "jaws", 2) == 1
     thick = s.uniform("thickness", 0.009, 0.012)
@@ -434,6 +436,7 @@ def build_pliers(s: Sampler) -> Body:
         if i == 1:
             grasps.append(_across(x, 0.0, z, 0.0, w, 0.012, "jaws"))
     stub_len = 0.015
+    grip_points = []
     for side in (1.0, -1.0):
         yaw = np.pi - side * half_angle  # pointing back (-x), spreading to +-y
         d = np.array([np.cos(yaw), np.sin(yaw)])
@@ -441,9 +444,11 @@ def build_pliers(s: Sampler) -> Body:
         stub_end = root + stub_len * d
         shapes += _lifted([rod("cylinder", 0.0045, 0.0, (*root, 0.0045), stub_end, STEEL)])
         shapes += _grip(stub_end, yaw, grip_len, grip_r, color)
-        for f in (0.35, 0.75):
-            c = stub_end + f * grip_len * d
-            grasps.append(_across(*c, grip_r, yaw, 2 * grip_r, 0.02, "handle"))
+        grip_points.append([stub_end + f * grip_len * d for f in (0.35, 0.75)])
+    for left, right in zip(*grip_points, strict=True):  # both grips at once, closing along y
+        c = (left + right) / 2
+        span = abs(left[1] - right[1]) + 2 * grip_r
+        grasps.append(_across(c[0], 0.0, grip_r, np.pi, span, 0.02, "handles"))
     steel = joint_len * joint_w * thick + jaw_len * (w_base + w_tip) / 2 * thick
     grips = 2 * np.pi * grip_r**2 * grip_len  # steel handles in plastic sleeves
     return _body(shapes, grasps, mass=7800.0 * 0.8 * steel + 2500.0 * grips)
