@@ -95,17 +95,17 @@ def shift(image: np.ndarray, mask: np.ndarray, dx: int, dy: int) -> tuple[np.nda
 
 def zoom(image: np.ndarray, mask: np.ndarray, factor: float) -> tuple[np.ndarray, np.ndarray,
                                                                       np.ndarray]:
-    """Scale by ``factor`` about the image centre (bilinear image, nearest mask, edges
-    replicated). Returns image, mask and the [2, 3] pixel map; grasp sizes scale by
-    ``factor`` as well (``transform_grasps`` moves only centres and angles)."""
+    """Scale by ``factor`` about the image centre (bilinear image with its edges
+    replicated, nearest mask with background beyond them). Returns image, mask and the
+    [2, 3] pixel map; grasp sizes scale by ``factor`` as well (``transform_grasps``
+    moves only centres and angles)."""
     h, w = mask.shape
     # OpenCV indexes pixel centres (i at i + 0.5 here): the same zoom about index (W-1)/2
     m = cv2.getRotationMatrix2D(((w - 1) / 2.0, (h - 1) / 2.0), 0.0, factor)
-    border = dict(borderMode=cv2.BORDER_REPLICATE)
     return (cv2.warpAffine(np.ascontiguousarray(image), m, (w, h), flags=cv2.INTER_LINEAR,
-                           **border),
+                           borderMode=cv2.BORDER_REPLICATE),
             cv2.warpAffine(np.ascontiguousarray(mask), m, (w, h), flags=cv2.INTER_NEAREST,
-                           **border),
+                           borderMode=cv2.BORDER_CONSTANT, borderValue=0),
             cv2.getRotationMatrix2D((w / 2.0, h / 2.0), 0.0, factor))
 
 
