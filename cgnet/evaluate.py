@@ -52,9 +52,10 @@ def sample_targets(item: dict) -> list[np.ndarray]:
 
 def predict_scenes(model: CGNet, scenes: Iterable[dict], max_samples: int | None = None,
                    keep_images: int = 0) -> list[dict]:
-    """One record per (scene, command): scene_id, text, target, ``pred`` [K, 6] (x, y, theta,
-    w, h, score) ranked, ``gt`` [N, 5] and ``image`` (uint8 [3, H, W] for the first
-    ``keep_images`` scenes, else None); one network pass per scene serves all its commands.
+    """One record per (scene, command): scene_id, command (its index in the scene), text,
+    target, ``pred`` [K, 6] (x, y, theta, w, h, score) ranked, ``gt`` [N, 5] and ``image``
+    (uint8 [3, H, W] for the first ``keep_images`` scenes, else None); one network pass
+    per scene serves all its commands.
     Stops after the scene that reaches ``max_samples``."""
     records: list[dict] = []
     for n, item in enumerate(scenes):
@@ -62,7 +63,8 @@ def predict_scenes(model: CGNet, scenes: Iterable[dict], max_samples: int | None
         image = item["image"] if n < keep_images else None
         scene_grasps, owner = item["grasps"].numpy(), item["owner"].numpy()
         for c, gt in enumerate(sample_targets(item)):
-            records.append({"scene_id": item["scene_id"], "text": item["texts"][c],
+            records.append({"scene_id": item["scene_id"], "command": c,
+                            "text": item["texts"][c],
                             "target": int(item["target"][c]), "pred": dets[c].numpy(),
                             "gt": gt, "image": image, "scene_grasps": scene_grasps,
                             "owner": owner})
@@ -109,6 +111,28 @@ def failure_breakdown(records: Sequence[dict]) -> dict[str, float]:
     outcomes = [top1_outcome(r) for r in records if r["target"] >= 0]
     n = max(1, len(outcomes))
     return {k: outcomes.count(k) / n for k in FAILURES}
+
+
+def per_category(records: Sequence[dict], named: dict[str, list[str]]) -> dict[str, dict]:
+    """Per category a command names (``named``: scene_id -> the category of each of its
+    commands, as the dataset's samples say): have-target records ``n_target``, their
+    top-1 ``correct`` and ``no_output`` shares; no-target records ``n_no_target`` and
+    their ``no_target_success``. Categories sorted by name; {} without categories."""
+    groups: dict[str, list[dict]] = {}
+    for r in records:
+        cats = named.get(r["scene_id"])
+        if cats:
+            groups.setdefault(cats[r["command"]], []).append(r)
+    out = {}
+    for cat in sorted(groups):
+        have = [top1_outcome(r) for r in groups[cat] if r["target"] >= 0]
+        absent = [len(r["pred"]) == 0 for r in groups[cat] if r["target"] < 0]
+        out[cat] = {"n_target": len(have),
+                    "correct": have.count("correct") / len(have) if have else None,
+                    "no_output": have.count("no_output") / len(have) if have else None,
+                    "n_no_target": len(absent),
+                    "no_target_success": sum(absent) / len(absent) if absent else None}
+    return out
 
 
 def measure_fps(model: CGNet, vocab: Vocabulary, image: np.ndarray, text: str,
@@ -213,7 +237,11 @@ def main(argv: list[str] | None = None) -> int:
                                 args.n_images, args.top_k)
     label = f"this ({model.config.backbone}, sim, CPU {args.threads} threads)"
     table = markdown_table(metrics, fps["fps"], label)
-    result = {"metrics": metrics, "top1": failure_breakdown(records), "fps": fps,
+    named = {r["scene_id"]: [smp.get("category") for smp in r["samples"]]
+             for r in data.records if all("category" in smp for smp in r["samples"])}
+    categories = per_category(records, named)
+    result = {"metrics": metrics, "top1": failure_breakdown(records),
+              "per_category": categories, "fps": fps,
               "paper": PAPER,
               "checkpoint": str(args.checkpoint or DEFAULT_WEIGHTS), "data": str(args.data),
               "split": args.split, "config": model.config.to_dict(),
@@ -224,6 +252,10 @@ def main(argv: list[str] | None = None) -> int:
     print(table)
     print("top-1 of the have-target samples: " + ", ".join(
         f"{k} {100 * v:.1f}%" for k, v in result["top1"].items()))
+    ranked = sorted((v["correct"], k) for k, v in categories.items() if v["correct"] is not None)
+    if ranked:
+        print("top-1 correct per category, worst first: " + ", ".join(
+            f"{k} {100 * v:.0f}%" for v, k in ranked))
     return 0
 
 

@@ -134,3 +134,22 @@ def test_top1_outcome_names_each_failure():
     assert outcome([50, 62, 0, 30, 10, 0.9]) == "target_place"
     records = [{**rec, "pred": np.zeros((0, 6))}, {**rec, "target": -1, "pred": np.zeros((0, 6))}]
     assert evaluate.failure_breakdown(records)["no_output"] == 1.0
+
+
+def test_per_category_splits_have_target_and_no_target_records():
+    import numpy as np
+
+    gt = np.array([[50, 50, 0, 30, 10]], np.float32)
+    hit = np.array([[51, 50, 5, 30, 10, 0.9]], np.float32)
+    base = {"gt": gt, "scene_grasps": gt, "owner": np.array([0])}
+    records = [{**base, "scene_id": "s0", "command": 0, "target": 0, "pred": hit},
+               {**base, "scene_id": "s0", "command": 1, "target": -1, "pred": np.zeros((0, 6))},
+               {**base, "scene_id": "s1", "command": 0, "target": 0, "pred": np.zeros((0, 6))},
+               {**base, "scene_id": "s1", "command": 1, "target": -1, "pred": hit}]
+    named = {"s0": ["cup", "apple"], "s1": ["cup", "cup"]}
+    out = evaluate.per_category(records, named)
+    assert out["cup"] == {"n_target": 2, "correct": 0.5, "no_output": 0.5, "n_no_target": 1,
+                          "no_target_success": 0.0}
+    assert out["apple"] == {"n_target": 0, "correct": None, "no_output": None,
+                            "n_no_target": 1, "no_target_success": 1.0}
+    assert evaluate.per_category(records, {}) == {}
