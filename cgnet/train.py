@@ -25,7 +25,8 @@ keeps it. ``--target-weight W`` weighs the on-target orientation labels of the
 classification loss (``CGNetConfig.box_target_weight``; 1 = the paper).
 ``--object-hue P`` turns each object's hue at random with probability P in
 augmentation (``cgnet.data.augment.turn_object_hues``; 0 = off); ``--scale S``
-zooms each scene by a factor in 1 +- S (``cgnet.data.augment.zoom``; 0 = off).
+zooms each scene by a factor in 1 +- S (``cgnet.data.augment.zoom``; 0 = off);
+``--stacked-repeat K`` shows each on-top and partly covered scene K times per epoch.
 
 ``--resume`` continues from RUN_DIR/last.pt (same data order, augmentation and
 random state); without it an existing run is an error. Validation: R@1 and
@@ -61,6 +62,7 @@ DEFAULT_LR = {"resnet50": 1e-4, "small": 1e-3}  # paper; the small net learns fr
 # collapse to a constant without it (see docs/cgnet_network.md).
 DEFAULT_CATEGORY_WEIGHT = {"resnet50": 0.0, "small": 1.0}
 LAST, FINAL, LOG, PLOT = "last.pt", "model.pt", "log.jsonl", "loss.png"
+STACKED = ("on_top", "covered")  # the arrangements --stacked-repeat draws more often
 
 
 @dataclass(frozen=True)
@@ -89,6 +91,7 @@ class TrainConfig:
     object_hue: float = 0.0
     scale: float = 0.0
     val_data: str | None = None
+    stacked_repeat: int = 1
 
     def learning_rate(self, config: CGNetConfig) -> float:
         return self.lr if self.lr is not None else DEFAULT_LR[config.backbone]
@@ -160,40 +163,44 @@ def lr_at(step: int, base: float, warmup: int, steps: int = 0,
     return low + 0.5 * (base - low) * (1.0 + math.cos(math.pi * t))
 
 
-def open_data(data: Path | None, tiny: bool, seed: int, object_hue: float = 0.0,
-              scale: float = 0.0, val_data: Path | None = None
+def open_data(data: Path | None, tiny: bool, cfg: TrainConfig
               ) -> tuple[Scenes, Scenes | None, Vocabulary, list[str]]:
     """(train scenes, test scenes or None, vocabulary, object categories) of a dataset dir
-    (the test scenes from ``val_data`` when given) or the tiny set. Train items carry
+    (the test scenes from ``cfg.val_data`` when given) or the tiny set. Train items carry
     "category" [M]: each object's index in the categories (the sorted categories of the
-    train scenes)."""
+    train scenes). With ``cfg.stacked_repeat`` k > 1 each on-top and partly covered
+    train scene appears k times in an epoch (scatter scenes once)."""
     if tiny and data is None:
         from cgnet.synthetic import COLOURS, synthetic_scenes, synthetic_vocabulary
 
-        train = synthetic_scenes(8, seed=seed)
-        test = synthetic_scenes(4, seed=seed + 1)
+        train = synthetic_scenes(8, seed=cfg.seed)
+        test = synthetic_scenes(4, seed=cfg.seed + 1)
         return (Scenes(train.__getitem__, len(train)), Scenes(test.__getitem__, len(test)),
                 synthetic_vocabulary(), list(COLOURS))
     from cgnet.data.augment import AugmentConfig
     from cgnet.data.dataset import CommandGraspDataset
 
-    ds = CommandGraspDataset(data, "train", seed=seed,
-                             augment_config=AugmentConfig(object_hue=object_hue, scale=scale))
+    ds = CommandGraspDataset(data, "train", seed=cfg.seed, augment_config=AugmentConfig(
+        object_hue=cfg.object_hue, scale=cfg.scale))
+    val_data = None if cfg.val_data is None else Path(cfg.val_data)
     try:
         test_ds = CommandGraspDataset(val_data or data, "test", vocab=ds.vocab, augment=False)
         test = Scenes(test_ds.__getitem__, len(test_ds)) if len(test_ds) else None
     except DataError:
         test = None
+    order = [i for i, r in enumerate(ds.records)
+             for _ in range(cfg.stacked_repeat if r.get("arrangement") in STACKED else 1)]
     if not all("objects" in r for r in ds.records):  # no categories to learn from
-        return Scenes(ds.__getitem__, len(ds), ds.set_epoch), test, ds.vocab, []
+        return Scenes(lambda k: ds[order[k]], len(order), ds.set_epoch), test, ds.vocab, []
     categories = sorted({o["category"] for r in ds.records for o in r["objects"]})
     index = {c: k for k, c in enumerate(categories)}
 
-    def get(i: int) -> dict:
+    def get(k: int) -> dict:
+        i = order[k]
         cats = [index[o["category"]] for o in ds.records[i]["objects"]]
         return {**ds[i], "category": torch.tensor(cats, dtype=torch.int64)}
 
-    return Scenes(get, len(ds), ds.set_epoch), test, ds.vocab, categories
+    return Scenes(get, len(order), ds.set_epoch), test, ds.vocab, categories
 
 
 def read_log(path: Path) -> list[dict]:
@@ -290,9 +297,7 @@ def train(out: Path, config: CGNetConfig, cfg: TrainConfig, data: Path | None = 
     torch.set_num_threads(cfg.threads)
     out.mkdir(parents=True, exist_ok=True)
     last, log_path = out / LAST, out / LOG
-    train_scenes, test_scenes, vocab, categories = open_data(
-        data, tiny, cfg.seed, cfg.object_hue, cfg.scale,
-        None if cfg.val_data is None else Path(cfg.val_data))
+    train_scenes, test_scenes, vocab, categories = open_data(data, tiny, cfg)
     if last.exists() and not resume:
         raise CheckpointError(f"{out} already holds a run ({LAST}); pass --resume or use "
                               "another --out")
@@ -406,12 +411,17 @@ def main(argv: list[str] | None = None) -> int:
                    help="chance per object of a random hue turn in augmentation (default 0)")
     p.add_argument("--scale", type=float, default=0.0,
                    help="zoom each scene by a factor in 1 +- SCALE in augmentation (default 0)")
+    p.add_argument("--stacked-repeat", type=int, default=1,
+                   help="each on-top / partly covered train scene this many times per epoch "
+                        "(default 1)")
     p.add_argument("--val-data", type=Path, default=None,
                    help="validate on this dataset's test split (default: --data's)")
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args(argv)
     if args.data is None and not args.tiny:
         p.error("--data DIR is needed (or --tiny)")
+    if args.stacked_repeat < 1:
+        p.error(f"--stacked-repeat must be >= 1, got {args.stacked_repeat}")
     tiny = args.tiny
     defaults = ({"steps": 30, "warmup": 5, "log_every": 5, "ckpt_every": 10, "val_every": 10}
                 if tiny else {"steps": 20000, "warmup": 200, "log_every": 20,
@@ -423,6 +433,7 @@ def main(argv: list[str] | None = None) -> int:
                       target_weight=args.target_weight, schedule=args.schedule,
                       object_hue=args.object_hue, scale=args.scale,
                       val_data=None if args.val_data is None else str(args.val_data),
+                      stacked_repeat=args.stacked_repeat,
                       init=None if args.init is None else str(args.init), **chosen)
     overrides = {}
     if args.image_size or tiny:

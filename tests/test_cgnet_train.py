@@ -153,3 +153,22 @@ def test_per_category_splits_have_target_and_no_target_records():
     assert out["apple"] == {"n_target": 0, "correct": None, "no_output": None,
                             "n_no_target": 1, "no_target_success": 1.0}
     assert evaluate.per_category(records, {}) == {}
+
+
+def test_stacked_repeat_shows_stacked_scenes_more_often(tmp_path: Path):
+    from cgnet.data.records import read_index, write_index
+
+    data = write_synthetic_dataset(tmp_path / "data", n_train=3, n_test=1, size=64)
+    records = read_index(data)
+    for r, arrangement in zip(records, ["scatter", "on_top", "covered", "scatter"],
+                              strict=True):
+        r["arrangement"] = arrangement
+    write_index(data, records)
+    once, _, _, _ = train.open_data(data, False, train.TrainConfig())
+    thrice, _, _, _ = train.open_data(data, False, train.TrainConfig(stacked_repeat=3))
+    assert once.n == 3 and thrice.n == 1 + 3 + 3
+    assert [thrice.get(k)["scene_id"] for k in range(thrice.n)] == (
+        ["train_00000"] + ["train_00001"] * 3 + ["train_00002"] * 3)
+    assert "category" in thrice.get(0)
+    with pytest.raises(SystemExit):
+        train.main([*TINY, "--out", str(tmp_path / "r"), "--stacked-repeat", "0"])
