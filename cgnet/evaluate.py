@@ -237,7 +237,7 @@ def main(argv: list[str] | None = None) -> int:
                                 args.n_images, args.top_k)
     label = f"this ({model.config.backbone}, sim, CPU {args.threads} threads)"
     table = markdown_table(metrics, fps["fps"], label)
-    named = {r["scene_id"]: [smp.get("category") for smp in r["samples"]]
+    named = {r["scene_id"]: [smp["category"] for smp in r["samples"]]
              for r in data.records if all("category" in smp for smp in r["samples"])}
     categories = per_category(records, named)
     result = {"metrics": metrics, "top1": failure_breakdown(records),

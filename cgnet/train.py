@@ -182,21 +182,23 @@ def open_data(data: Path | None, tiny: bool, cfg: TrainConfig
 
     ds = CommandGraspDataset(data, "train", seed=cfg.seed, augment_config=AugmentConfig(
         object_hue=cfg.object_hue, scale=cfg.scale))
-    val_data = None if cfg.val_data is None else Path(cfg.val_data)
+    val_data = Path(cfg.val_data) if cfg.val_data is not None else data
     try:
-        test_ds = CommandGraspDataset(val_data or data, "test", vocab=ds.vocab, augment=False)
+        test_ds = CommandGraspDataset(val_data, "test", vocab=ds.vocab, augment=False)
         test = Scenes(test_ds.__getitem__, len(test_ds)) if len(test_ds) else None
     except DataError:
         test = None
     order = [i for i, r in enumerate(ds.records)
              for _ in range(cfg.stacked_repeat if r.get("arrangement") in STACKED else 1)]
-    if not all("objects" in r for r in ds.records):  # no categories to learn from
-        return Scenes(lambda k: ds[order[k]], len(order), ds.set_epoch), test, ds.vocab, []
-    categories = sorted({o["category"] for r in ds.records for o in r["objects"]})
+    with_categories = all("objects" in r for r in ds.records)  # else none to learn from
+    categories = (sorted({o["category"] for r in ds.records for o in r["objects"]})
+                  if with_categories else [])
     index = {c: k for k, c in enumerate(categories)}
 
     def get(k: int) -> dict:
         i = order[k]
+        if not with_categories:
+            return ds[i]
         cats = [index[o["category"]] for o in ds.records[i]["objects"]]
         return {**ds[i], "category": torch.tensor(cats, dtype=torch.int64)}
 

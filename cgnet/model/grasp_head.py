@@ -130,8 +130,9 @@ class GraspHead(nn.Module):
 
     def _select(self, probs: Tensor, deltas: Tensor, props: Tensor) -> Tensor:
         """Grasps [G, 6] of one command from class probabilities [K, 21]."""
-        best, k = probs[:, :N_ORIENT].max(dim=1)
-        score = probs[:, :N_ORIENT].sum(dim=1) if self.config.box_score == "target" else best
+        orient = probs[:, :N_ORIENT]
+        best, k = orient.max(dim=1)
+        score = orient.sum(dim=1) if self.config.box_score == "target" else best
         keep = torch.where(~reject(probs) & (score > self.config.box_score_thresh))[0]
         d = deltas[keep, k[keep]]
         grasps = self.coder.decode(d, props[keep], class_theta(k[keep]))
