@@ -27,6 +27,9 @@ classification loss (``CGNetConfig.box_target_weight``; 1 = the paper).
 augmentation (``cgnet.data.augment.turn_object_hues``; 0 = off); ``--scale S``
 zooms each scene by a factor in 1 +- S (``cgnet.data.augment.zoom``; 0 = off);
 ``--stacked-repeat K`` shows each on-top and partly covered scene K times per epoch.
+``--data`` given more than once trains on the train splits of all those datasets
+together (one vocabulary; e.g. the default set plus one generated with
+``--stacked-share 1``).
 
 ``--resume`` continues from RUN_DIR/last.pt (same data order, augmentation and
 random state); without it an existing run is an error. Validation: R@1 and
@@ -163,13 +166,14 @@ def lr_at(step: int, base: float, warmup: int, steps: int = 0,
     return low + 0.5 * (base - low) * (1.0 + math.cos(math.pi * t))
 
 
-def open_data(data: Path | None, tiny: bool, cfg: TrainConfig
+def open_data(data: Path | Sequence[Path] | None, tiny: bool, cfg: TrainConfig
               ) -> tuple[Scenes, Scenes | None, Vocabulary, list[str]]:
-    """(train scenes, test scenes or None, vocabulary, object categories) of a dataset dir
-    (the test scenes from ``cfg.val_data`` when given) or the tiny set. Train items carry
-    "category" [M]: each object's index in the categories (the sorted categories of the
-    train scenes). With ``cfg.stacked_repeat`` k > 1 each on-top and partly covered
-    train scene appears k times in an epoch (scatter scenes once)."""
+    """(train scenes, test scenes or None, vocabulary, object categories) of one or more
+    dataset dirs (their train splits together; the test scenes from ``cfg.val_data`` when
+    given, else from the first dir) or the tiny set. The dirs must share one vocabulary.
+    Train items carry "category" [M]: each object's index in the categories (the sorted
+    categories of the train scenes). With ``cfg.stacked_repeat`` k > 1 each on-top and
+    partly covered train scene appears k times in an epoch (scatter scenes once)."""
     if tiny and data is None:
         from cgnet.synthetic import COLOURS, synthetic_scenes, synthetic_vocabulary
 
@@ -180,29 +184,42 @@ def open_data(data: Path | None, tiny: bool, cfg: TrainConfig
     from cgnet.data.augment import AugmentConfig
     from cgnet.data.dataset import CommandGraspDataset
 
-    ds = CommandGraspDataset(data, "train", seed=cfg.seed, augment_config=AugmentConfig(
-        object_hue=cfg.object_hue, scale=cfg.scale))
-    val_data = Path(cfg.val_data) if cfg.val_data is not None else data
+    roots = [Path(data)] if isinstance(data, (str, Path)) else [Path(d) for d in data]
+    augment = AugmentConfig(object_hue=cfg.object_hue, scale=cfg.scale)
+    sets = [CommandGraspDataset(roots[0], "train", seed=cfg.seed, augment_config=augment)]
+    for root in roots[1:]:
+        ds = CommandGraspDataset(root, "train", seed=cfg.seed, augment_config=augment)
+        if ds.vocab != sets[0].vocab:
+            raise DataError(f"{root} has another vocabulary than {roots[0]}; datasets trained "
+                            "together must share one")
+        sets.append(ds)
+    val_data = Path(cfg.val_data) if cfg.val_data is not None else roots[0]
     try:
-        test_ds = CommandGraspDataset(val_data, "test", vocab=ds.vocab, augment=False)
+        test_ds = CommandGraspDataset(val_data, "test", vocab=sets[0].vocab, augment=False)
         test = Scenes(test_ds.__getitem__, len(test_ds)) if len(test_ds) else None
     except DataError:
         test = None
-    order = [i for i, r in enumerate(ds.records)
+    order = [(d, i) for d, ds in enumerate(sets) for i, r in enumerate(ds.records)
              for _ in range(cfg.stacked_repeat if r.get("arrangement") in STACKED else 1)]
-    with_categories = all("objects" in r for r in ds.records)  # else none to learn from
-    categories = (sorted({o["category"] for r in ds.records for o in r["objects"]})
+    records = [r for ds in sets for r in ds.records]
+    with_categories = all("objects" in r for r in records)  # else none to learn from
+    categories = (sorted({o["category"] for r in records for o in r["objects"]})
                   if with_categories else [])
     index = {c: k for k, c in enumerate(categories)}
 
     def get(k: int) -> dict:
-        i = order[k]
+        d, i = order[k]
+        item = sets[d][i]
         if not with_categories:
-            return ds[i]
-        cats = [index[o["category"]] for o in ds.records[i]["objects"]]
-        return {**ds[i], "category": torch.tensor(cats, dtype=torch.int64)}
+            return item
+        cats = [index[o["category"]] for o in sets[d].records[i]["objects"]]
+        return {**item, "category": torch.tensor(cats, dtype=torch.int64)}
 
-    return Scenes(get, len(order), ds.set_epoch), test, ds.vocab, categories
+    def set_epoch(epoch: int) -> None:
+        for ds in sets:
+            ds.set_epoch(epoch)
+
+    return Scenes(get, len(order), set_epoch), test, sets[0].vocab, categories
 
 
 def read_log(path: Path) -> list[dict]:
@@ -292,7 +309,8 @@ def train_step(model: CGNet, opt: torch.optim.Optimizer, items: list[dict], lr: 
     return {k: float(v.detach()) for k, v in {"loss": loss, **losses}.items()}
 
 
-def train(out: Path, config: CGNetConfig, cfg: TrainConfig, data: Path | None = None,
+def train(out: Path, config: CGNetConfig, cfg: TrainConfig,
+          data: Path | Sequence[Path] | None = None,
           tiny: bool = False, resume: bool = False, imagenet: Path | None = None,
           progress: bool = True) -> Path:
     """Run (or resume) training into ``out``; returns the final weights path."""
@@ -300,6 +318,9 @@ def train(out: Path, config: CGNetConfig, cfg: TrainConfig, data: Path | None = 
     out.mkdir(parents=True, exist_ok=True)
     last, log_path = out / LAST, out / LOG
     train_scenes, test_scenes, vocab, categories = open_data(data, tiny, cfg)
+    roots = None if data is None else (
+        [str(data)] if isinstance(data, (str, Path)) else [str(d) for d in data])
+    data_name = "the synthetic scenes" if roots is None else " + ".join(roots)
     if last.exists() and not resume:
         raise CheckpointError(f"{out} already holds a run ({LAST}); pass --resume or use "
                               "another --out")
@@ -307,13 +328,13 @@ def train(out: Path, config: CGNetConfig, cfg: TrainConfig, data: Path | None = 
     if payload is not None:
         config = CGNetConfig.from_dict(payload["config"])
         if Vocabulary.from_dict(payload["vocab"]) != vocab:
-            raise CheckpointError(f"{last} was trained with another vocabulary than {data}")
+            raise CheckpointError(f"{last} was trained with another vocabulary than {data_name}")
     init = None
     if payload is None and cfg.init is not None:
         init = read_checkpoint(cfg.init)
         if Vocabulary.from_dict(init["vocab"]) != vocab:
             raise CheckpointError(f"--init {cfg.init} was trained with another vocabulary "
-                                  f"than {data}")
+                                  f"than {data_name}")
         config = CGNetConfig.from_dict(init["config"])
         if cfg.category_weight is None and config.box_category_classes:
             cfg = replace(cfg, category_weight=config.box_category_weight)
@@ -335,7 +356,8 @@ def train(out: Path, config: CGNetConfig, cfg: TrainConfig, data: Path | None = 
         print("cgnet.train: warning: ResNet-50 with frozen BatchNorm but no --imagenet weights;"
               " it trains from scratch without normalisation", file=sys.stderr)
     model.train()
-    run_args = {"train": asdict(cfg), "data": None if data is None else str(data),
+    run_args = {"train": asdict(cfg),
+                "data": roots[0] if roots is not None and len(roots) == 1 else roots,
                 "tiny": tiny, "categories": categories}
     (out / "config.json").write_text(json.dumps({"model": config.to_dict(), **run_args},
                                                 indent=2) + "\n")
@@ -378,7 +400,9 @@ def train(out: Path, config: CGNetConfig, cfg: TrainConfig, data: Path | None = 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--data", type=Path, default=None, help="dataset directory (cgnet.data)")
+    p.add_argument("--data", type=Path, action="append", default=None,
+                   help="dataset directory (cgnet.data); given twice or more, their train "
+                        "splits are trained on together")
     p.add_argument("--out", type=Path, required=True, help="run directory")
     p.add_argument("--config", choices=("small", "resnet50"), default="small")
     p.add_argument("--steps", type=int, default=None, help="total steps (default 20000; "

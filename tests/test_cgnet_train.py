@@ -10,6 +10,7 @@ import torch
 
 from cgnet import evaluate, train
 from cgnet.checkpoint import load_checkpoint
+from cgnet.data.records import DataError
 from cgnet.model.threads import torch_threads
 from cgnet.synthetic import write_synthetic_dataset
 
@@ -172,3 +173,21 @@ def test_stacked_repeat_shows_stacked_scenes_more_often(tmp_path: Path):
     assert "category" in thrice.get(0)
     with pytest.raises(SystemExit):
         train.main([*TINY, "--out", str(tmp_path / "r"), "--stacked-repeat", "0"])
+
+
+def test_two_datasets_train_together_and_must_share_a_vocabulary(tmp_path: Path):
+    a = write_synthetic_dataset(tmp_path / "a", n_train=3, n_test=2, size=64)
+    b = write_synthetic_dataset(tmp_path / "b", n_train=2, n_test=1, size=64, seed=1)
+    both, test, _, _ = train.open_data([a, b], False, train.TrainConfig())
+    assert both.n == 5 and test is not None and test.n == 2  # validation from the first
+    ids = [both.get(k)["scene_id"] for k in range(both.n)]
+    assert ids[:3] == ["train_00000", "train_00001", "train_00002"] and len(ids) == 5
+    run = tmp_path / "run"
+    assert train.main([*TINY, "--data", str(a), "--data", str(b), "--out", str(run),
+                       "--steps", "2"]) == 0
+    assert json.loads((run / "config.json").read_text())["data"] == [str(a), str(b)]
+    vocab = json.loads((b / "vocab.json").read_text())
+    vocab["itos"] = [*vocab["itos"], "zebra"]
+    (b / "vocab.json").write_text(json.dumps(vocab))
+    with pytest.raises(DataError, match="another vocabulary"):
+        train.open_data([a, b], False, train.TrainConfig())

@@ -301,3 +301,23 @@ def test_object_hue_turns_only_object_pixels():
     assert np.array_equal(out[mask == 0], image[mask == 0])
     assert not np.array_equal(out[mask == 1], image[mask == 1])
     assert np.array_equal(turn_object_hues(image, mask, np.random.default_rng(0), p=0.0), image)
+
+
+def test_stacked_share_sets_the_arrangements_and_is_kept_on_resume(tmp_path: Path):
+    names = ["apple", "box", "cup", "pen"]
+    stacked = [generate.sample_config(np.random.default_rng(i), "train", names, 1.0)
+               for i in range(40)]
+    assert {c.arrangement for c in stacked if c.n_objects >= 2} == {"on_top", "covered"}
+    assert all(c.arrangement == "scatter" for c in stacked if c.n_objects == 1)
+    default = [generate.sample_config(np.random.default_rng(i), "train", names)
+               for i in range(40)]
+    assert {c.arrangement for c in default if c.n_objects >= 2} == {"scatter", "on_top",
+                                                                    "covered"}
+    with pytest.raises(DataError, match="stacked-share"):
+        generate.generate(tmp_path / "bad", 1, seed=SEED, stacked_share=1.5, progress=False)
+    assert not (tmp_path / "bad").exists()
+    generate.generate(tmp_path / "d", 2, seed=SEED, split="train", stacked_share=1.0,
+                      progress=False)
+    assert json.loads((tmp_path / "d" / "meta.json").read_text())["stacked_share"] == 1.0
+    with pytest.raises(DataError, match="stacked-share 1.0"):
+        generate.generate(tmp_path / "d", 2, seed=SEED, split="train", progress=False)

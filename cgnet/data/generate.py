@@ -2,6 +2,7 @@
 
     python -m cgnet.data.generate --out DIR [--scenes N] [--workers W] [--seed S]
                                   [--split train|test|both] [--test-share F]
+                                  [--stacked-share F]
 
 Each scene: 1 to 8 objects of the 31 categories on the table (scattered, or
 with one object on top of / partly covered by another), rendered by the
@@ -10,7 +11,10 @@ samples: per object with at least one visible grasp, a command naming it
 (a random template of the split and a random alias); plus one no-target
 command naming a category absent from the scene. Train scenes use train
 instances and train templates; test scenes use unseen instances and the
-held-out templates.
+held-out templates. ``--stacked-share F`` is the share of the scenes of two or
+more objects that are stacked (half on top, half partly covered; default 0.4):
+an extra train set with ``--stacked-share 1`` and another seed gives the network
+more targets on or under another object (``cgnet.train --data A --data B``).
 
 Deterministic per seed: scene ``i`` of a split draws everything from
 ``numpy.random.default_rng([seed, split_id, i])`` in a fresh simulation, so
@@ -74,8 +78,9 @@ DEFAULT_TEST_SHARE = 0.1  # the paper: 1,852 of 19,239 samples are test samples
 # Objects per scene, 1..8, mean 3.26; about 95% of objects show a visible grasp, so a scene
 # gives about 3.1 have-target samples and 1 no-target one: a quarter, as in VMRD+C.
 N_OBJECTS_P = (0.13, 0.26, 0.25, 0.15, 0.09, 0.06, 0.035, 0.025)
-# Arrangements of scenes with two or more objects.
-ARRANGEMENT_P = {"scatter": 0.6, "on_top": 0.2, "covered": 0.2}
+# Arrangements of scenes with two or more objects: this share stacked, half on top, half
+# partly covered, the rest scattered.
+DEFAULT_STACKED_SHARE = 0.4
 INSTANCE_SPLIT = {"train": "train", "test": "unseen"}  # dataset split -> object instances
 TEMPLATE_SPLIT = {"train": "train", "test": "test"}  # dataset split -> templates
 # A scene whose objects find no valid layout in LAYOUT_ATTEMPTS tries is drawn afresh
@@ -90,6 +95,7 @@ class SceneTask:
     split: str
     index: int
     seed: int
+    stacked_share: float = DEFAULT_STACKED_SHARE
 
 
 @dataclass(frozen=True)
@@ -126,13 +132,23 @@ def plan(n_scenes: int, split: str = "both", test_share: float = DEFAULT_TEST_SH
     return {split: n_scenes}
 
 
-def sample_config(rng: np.random.Generator, split: str, names: Sequence[str]) -> SceneConfig:
+def arrangement_p(stacked_share: float = DEFAULT_STACKED_SHARE) -> dict[str, float]:
+    """Probabilities of the arrangements of a scene of two or more objects."""
+    if not 0.0 <= stacked_share <= 1.0:
+        raise DataError(f"--stacked-share must be in [0, 1], got {stacked_share}")
+    return {"scatter": 1.0 - stacked_share, "on_top": stacked_share / 2,
+            "covered": stacked_share / 2}
+
+
+def sample_config(rng: np.random.Generator, split: str, names: Sequence[str],
+                  stacked_share: float = DEFAULT_STACKED_SHARE) -> SceneConfig:
     """The scene's object count, arrangement and (for stacked arrangements) target."""
     n = int(rng.choice(len(N_OBJECTS_P), p=N_OBJECTS_P)) + 1
     arrangement = "scatter"
     if n >= 2:
-        kinds = list(ARRANGEMENT_P)
-        arrangement = kinds[int(rng.choice(len(kinds), p=list(ARRANGEMENT_P.values())))]
+        probs = arrangement_p(stacked_share)
+        kinds = list(probs)
+        arrangement = kinds[int(rng.choice(len(kinds), p=list(probs.values())))]
     target = None if arrangement == "scatter" else names[int(rng.integers(len(names)))]
     return SceneConfig(kind="clutter", n_objects=n, target=target, split=INSTANCE_SPLIT[split],
                        arrangement=arrangement)
@@ -146,14 +162,15 @@ def _round_grasp(g: Grasp) -> list[float]:
 
 
 def render_scene(sim: Sim, camera: Camera, rng: np.random.Generator, split: str,
-                 aliases: Aliases) -> tuple[dict, np.ndarray, np.ndarray]:
+                 aliases: Aliases, stacked_share: float = DEFAULT_STACKED_SHARE
+                 ) -> tuple[dict, np.ndarray, np.ndarray]:
     """Build, render and label one scene in ``sim``.
 
     Returns the record fields that describe the scene (objects, grasps, owner,
     samples, arrangement), the RGB image [H, W, 3] and the object mask [H, W]
     (uint8, 0 = background, i + 1 = object i).
     """
-    config = sample_config(rng, split, sorted(aliases))
+    config = sample_config(rng, split, sorted(aliases), stacked_share)
     scene = build_scene(sim, rng, config, max_attempts=LAYOUT_ATTEMPTS)
     frame = camera.capture(sim)
     gts = visible_grasps(sim, camera, frame, scene)
@@ -213,7 +230,8 @@ def make_scene(task: SceneTask) -> dict:
             sim = Sim()
         with sim:
             try:
-                fields, rgb, mask = render_scene(sim, camera, rng, task.split, aliases)
+                fields, rgb, mask = render_scene(sim, camera, rng, task.split, aliases,
+                                                  task.stacked_share)
             except SceneError as e:
                 problem = e
                 continue
@@ -265,9 +283,11 @@ def code_sha() -> str:
     return h.hexdigest()[:16]
 
 
-def _prepare(root: Path, seed: int) -> dict[str, dict]:
+def _prepare(root: Path, seed: int, stacked_share: float = DEFAULT_STACKED_SHARE
+             ) -> dict[str, dict]:
     """Create ``root``, check/write meta and vocab, and return the finished records by id
-    (a journal with a torn last line is rewritten without it)."""
+    (a journal with a torn last line is rewritten without it). A dataset's meta without
+    ``stacked_share`` was made with the default."""
     root.mkdir(parents=True, exist_ok=True)
     for split in SPLITS:
         (root / split).mkdir(exist_ok=True)
@@ -278,9 +298,13 @@ def _prepare(root: Path, seed: int) -> dict[str, dict]:
     if meta and meta.get("code_sha") != code_sha():
         raise DataError(f"{root} was begun by other code (objects, sim, camera, templates or "
                         "the generator changed since); finish it with that code or use a new --out")
+    made = meta.get("stacked_share", DEFAULT_STACKED_SHARE) if meta else stacked_share
+    if made != stacked_share:
+        raise DataError(f"{root} holds a dataset of --stacked-share {made}; use that or a "
+                        "new --out")
     if not meta:
         meta = {"format": FORMAT_VERSION, "seed": seed, "code_sha": code_sha(),
-                "camera": asdict(Camera().config)}
+                "stacked_share": stacked_share, "camera": asdict(Camera().config)}
         write_atomic(root / META, (json.dumps(meta, indent=1) + "\n").encode())
         vocab = training_vocabulary(registry_aliases())
         write_atomic(root / VOCAB, (json.dumps(vocab.to_dict()) + "\n").encode())
@@ -301,13 +325,14 @@ def _run(tasks: list[SceneTask], workers: int) -> Iterator[dict]:
 
 def generate(root: str | Path, n_scenes: int = DEFAULT_SCENES, workers: int = 1,
              seed: int = 0, split: str = "both", test_share: float = DEFAULT_TEST_SHARE,
-             progress: bool = True) -> Report:
+             progress: bool = True, stacked_share: float = DEFAULT_STACKED_SHARE) -> Report:
     """Generate (or finish) the dataset in ``root``; see the module docstring."""
     root = Path(root)
     counts = plan(n_scenes, split, test_share)
-    done = _prepare(root, seed)
-    tasks = [SceneTask(str(root), s, i, seed) for s, n in counts.items() for i in range(n)
-             if scene_id(s, i) not in done]
+    arrangement_p(stacked_share)  # checked before anything is written
+    done = _prepare(root, seed, stacked_share)
+    tasks = [SceneTask(str(root), s, i, seed, stacked_share) for s, n in counts.items()
+             for i in range(n) if scene_id(s, i) not in done]
     t0 = time.perf_counter()
     try:
         with (root / JOURNAL).open("a") as journal, \
@@ -350,11 +375,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--split", choices=(*SPLITS, "both"), default="both")
     p.add_argument("--test-share", type=float, default=DEFAULT_TEST_SHARE,
                    help="share of the scenes in the test split with --split both")
+    p.add_argument("--stacked-share", type=float, default=DEFAULT_STACKED_SHARE,
+                   help="share of the scenes of 2+ objects stacked: half on top, half partly "
+                        f"covered (default {DEFAULT_STACKED_SHARE})")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     args = p.parse_args(argv)
     try:
         report = generate(args.out, args.scenes, args.workers, args.seed, args.split,
-                          args.test_share, progress=not args.quiet)
+                          args.test_share, progress=not args.quiet,
+                          stacked_share=args.stacked_share)
     except DataError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
