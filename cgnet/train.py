@@ -26,6 +26,8 @@ classification loss (``CGNetConfig.box_target_weight``; 1 = the paper).
 ``--object-hue P`` turns each object's hue at random with probability P in
 augmentation (``cgnet.data.augment.turn_object_hues``; 0 = off); ``--scale S``
 zooms each scene by a factor in 1 +- S (``cgnet.data.augment.zoom``; 0 = off);
+``--object-tone A`` scales each object's saturation and value by factors in 1 +- A
+(``cgnet.data.augment.scale_object_tones``; 0 = off);
 ``--stacked-repeat K`` shows each on-top and partly covered scene K times per epoch.
 ``--data`` given more than once trains on the train splits of all those datasets
 together (one vocabulary; e.g. the default set plus one generated with
@@ -92,6 +94,7 @@ class TrainConfig:
     schedule: str = "constant"
     init: str | None = None
     object_hue: float = 0.0
+    object_tone: float = 0.0
     scale: float = 0.0
     val_data: str | None = None
     stacked_repeat: int = 1
@@ -185,7 +188,8 @@ def open_data(data: Path | Sequence[Path] | None, tiny: bool, cfg: TrainConfig
     from cgnet.data.dataset import CommandGraspDataset
 
     roots = [Path(data)] if isinstance(data, (str, Path)) else [Path(d) for d in data]
-    augment = AugmentConfig(object_hue=cfg.object_hue, scale=cfg.scale)
+    augment = AugmentConfig(object_hue=cfg.object_hue, scale=cfg.scale,
+                            object_tone=cfg.object_tone)
     sets = [CommandGraspDataset(roots[0], "train", seed=cfg.seed, augment_config=augment)]
     for root in roots[1:]:
         ds = CommandGraspDataset(root, "train", seed=cfg.seed, augment_config=augment)
@@ -435,6 +439,9 @@ def main(argv: list[str] | None = None) -> int:
                    help="start from this checkpoint's weights (step 0, new optimizer)")
     p.add_argument("--object-hue", type=float, default=0.0,
                    help="chance per object of a random hue turn in augmentation (default 0)")
+    p.add_argument("--object-tone", type=float, default=0.0,
+                   help="each object's saturation and value scaled by factors in 1 +- TONE in "
+                        "augmentation (default 0)")
     p.add_argument("--scale", type=float, default=0.0,
                    help="zoom each scene by a factor in 1 +- SCALE in augmentation (default 0)")
     p.add_argument("--stacked-repeat", type=int, default=1,
@@ -458,6 +465,7 @@ def main(argv: list[str] | None = None) -> int:
                       val_samples=args.val_samples, category_weight=args.category_weight,
                       target_weight=args.target_weight, schedule=args.schedule,
                       object_hue=args.object_hue, scale=args.scale,
+                      object_tone=args.object_tone,
                       val_data=None if args.val_data is None else str(args.val_data),
                       stacked_repeat=args.stacked_repeat,
                       init=None if args.init is None else str(args.init), **chosen)

@@ -321,3 +321,24 @@ def test_stacked_share_sets_the_arrangements_and_is_kept_on_resume(tmp_path: Pat
     assert json.loads((tmp_path / "d" / "meta.json").read_text())["stacked_share"] == 1.0
     with pytest.raises(DataError, match="stacked-share 1.0"):
         generate.generate(tmp_path / "d", 2, seed=SEED, split="train", progress=False)
+
+
+def test_object_tones_scale_each_object_alone_and_keep_its_hue():
+    from cgnet.data.augment import scale_object_tones
+
+    image = np.zeros((8, 8, 3), np.uint8)
+    image[...] = (200, 180, 160)  # the table
+    image[2:4, 2:4] = (200, 60, 60)  # object 1: red
+    image[5:7, 5:7] = (40, 40, 160)  # object 2: blue
+    mask = np.zeros((8, 8), np.uint8)
+    mask[2:4, 2:4], mask[5:7, 5:7] = 1, 2
+    out = scale_object_tones(image, mask, np.random.default_rng(0), 0.4)
+    assert np.array_equal(out[mask == 0], image[mask == 0])
+    hsv_in = cv2.cvtColor(image, cv2.COLOR_RGB2HSV).astype(int)
+    hsv_out = cv2.cvtColor(out, cv2.COLOR_RGB2HSV).astype(int)
+    for i in (1, 2):
+        assert not np.array_equal(out[mask == i], image[mask == i])
+        assert np.abs(hsv_out[mask == i, 0] - hsv_in[mask == i, 0]).max() <= 2  # same hue
+    a, b = (hsv_out[mask == i, 2].mean() / hsv_in[mask == i, 2].mean() for i in (1, 2))
+    assert a != pytest.approx(b, abs=1e-3)  # each object its own factor
+    assert np.array_equal(scale_object_tones(image, mask, np.random.default_rng(0), 0.0), image)

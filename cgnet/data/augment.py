@@ -26,7 +26,10 @@ class AugmentConfig:
     amount, so that colour alone cannot name an object (0 = off, the default); ``scale``:
     a zoom about the image centre by a factor uniform in 1 +- ``scale`` (capped so every
     grasp centre stays in view), so that size alone cannot name an object and instances
-    between the train sizes are seen (0 = off, the default)."""
+    between the train sizes are seen (0 = off, the default); ``object_tone``: each
+    object's saturation and value scaled by its own factors in 1 +- ``object_tone``, so
+    that pale, dark and greyish looks of the unseen colours are seen (0 = off, the
+    default)."""
 
     flip_p: float = 0.5
     rotate: bool = True
@@ -36,6 +39,7 @@ class AugmentConfig:
     saturation: float = 0.15
     object_hue: float = 0.0
     scale: float = 0.0
+    object_tone: float = 0.0
 
 
 def transform_grasps(grasps: np.ndarray, affine: np.ndarray) -> np.ndarray:
@@ -162,6 +166,23 @@ def turn_object_hues(image: np.ndarray, mask: np.ndarray, rng: np.random.Generat
     return cv2.cvtColor(hsv, cv2.COLOR_HSV2RGB)
 
 
+def scale_object_tones(image: np.ndarray, mask: np.ndarray, rng: np.random.Generator,
+                       amount: float) -> np.ndarray:
+    """Each object of ``mask`` (ids 1..) gets its pixels' HSV saturation and value scaled by
+    two factors uniform in 1 +- ``amount`` (clipped to 0-255); the table keeps its own."""
+    ids = [int(i) for i in np.unique(mask) if i > 0]
+    if not ids or amount <= 0:
+        return image
+    factors = {i: rng.uniform(1.0 - amount, 1.0 + amount, size=2) for i in ids}
+    hsv = cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_RGB2HSV).astype(np.float32)
+    for i, (sat, val) in factors.items():
+        sel = mask == i
+        hsv[sel, 1] *= sat
+        hsv[sel, 2] *= val
+    hsv = np.clip(np.round(hsv), 0, 255).astype(np.uint8)
+    return cv2.cvtColor(hsv, cv2.COLOR_HSV2RGB)
+
+
 def augment(image: np.ndarray, mask: np.ndarray, grasps: np.ndarray, rng: np.random.Generator,
             config: AugmentConfig | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A random augmentation of (RGB [H, W, 3], mask [H, W], grasps [N, 5]).
@@ -193,5 +214,7 @@ def augment(image: np.ndarray, mask: np.ndarray, grasps: np.ndarray, rng: np.ran
         g = transform_grasps(g, step)
     if config.object_hue > 0:
         image = turn_object_hues(image, mask, rng, config.object_hue)
+    if config.object_tone > 0:
+        image = scale_object_tones(image, mask, rng, config.object_tone)
     image = jitter_colour(image, rng, config)
     return np.ascontiguousarray(image), np.ascontiguousarray(mask), g
