@@ -319,6 +319,8 @@ def test_stacked_share_sets_the_arrangements_and_is_kept_on_resume(tmp_path: Pat
     generate.generate(tmp_path / "d", 2, seed=SEED, split="train", stacked_share=1.0,
                       progress=False)
     assert json.loads((tmp_path / "d" / "meta.json").read_text())["stacked_share"] == 1.0
+    card = write_card(tmp_path / "d", tmp_path / "card.md", tmp_path / "img").read_text()
+    assert "--split train --stacked-share 1`" in card
     with pytest.raises(DataError, match="stacked-share 1.0"):
         generate.generate(tmp_path / "d", 2, seed=SEED, split="train", progress=False)
 
