@@ -191,6 +191,46 @@ def save_sample_images(records: list[dict], out_dir: Path, n: int, top_k: int = 
     return paths
 
 
+PLACEMENTS = ("on_top", "covered", "under_other", "apart", "no_target")
+
+
+def target_placement(scene: dict, sample: dict) -> str:
+    """Where a sample's target lies in its scene record (``PLACEMENTS``): ``on_top`` /
+    ``covered`` (the object an on-top / covered scene stacked on another / laid another
+    partly over), ``under_other`` (another object with one resting on it), ``apart`` (the
+    rest, also in scenes without arrangement fields) or ``no_target``."""
+    t = sample["target"]
+    if t < 0:
+        return "no_target"
+    arrangement = scene.get("arrangement")
+    if arrangement in ("on_top", "covered") and t == scene.get("arrangement_target"):
+        return arrangement
+    objects = scene.get("objects", [])
+    return "under_other" if t < len(objects) and objects[t].get("under") else "apart"
+
+
+def per_placement(records: Sequence[dict], placed: dict[str, list[str]]) -> dict[str, dict]:
+    """``cgnet.metrics`` R@1 and P@1 plus the ``no_output`` share of the have-target
+    records grouped by where their target lies (``placed``: scene_id -> the
+    ``target_placement`` of each command), and the no-target success of the no-target
+    ones. Groups in ``PLACEMENTS`` order, empty ones left out."""
+    groups: dict[str, list[dict]] = {}
+    for r in records:
+        groups.setdefault(placed[r["scene_id"]][r["command"]], []).append(r)
+    out = {}
+    for name in PLACEMENTS:
+        if name not in groups:
+            continue
+        m = record_metrics(groups[name])
+        if name == "no_target":
+            out[name] = {"n": len(groups[name]), "no_target_success": m["no_target_success"]}
+            continue
+        no_output = sum(len(r["pred"]) == 0 for r in groups[name]) / len(groups[name])
+        out[name] = {"n": len(groups[name]), "R@1": m["R@1"], "P@1": m["P@1"],
+                     "no_output": no_output}
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--checkpoint", type=Path, default=None,
@@ -240,8 +280,11 @@ def main(argv: list[str] | None = None) -> int:
     named = {r["scene_id"]: [smp["category"] for smp in r["samples"]]
              for r in data.records if all("category" in smp for smp in r["samples"])}
     categories = per_category(records, named)
+    placed = {r["scene_id"]: [target_placement(r, smp) for smp in r["samples"]]
+              for r in data.records}
+    placements = per_placement(records, placed)
     result = {"metrics": metrics, "top1": failure_breakdown(records),
-              "per_category": categories, "fps": fps,
+              "per_category": categories, "per_placement": placements, "fps": fps,
               "paper": PAPER,
               "checkpoint": str(args.checkpoint or DEFAULT_WEIGHTS), "data": str(args.data),
               "split": args.split, "config": model.config.to_dict(),
@@ -256,6 +299,11 @@ def main(argv: list[str] | None = None) -> int:
     if ranked:
         print("top-1 correct per category, worst first: " + ", ".join(
             f"{k} {100 * v:.0f}%" for v, k in ranked))
+    print("by where the target lies: " + ", ".join(
+        f"{k} (n={v['n']}) " + (f"no-target {100 * v['no_target_success']:.1f}%"
+                                if k == "no_target" else
+                                f"R@1 {100 * v['R@1']:.1f}, no output {100 * v['no_output']:.1f}%")
+        for k, v in placements.items()))
     return 0
 
 

@@ -156,6 +156,30 @@ def test_per_category_splits_have_target_and_no_target_records():
     assert evaluate.per_category(records, {}) == {}
 
 
+def test_per_placement_groups_by_where_the_target_lies():
+    import numpy as np
+
+    objects = [{"under": True}, {"under": False}, {"under": True}]
+    scene = {"arrangement": "on_top", "arrangement_target": 1, "objects": objects}
+    place = [evaluate.target_placement(scene, {"target": t}) for t in (1, 0, 2, -1)]
+    assert place == ["on_top", "under_other", "under_other", "no_target"]
+    covered = {**scene, "arrangement": "covered", "arrangement_target": 0}
+    assert evaluate.target_placement(covered, {"target": 0}) == "covered"
+    assert evaluate.target_placement({}, {"target": 0}) == "apart"  # no arrangement fields
+    gt = np.array([[50, 50, 0, 30, 10]], np.float32)
+    hit = np.array([[51, 50, 5, 30, 10, 0.9]], np.float32)
+    none = np.zeros((0, 6), np.float32)
+    base = {"gt": gt, "scene_grasps": gt, "owner": np.array([0]), "scene_id": "s0"}
+    records = [{**base, "command": 0, "target": 0, "pred": hit},
+               {**base, "command": 1, "target": 0, "pred": none},
+               {**base, "command": 2, "target": 0, "pred": hit},
+               {**base, "command": 3, "target": -1, "pred": none, "gt": np.zeros((0, 5))}]
+    out = evaluate.per_placement(records, {"s0": ["on_top", "on_top", "apart", "no_target"]})
+    assert list(out) == ["on_top", "apart", "no_target"]
+    assert out["on_top"] == {"n": 2, "R@1": 0.5, "P@1": 1.0, "no_output": 0.5}
+    assert out["apart"]["R@1"] == 1.0 and out["no_target"] == {"n": 1, "no_target_success": 1.0}
+
+
 def test_stacked_repeat_shows_stacked_scenes_more_often(tmp_path: Path):
     from cgnet.data.records import read_index, write_index
 
