@@ -169,6 +169,13 @@ def lr_at(step: int, base: float, warmup: int, steps: int = 0,
     return low + 0.5 * (base - low) * (1.0 + math.cos(math.pi * t))
 
 
+def data_roots(data: str | Path | Sequence[str | Path] | None) -> list[Path] | None:
+    """The dataset dirs of ``--data`` (one path or several; None for none)."""
+    if data is None:
+        return None
+    return [Path(data)] if isinstance(data, (str, Path)) else [Path(d) for d in data]
+
+
 def open_data(data: Path | Sequence[Path] | None, tiny: bool, cfg: TrainConfig
               ) -> tuple[Scenes, Scenes | None, Vocabulary, list[str]]:
     """(train scenes, test scenes or None, vocabulary, object categories) of one or more
@@ -187,7 +194,7 @@ def open_data(data: Path | Sequence[Path] | None, tiny: bool, cfg: TrainConfig
     from cgnet.data.augment import AugmentConfig
     from cgnet.data.dataset import CommandGraspDataset
 
-    roots = [Path(data)] if isinstance(data, (str, Path)) else [Path(d) for d in data]
+    roots = data_roots(data)
     augment = AugmentConfig(object_hue=cfg.object_hue, scale=cfg.scale,
                             object_tone=cfg.object_tone)
     sets = [CommandGraspDataset(roots[0], "train", seed=cfg.seed, augment_config=augment)]
@@ -322,8 +329,7 @@ def train(out: Path, config: CGNetConfig, cfg: TrainConfig,
     out.mkdir(parents=True, exist_ok=True)
     last, log_path = out / LAST, out / LOG
     train_scenes, test_scenes, vocab, categories = open_data(data, tiny, cfg)
-    roots = None if data is None else (
-        [str(data)] if isinstance(data, (str, Path)) else [str(d) for d in data])
+    roots = None if data is None else [str(d) for d in data_roots(data)]
     data_name = "the synthetic scenes" if roots is None else " + ".join(roots)
     if last.exists() and not resume:
         raise CheckpointError(f"{out} already holds a run ({LAST}); pass --resume or use "
