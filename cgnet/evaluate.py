@@ -30,6 +30,7 @@ import numpy as np
 import torch
 
 from cgnet.checkpoint import DEFAULT_WEIGHTS, CheckpointError, load_checkpoint
+from cgnet.data.records import STACKED
 from cgnet.metrics import KS, grasp_metrics
 from cgnet.model import CGNet
 from cgnet.model.config import SCORES
@@ -113,16 +114,24 @@ def failure_breakdown(records: Sequence[dict]) -> dict[str, float]:
     return {k: outcomes.count(k) / n for k in FAILURES}
 
 
+def group_by_command(records: Sequence[dict], labels: dict[str, list[str]]
+                     ) -> dict[str, list[dict]]:
+    """``predict_scenes`` records grouped by a label per command (``labels``: scene_id ->
+    one label per command of the scene); records of scenes without labels are left out."""
+    groups: dict[str, list[dict]] = {}
+    for r in records:
+        scene = labels.get(r["scene_id"])
+        if scene:
+            groups.setdefault(scene[r["command"]], []).append(r)
+    return groups
+
+
 def per_category(records: Sequence[dict], named: dict[str, list[str]]) -> dict[str, dict]:
     """Per category a command names (``named``: scene_id -> the category of each of its
     commands, as the dataset's samples say): have-target records ``n_target``, their
     top-1 ``correct`` and ``no_output`` shares; no-target records ``n_no_target`` and
     their ``no_target_success``. Categories sorted by name; {} without categories."""
-    groups: dict[str, list[dict]] = {}
-    for r in records:
-        cats = named.get(r["scene_id"])
-        if cats:
-            groups.setdefault(cats[r["command"]], []).append(r)
+    groups = group_by_command(records, named)
     out = {}
     for cat in sorted(groups):
         have = [top1_outcome(r) for r in groups[cat] if r["target"] >= 0]
@@ -203,7 +212,7 @@ def target_placement(scene: dict, sample: dict) -> str:
     if t < 0:
         return "no_target"
     arrangement = scene.get("arrangement")
-    if arrangement in ("on_top", "covered") and t == scene.get("arrangement_target"):
+    if arrangement in STACKED and t == scene.get("arrangement_target"):
         return arrangement
     objects = scene.get("objects", [])
     return "under_other" if t < len(objects) and objects[t].get("under") else "apart"
@@ -214,9 +223,7 @@ def per_placement(records: Sequence[dict], placed: dict[str, list[str]]) -> dict
     records grouped by where their target lies (``placed``: scene_id -> the
     ``target_placement`` of each command), and the no-target success of the no-target
     ones. Groups in ``PLACEMENTS`` order, empty ones left out."""
-    groups: dict[str, list[dict]] = {}
-    for r in records:
-        groups.setdefault(placed[r["scene_id"]][r["command"]], []).append(r)
+    groups = group_by_command(records, placed)
     out = {}
     for name in PLACEMENTS:
         if name not in groups:

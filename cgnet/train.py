@@ -56,7 +56,7 @@ import torch
 from tqdm import tqdm
 
 from cgnet.checkpoint import CheckpointError, load_weights, read_checkpoint, save_checkpoint
-from cgnet.data.records import DataError
+from cgnet.data.records import STACKED, DataError
 from cgnet.evaluate import evaluate_scenes
 from cgnet.model import CGNet, CGNetConfig
 from cgnet.vocab import Vocabulary
@@ -67,7 +67,6 @@ DEFAULT_LR = {"resnet50": 1e-4, "small": 1e-3}  # paper; the small net learns fr
 # collapse to a constant without it (see docs/cgnet_network.md).
 DEFAULT_CATEGORY_WEIGHT = {"resnet50": 0.0, "small": 1.0}
 LAST, FINAL, LOG, PLOT = "last.pt", "model.pt", "log.jsonl", "loss.png"
-STACKED = ("on_top", "covered")  # the arrangements --stacked-repeat draws more often
 
 
 @dataclass(frozen=True)
@@ -329,8 +328,8 @@ def train(out: Path, config: CGNetConfig, cfg: TrainConfig,
     out.mkdir(parents=True, exist_ok=True)
     last, log_path = out / LAST, out / LOG
     train_scenes, test_scenes, vocab, categories = open_data(data, tiny, cfg)
-    roots = None if data is None else [str(d) for d in data_roots(data)]
-    data_name = "the synthetic scenes" if roots is None else " + ".join(roots)
+    roots = data_roots(data)
+    data_name = "the synthetic scenes" if roots is None else " + ".join(map(str, roots))
     if last.exists() and not resume:
         raise CheckpointError(f"{out} already holds a run ({LAST}); pass --resume or use "
                               "another --out")
@@ -367,7 +366,8 @@ def train(out: Path, config: CGNetConfig, cfg: TrainConfig,
               " it trains from scratch without normalisation", file=sys.stderr)
     model.train()
     run_args = {"train": asdict(cfg),
-                "data": roots[0] if roots is not None and len(roots) == 1 else roots,
+                "data": None if roots is None else (
+                    str(roots[0]) if len(roots) == 1 else [str(r) for r in roots]),
                 "tiny": tiny, "categories": categories}
     (out / "config.json").write_text(json.dumps({"model": config.to_dict(), **run_args},
                                                 indent=2) + "\n")

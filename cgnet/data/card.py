@@ -20,7 +20,7 @@ import numpy as np
 
 from cgnet.commands import STRUCTURES, registry_aliases, templates
 from cgnet.data.dataset import load_vocabulary, read_image, scene_grasps
-from cgnet.data.generate import DEFAULT_SCENES, DEFAULT_STACKED_SHARE, plan
+from cgnet.data.generate import DEFAULT_SCENES, DEFAULT_STACKED_SHARE, plan, stacked_share_of
 from cgnet.data.records import SPLITS, DataError, read_index, read_meta
 from cgnet.vocab import UNK_ID
 from objects.grasps import draw_grasps
@@ -223,8 +223,8 @@ def write_card(root: str | Path, out: str | Path = "docs/data_card.md",
     options = f"--seed {meta.get('seed')}"
     if not by_split["test"] or not by_split["train"]:
         options += f" --split {'train' if by_split['train'] else 'test'}"
-    if meta.get("stacked_share", DEFAULT_STACKED_SHARE) != DEFAULT_STACKED_SHARE:
-        options += f" --stacked-share {meta['stacked_share']:g}"
+    if stacked_share_of(meta) != DEFAULT_STACKED_SHARE:
+        options += f" --stacked-share {stacked_share_of(meta):g}"
     lines = [
         "# Data card: the command-grasp dataset (VMRD+C reproduced in simulation)", "",
         f"Written by `python -m cgnet.data.card --data {root}` from the dataset made with"

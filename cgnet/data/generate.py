@@ -132,6 +132,11 @@ def plan(n_scenes: int, split: str = "both", test_share: float = DEFAULT_TEST_SH
     return {split: n_scenes}
 
 
+def stacked_share_of(meta: dict) -> float:
+    """The ``--stacked-share`` a dataset was made with (a meta without it: the default)."""
+    return float(meta.get("stacked_share", DEFAULT_STACKED_SHARE))
+
+
 def arrangement_p(stacked_share: float = DEFAULT_STACKED_SHARE) -> dict[str, float]:
     """Probabilities of the arrangements of a scene of two or more objects."""
     if not 0.0 <= stacked_share <= 1.0:
@@ -286,8 +291,7 @@ def code_sha() -> str:
 def _prepare(root: Path, seed: int, stacked_share: float = DEFAULT_STACKED_SHARE
              ) -> dict[str, dict]:
     """Create ``root``, check/write meta and vocab, and return the finished records by id
-    (a journal with a torn last line is rewritten without it). A dataset's meta without
-    ``stacked_share`` was made with the default."""
+    (a journal with a torn last line is rewritten without it)."""
     root.mkdir(parents=True, exist_ok=True)
     for split in SPLITS:
         (root / split).mkdir(exist_ok=True)
@@ -298,7 +302,7 @@ def _prepare(root: Path, seed: int, stacked_share: float = DEFAULT_STACKED_SHARE
     if meta and meta.get("code_sha") != code_sha():
         raise DataError(f"{root} was begun by other code (objects, sim, camera, templates or "
                         "the generator changed since); finish it with that code or use a new --out")
-    made = meta.get("stacked_share", DEFAULT_STACKED_SHARE) if meta else stacked_share
+    made = stacked_share_of(meta) if meta else stacked_share
     if made != stacked_share:
         raise DataError(f"{root} holds a dataset of --stacked-share {made}; use that or a "
                         "new --out")

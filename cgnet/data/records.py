@@ -36,6 +36,7 @@ from pathlib import Path
 FORMAT_VERSION = 1
 SPLITS = ("train", "test")
 SPLIT_IDS = {"train": 0, "test": 1}
+STACKED = ("on_top", "covered")  # the "arrangement" values with an "arrangement_target"
 INDEX = "index.jsonl"
 JOURNAL = "journal.jsonl"
 META = "meta.json"
