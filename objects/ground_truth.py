@@ -7,9 +7,13 @@ A grasp is kept only when it can be seen and executed from above:
   object's height;
 - the grasped region (``opening`` x ``jaw`` around the centre) is mostly this
   object's pixels in the segmentation, with little of any other object on it
-  (it is not covered);
+  (it is not covered; a support seen beside a thin object is not on it);
 - the two finger zones beside it are free of other objects at or above the
-  grasp height (depth), so the open fingers can descend there;
+  grasp height (depth), so the open fingers can descend there. What the
+  object rests on (the table, or an object under it: a support) is not in
+  the way below the grasp centre: the fingertips stop above whatever is
+  under them (``robots.grasping.grasp_to_pose``), so a support blocks a
+  finger zone only where it rises above the grasp centre;
 - the rectangle lies inside the image.
 
 Image grasp width ``w`` = the object's width at the grasp + ``FINGER_CLEARANCE``
@@ -19,6 +23,7 @@ do); ``h`` = the jaw extent.
 
 from __future__ import annotations
 
+from collections.abc import Collection
 from dataclasses import dataclass
 
 import cv2
@@ -36,6 +41,8 @@ FINGER_DEPTH = 0.012  # [m] finger pad thickness along the closing direction
 MIN_OWN_FRACTION = 0.4  # of the grasped region's pixels that must be the object
 MAX_OTHER_FRACTION = 0.1  # of the grasped region's pixels that may be another object
 MAX_BLOCKED_FRACTION = 0.05  # of a finger zone that may be occupied above the grasp height
+BLOCK_BELOW_CENTER = 0.01  # [m] another object's surface this far below the grasp centre blocks
+SUPPORT_CONTACT_FRACTION = 0.3  # a contact in the lowest 30% of the object's height: a support
 
 
 @dataclass(frozen=True)
@@ -73,11 +80,13 @@ def _rect_mask(shape: tuple[int, int], rect: np.ndarray) -> np.ndarray:
 
 def project_annotation(camera: Camera, frame: Frame, body_id: int, table_id: int,
                        pos: np.ndarray, quat: np.ndarray, top_z: float,
-                       ann: GraspAnnotation) -> ProjectedGrasp:
+                       ann: GraspAnnotation, supports: Collection[int] = ()
+                       ) -> ProjectedGrasp:
     """Project one object-frame annotation into the image and run the visibility checks.
 
     ``body_id`` is the object's and ``table_id`` the table's body id in ``frame.seg``;
-    ``pos``, ``quat`` the object's pose and ``top_z`` [m] its highest point.
+    ``pos``, ``quat`` the object's pose and ``top_z`` [m] its highest point;
+    ``supports`` the body ids of the objects it rests on (see ``supports_of``).
     """
     c = camera.config
     center = pos + _rotate(quat, np.asarray(ann.center, float))
@@ -97,7 +106,10 @@ def project_annotation(camera: Camera, frame: Frame, body_id: int, table_id: int
     region = _rect_mask(shape, np.array([u, v, theta, max(ann.opening / mpp, 1.0), h_px]))
     n_region = max(int(region.sum()), 1)
     seg = frame.seg
-    foreign = (seg >= 0) & (seg != table_id) & (seg != body_id)  # another object's pixels
+    grasp_depth = float(c.eye[2] - center[2])  # optical depth of the grasp height
+    # a support's pixels below the grasp centre are like the table's: not in the way
+    low_support = np.isin(seg, np.asarray(list(supports), int)) & (frame.depth >= grasp_depth)
+    foreign = (seg >= 0) & (seg != table_id) & (seg != body_id) & ~low_support
     own = float((seg[region] == body_id).sum()) / n_region
     other = float((region & foreign).sum()) / n_region
     # finger zones: beside the region along the closing direction
@@ -105,14 +117,28 @@ def project_annotation(camera: Camera, frame: Frame, body_id: int, table_id: int
     axis = np.array([np.cos(t), np.sin(t)])
     off = (ann.opening / 2 + FINGER_DEPTH / 2) / mpp
     blocked = 0.0
-    grasp_depth = float(c.eye[2] - center[2])  # optical depth of the grasp height
     for sign in (-1.0, 1.0):
         cx, cy = np.array([u, v]) + sign * off * axis
         zone = _rect_mask(shape, np.array([cx, cy, theta, max(FINGER_DEPTH / mpp, 1.0), h_px]))
         n_zone = max(int(zone.sum()), 1)
-        occupied = zone & foreign & (frame.depth < grasp_depth + 0.01)
+        occupied = zone & foreign & (frame.depth < grasp_depth + BLOCK_BELOW_CENTER)
         blocked = max(blocked, float(occupied.sum()) / n_zone)
     return ProjectedGrasp(grasp, center, yaw, own, other, blocked, upright, in_image)
+
+
+def supports_of(sim: Sim, name: str) -> frozenset[int]:
+    """Body ids of the objects (not the table) that body ``name`` rests on: those it
+    touches in the lowest ``SUPPORT_CONTACT_FRACTION`` of its height. One lying on
+    top of it, or leaning on its side, is not a support."""
+    lo, hi = sim.aabb(name)
+    below = lo[2] + SUPPORT_CONTACT_FRACTION * (hi[2] - lo[2])
+    out = set()
+    for other in sim.names:
+        if other in (name, TABLE_NAME):
+            continue
+        if any(c.position[2] <= below for c in sim.contacts(name, other)):
+            out.add(sim.body_id(other))
+    return frozenset(out)
 
 
 def project_object(sim: Sim, camera: Camera, frame: Frame, name: str,
@@ -120,7 +146,9 @@ def project_object(sim: Sim, camera: Camera, frame: Frame, name: str,
     pos, quat = sim.pose(name)
     bid, table = sim.body_id(name), sim.body_id(TABLE_NAME)
     top = float(sim.aabb(name)[1][2])
-    return [project_annotation(camera, frame, bid, table, pos, quat, top, a) for a in annotations]
+    supports = supports_of(sim, name)
+    return [project_annotation(camera, frame, bid, table, pos, quat, top, a, supports)
+            for a in annotations]
 
 
 def visible_grasps(sim: Sim, camera: Camera, frame: Frame, scene: Scene) -> dict[str, list[Grasp]]:
