@@ -27,7 +27,9 @@ classification loss (``CGNetConfig.box_target_weight``; 1 = the paper).
 augmentation (``cgnet.data.augment.turn_object_hues``; 0 = off); ``--scale S``
 zooms each scene by a factor in 1 +- S (``cgnet.data.augment.zoom``; 0 = off);
 ``--object-tone A`` scales each object's saturation and value by factors in 1 +- A
-(``cgnet.data.augment.scale_object_tones``; 0 = off);
+(``cgnet.data.augment.scale_object_tones``; 0 = off); ``--support P`` draws a flat
+support under each object with probability P (``cgnet.data.augment.lay_on_supports``;
+0 = off);
 ``--stacked-repeat K`` shows each on-top and partly covered scene K times per epoch.
 ``--data`` given more than once trains on the train splits of all those datasets
 together (one vocabulary; e.g. the default set plus one generated with
@@ -94,6 +96,7 @@ class TrainConfig:
     init: str | None = None
     object_hue: float = 0.0
     object_tone: float = 0.0
+    support: float = 0.0
     scale: float = 0.0
     val_data: str | None = None
     stacked_repeat: int = 1
@@ -195,7 +198,7 @@ def open_data(data: Path | Sequence[Path] | None, tiny: bool, cfg: TrainConfig
 
     roots = data_roots(data)
     augment = AugmentConfig(object_hue=cfg.object_hue, scale=cfg.scale,
-                            object_tone=cfg.object_tone)
+                            object_tone=cfg.object_tone, support=cfg.support)
     sets = [CommandGraspDataset(roots[0], "train", seed=cfg.seed, augment_config=augment)]
     for root in roots[1:]:
         ds = CommandGraspDataset(root, "train", seed=cfg.seed, augment_config=augment)
@@ -448,6 +451,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--object-tone", type=float, default=0.0,
                    help="each object's saturation and value scaled by factors in 1 +- TONE in "
                         "augmentation (default 0)")
+    p.add_argument("--support", type=float, default=0.0,
+                   help="chance that each object gets a flat support drawn under it in "
+                        "augmentation (default 0)")
     p.add_argument("--scale", type=float, default=0.0,
                    help="zoom each scene by a factor in 1 +- SCALE in augmentation (default 0)")
     p.add_argument("--stacked-repeat", type=int, default=1,
@@ -471,7 +477,7 @@ def main(argv: list[str] | None = None) -> int:
                       val_samples=args.val_samples, category_weight=args.category_weight,
                       target_weight=args.target_weight, schedule=args.schedule,
                       object_hue=args.object_hue, scale=args.scale,
-                      object_tone=args.object_tone,
+                      object_tone=args.object_tone, support=args.support,
                       val_data=None if args.val_data is None else str(args.val_data),
                       stacked_repeat=args.stacked_repeat,
                       init=None if args.init is None else str(args.init), **chosen)

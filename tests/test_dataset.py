@@ -344,3 +344,30 @@ def test_object_tones_scale_each_object_alone_and_keep_its_hue():
     a, b = (hsv_out[mask == i, 2].mean() / hsv_in[mask == i, 2].mean() for i in (1, 2))
     assert a != pytest.approx(b, abs=1e-3)  # each object its own factor
     assert np.array_equal(scale_object_tones(image, mask, np.random.default_rng(0), 0.0), image)
+
+
+def test_supports_are_drawn_under_objects_on_table_pixels_only():
+    from cgnet.data.augment import SUPPORT_MARGIN, augment, lay_on_supports
+
+    image = np.full((96, 96, 3), (200, 180, 160), np.uint8)  # the table
+    mask = np.zeros((96, 96), np.uint8)
+    image[20:30, 20:50], mask[20:30, 20:50] = (200, 60, 60), 1  # object 1, a bar
+    image[70:80, 70:80], mask[70:80, 70:80] = (40, 40, 160), 2  # object 2, a block
+    out = lay_on_supports(image, mask, np.random.default_rng(0), 1.0)
+    assert np.array_equal(out[mask > 0], image[mask > 0])  # no object is painted over
+    changed = (out != image).any(-1)
+    for rows, cols in ((slice(20, 30), slice(20, 50)), (slice(70, 80), slice(70, 80))):
+        # a ring of support just around each object
+        ring = np.zeros_like(mask, bool)
+        ring[rows.start - SUPPORT_MARGIN // 2:rows.stop + SUPPORT_MARGIN // 2,
+             cols.start - SUPPORT_MARGIN // 2:cols.stop + SUPPORT_MARGIN // 2] = True
+        ring &= mask == 0
+        assert changed[ring].mean() > 0.9
+    assert not changed[0:4, 90:96].any()  # far from both: still the table
+    assert np.array_equal(lay_on_supports(image, mask, np.random.default_rng(0), 0.0), image)
+    # in the pipeline the mask and the grasps stay as the geometric steps leave them
+    grasps = np.array([[35.0, 25.0, 0.0, 20.0, 8.0]])
+    plain = augment(image, mask, grasps, np.random.default_rng(3))
+    laid = augment(image, mask, grasps, np.random.default_rng(3), AugmentConfig(support=1.0))
+    assert np.array_equal(plain[1], laid[1]) and np.allclose(plain[2], laid[2])
+    assert not np.array_equal(plain[0], laid[0])

@@ -29,7 +29,9 @@ class AugmentConfig:
     between the train sizes are seen (0 = off, the default); ``object_tone``: each
     object's saturation and value scaled by its own factors in 1 +- ``object_tone``, so
     that pale, dark and greyish looks of the unseen colours are seen (0 = off, the
-    default)."""
+    default); ``support``: the chance that each object gets a flat support drawn under
+    it (``lay_on_supports``), so that an object seen on another one's surface is not
+    taken for part of it (0 = off, the default)."""
 
     flip_p: float = 0.5
     rotate: bool = True
@@ -40,6 +42,7 @@ class AugmentConfig:
     object_hue: float = 0.0
     scale: float = 0.0
     object_tone: float = 0.0
+    support: float = 0.0
 
 
 def transform_grasps(grasps: np.ndarray, affine: np.ndarray) -> np.ndarray:
@@ -183,6 +186,48 @@ def scale_object_tones(image: np.ndarray, mask: np.ndarray, rng: np.random.Gener
     return cv2.cvtColor(hsv, cv2.COLOR_HSV2RGB)
 
 
+SUPPORT_GROW = (1.4, 2.2)  # the support's sides: the object's rotated box times this
+SUPPORT_MARGIN = 12  # [px] at least this much support around the object
+
+
+def lay_on_supports(image: np.ndarray, mask: np.ndarray, rng: np.random.Generator,
+                    p: float) -> np.ndarray:
+    """Each object of ``mask`` (ids 1..) with probability ``p`` gets a flat support drawn
+    under it: a rectangle around its pixels (their rotated bounding box, each side grown
+    by a factor in ``SUPPORT_GROW`` and by at least ``SUPPORT_MARGIN`` px), turned by up to
+    +-20 degrees more, of one random colour with a darker rim (its side walls), painted on
+    table pixels only (mask 0) so that no object is hidden. The mask and the grasps stay:
+    the support is no object of the scene (no command names it), just what the object
+    lies on, as in the stacked scenes where the network takes a target lying on another
+    object for part of it. Why hand-written: it needs the scene's own object mask."""
+    ids = [int(i) for i in np.unique(mask) if i > 0]
+    if not ids or p <= 0:
+        return image
+    out = image.copy()
+    table = mask == 0
+    for i in ids:
+        if rng.random() >= p:
+            continue
+        ys, xs = np.nonzero(mask == i)
+        if len(xs) < 3:
+            continue
+        (cx, cy), (w, h), angle = cv2.minAreaRect(np.stack([xs, ys], 1).astype(np.float32))
+        grow = rng.uniform(*SUPPORT_GROW, size=2)
+        size = (max(w * grow[0], w + 2 * SUPPORT_MARGIN), max(h * grow[1], h + 2 * SUPPORT_MARGIN))
+        centre = (cx + rng.uniform(-0.15, 0.15) * size[0], cy + rng.uniform(-0.15, 0.15) * size[1])
+        box = cv2.boxPoints((centre, size, angle + rng.uniform(-20.0, 20.0)))
+        hsv = np.array([[[rng.integers(0, 180), rng.integers(0, 220), rng.integers(50, 245)]]],
+                       np.uint8)
+        colour = cv2.cvtColor(hsv, cv2.COLOR_HSV2RGB)[0, 0].astype(np.float64)
+        area = np.zeros(mask.shape, np.uint8)
+        cv2.fillConvexPoly(area, np.round(box).astype(np.int32), 1)
+        rim = area - cv2.erode(area, np.ones((3, 3), np.uint8), iterations=2)
+        fill = (area > 0) & table
+        out[fill] = np.round(colour * rng.uniform(0.9, 1.0)).astype(out.dtype)
+        out[(rim > 0) & table] = np.round(colour * 0.6).astype(out.dtype)
+    return out
+
+
 def augment(image: np.ndarray, mask: np.ndarray, grasps: np.ndarray, rng: np.random.Generator,
             config: AugmentConfig | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A random augmentation of (RGB [H, W, 3], mask [H, W], grasps [N, 5]).
@@ -212,6 +257,8 @@ def augment(image: np.ndarray, mask: np.ndarray, grasps: np.ndarray, rng: np.ran
         dy = _draw_shift(rng, g[:, 1], h, config.max_shift)
         image, mask, step = shift(image, mask, dx, dy)
         g = transform_grasps(g, step)
+    if config.support > 0:
+        image = lay_on_supports(image, mask, rng, config.support)
     if config.object_hue > 0:
         image = turn_object_hues(image, mask, rng, config.object_hue)
     if config.object_tone > 0:
