@@ -45,7 +45,7 @@ import numpy as np
 from cgnet.commands import registry_aliases, templates
 from demo.run import named_categories
 from objects.model import ObjectError, categories, get_category
-from objects.scene import ARRANGEMENTS, KINDS, SceneConfig
+from objects.scene import ARRANGEMENTS, KINDS, SceneConfig, flat_lead
 
 TEST_OBJECTS = ("apple", "banana", "wrist developer", "tape", "toothpaste", "wrench", "pliers",
                 "screwdriver")
@@ -58,14 +58,6 @@ VOICE_VISIBLE, VOICE_COVERED = 17, 16
 MULTI_DISTRACTORS = 4
 VOICE_SNR_DB = 30.0  # [dB] white noise under the speech: a quiet room
 SPOKEN_VERBS = ("pass me", "hand me", "give me", "bring me", "get me")
-# The first distractor of an on_top / covered scene carries the target or lies over it:
-# flat objects on which (under which) every test object settles in the simulation.
-SUPPORTS = ("box", "notebook", "towel", "wallet", "mobile phone", "card", "remote controller")
-COVERS = ("towel", "wallet", "mobile phone", "remote controller", "card")
-# ... except these: a stiff flat cover slides off the round apple (0 of 6 layouts settled
-# with the remote controller or the card, against 2-3 of 6 for the others; 1 of 6
-# for the other covers with any test object at worst).
-NOT_COVERING = {"apple": ("remote controller", "card")}
 PIPER_VOICES = ("piper-joe",)
 ESPEAK_VOICES = ("espeak-en-us", "espeak-en-gb", "espeak-en-us-f")
 
@@ -275,12 +267,9 @@ def _others(rng: np.random.Generator, exclude: Sequence[str], n: int) -> list[st
 
 def _distractors(rng: np.random.Generator, target: str, arrangement: str) -> list[str]:
     """4 distinct distractors; for on_top / covered the first is a support / cover."""
-    first = {"on_top": SUPPORTS, "covered": COVERS}.get(arrangement)
-    if first is None:
+    if arrangement not in ("on_top", "covered"):
         return _others(rng, [target], MULTI_DISTRACTORS)
-    pool = [c for c in first if c != target
-            and not (arrangement == "covered" and c in NOT_COVERING.get(target, ()))]
-    lead = pool[int(rng.integers(len(pool)))]
+    lead = flat_lead(rng, target, arrangement)
     return [lead, *_others(rng, [target, lead], MULTI_DISTRACTORS - 1)]
 
 
@@ -306,7 +295,7 @@ def single_specs(seed: int = 0) -> list[TrialSpec]:
 
 def multi_specs(seed: int = 0) -> list[TrialSpec]:
     """Each test object among 4 distractors: 5 on top of one, 5 partly covered by one
-    (the first distractor is the support or the cover: ``SUPPORTS``, ``COVERS``)."""
+    (the first distractor is the support or the cover: ``objects.scene.flat_lead``)."""
     specs = []
     for i, obj in enumerate(TEST_OBJECTS):
         rng = np.random.default_rng((seed, 2, i))

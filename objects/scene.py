@@ -29,6 +29,17 @@ MAX_OBJECTS = 8
 MULTI_OBJECTS = 5  # the paper's multi-object experiment: the target among 4 distractors
 
 
+# Flat objects on which (under which) every test object settles in the simulation: the
+# lower object of an on_top scene or the cover of a covered one where it is flat (the multi
+# experiment; the generator's ``--flat-share``).
+SUPPORTS = ("box", "notebook", "towel", "wallet", "mobile phone", "card", "remote controller")
+COVERS = ("towel", "wallet", "mobile phone", "remote controller", "card")
+# ... except these: a stiff flat cover slides off the round apple (0 of 6 layouts settled
+# with the remote controller or the card, against 2-3 of 6 for the others; 1 of 6
+# for the other covers with any test object at worst).
+NOT_COVERING = {"apple": ("remote controller", "card")}
+
+
 class SceneError(ObjectError):
     """A scene that cannot be built as asked (bad config, or no valid layout found)."""
 
@@ -114,6 +125,17 @@ class Scene:
     @property
     def categories(self) -> list[str]:
         return [o.category for o in self.objects]
+
+
+def flat_lead(rng: np.random.Generator, target: str, arrangement: str) -> str:
+    """A random flat object for ``target`` to lie on ("on_top": ``SUPPORTS``) or to be
+    partly covered by ("covered": ``COVERS``, less ``NOT_COVERING``)."""
+    if arrangement not in ("on_top", "covered"):
+        raise SceneError(f"a flat support or cover is for on_top or covered, not {arrangement!r}")
+    first = SUPPORTS if arrangement == "on_top" else COVERS
+    pool = [c for c in first if c != target
+            and not (arrangement == "covered" and c in NOT_COVERING.get(target, ()))]
+    return pool[int(rng.integers(len(pool)))]
 
 
 def add_table(sim: Sim) -> int:

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import torch
 
-from cgnet.commands import templates
+from cgnet.commands import registry_aliases, templates
 from cgnet.data import generate
 from cgnet.data.augment import (
     AugmentConfig,
@@ -323,6 +323,41 @@ def test_stacked_share_sets_the_arrangements_and_is_kept_on_resume(tmp_path: Pat
     assert "--split train --stacked-share 1`" in card
     with pytest.raises(DataError, match="stacked-share 1.0"):
         generate.generate(tmp_path / "d", 2, seed=SEED, split="train", progress=False)
+
+
+def test_flat_share_lays_stacked_targets_on_or_under_flat_objects(tmp_path: Path):
+    from objects.scene import COVERS, NOT_COVERING, SUPPORTS
+    names = sorted(registry_aliases())
+    flat = [generate.sample_config(np.random.default_rng(i), "train", names, 1.0, 1.0)
+            for i in range(60)]
+    stacked = [c for c in flat if c.arrangement != "scatter"]
+    assert stacked and all(c.objects[0] == c.target for c in stacked)
+    for c in stacked:
+        lead = c.objects[1]
+        assert lead != c.target
+        assert lead in (SUPPORTS if c.arrangement == "on_top" else COVERS)
+        assert c.arrangement == "on_top" or lead not in NOT_COVERING.get(c.target, ())
+    # no flat share: no extra draw, the scenes of sets made before the option stay the same
+    for i in range(20):
+        assert generate.sample_config(np.random.default_rng(i), "train", names, 1.0, 0.0) \
+            == generate.sample_config(np.random.default_rng(i), "train", names, 1.0)
+    with pytest.raises(DataError, match="flat-share"):
+        generate.generate(tmp_path / "bad", 1, seed=SEED, flat_share=-0.5, progress=False)
+    assert not (tmp_path / "bad").exists()
+    generate.generate(tmp_path / "d", 1, seed=SEED, split="train", stacked_share=1.0,
+                      flat_share=1.0, progress=False)
+    meta = json.loads((tmp_path / "d" / "meta.json").read_text())
+    assert meta["flat_share"] == 1.0
+    record = json.loads((tmp_path / "d" / "index.jsonl").read_text().splitlines()[0])
+    if record["arrangement"] != "scatter":
+        lower = record["objects"][0]["category"] if record["arrangement"] == "on_top" \
+            else record["objects"][1]["category"]
+        assert lower in SUPPORTS + COVERS
+    card = write_card(tmp_path / "d", tmp_path / "card.md", tmp_path / "img").read_text()
+    assert "--stacked-share 1 --flat-share 1`" in card
+    with pytest.raises(DataError, match="flat-share 1.0"):
+        generate.generate(tmp_path / "d", 1, seed=SEED, split="train", stacked_share=1.0,
+                          progress=False)
 
 
 def test_object_tones_scale_each_object_alone_and_keep_its_hue():

@@ -29,6 +29,7 @@ from demo.experiments import (
 from demo.record import TrialRecord
 from demo.speech import VOICES, Transcript
 from demo.trials import RunOptions, main, run_batch, run_trial
+from objects.scene import COVERS, NOT_COVERING, SUPPORTS
 
 DEMO = Path(__file__).resolve().parents[1] / "demo"
 # Quick trials: the object alone; absent-object trials never move the robot.
@@ -300,15 +301,15 @@ def test_multi_experiment():
         mine = [s for s in specs if s.target == obj]
         assert Counter(s.arrangement for s in mine) == {"on_top": 5, "covered": 5}
         assert all(len(set(s.objects)) == 5 and s.objects[0] == obj for s in mine)
-        lead = {"on_top": experiments.SUPPORTS, "covered": experiments.COVERS}
+        lead = {"on_top": SUPPORTS, "covered": COVERS}
         assert all(s.objects[1] in lead[s.arrangement] for s in mine)
-        assert not any(s.objects[1] in experiments.NOT_COVERING.get(obj, ())
+        assert not any(s.objects[1] in NOT_COVERING.get(obj, ())
                        for s in mine if s.arrangement == "covered")
     assert all(s.unseen and s.scene == "multi" and s.voice is None for s in specs)
 
 
-@pytest.mark.parametrize("cover", [c for c in experiments.COVERS
-                                   if c not in experiments.NOT_COVERING["apple"]])
+@pytest.mark.parametrize("cover", [c for c in COVERS
+                                   if c not in NOT_COVERING["apple"]])
 def test_every_cover_left_for_the_apple_settles_over_it(cover: str):
     from objects.scene import SceneConfig, build_scene
     from robots.sim import Sim

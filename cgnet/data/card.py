@@ -20,10 +20,18 @@ import numpy as np
 
 from cgnet.commands import STRUCTURES, registry_aliases, templates
 from cgnet.data.dataset import load_vocabulary, read_image, scene_grasps
-from cgnet.data.generate import DEFAULT_SCENES, DEFAULT_STACKED_SHARE, plan, stacked_share_of
+from cgnet.data.generate import (
+    DEFAULT_FLAT_SHARE,
+    DEFAULT_SCENES,
+    DEFAULT_STACKED_SHARE,
+    flat_share_of,
+    plan,
+    stacked_share_of,
+)
 from cgnet.data.records import SPLITS, DataError, read_index, read_meta
 from cgnet.vocab import UNK_ID
 from objects.grasps import draw_grasps
+from objects.scene import SUPPORTS
 
 TARGET_RGB = (0, 200, 0)
 NOT_TARGET_RGB = (255, 150, 0)
@@ -81,20 +89,24 @@ def occlusion_section(by_split: dict[str, list[dict]]) -> list[str]:
     for split, recs in by_split.items():
         have = [(r, s) for r in recs for s in _have(r)]
         under = sum(r["objects"][s["target"]]["under"] for r, s in have)
-        on_top = sum(r["arrangement"] == "on_top" and r["arrangement_target"] == s["target"]
-                     for r, s in have)
+        tops = [r for r, s in have
+                if r["arrangement"] == "on_top" and r["arrangement_target"] == s["target"]]
+        on_top = len(tops)
+        flat = sum(r["objects"][0]["category"] in SUPPORTS for r in tops)  # [0]: the base
         objs = [o for r in recs for o in r["objects"]]
         owners = [set(r["owner"]) for r in recs]
         hidden = sum(len(r["objects"]) - len(o) for r, o in zip(recs, owners, strict=True))
         rows.append([split, f"{under} ({_pct(under, len(have))})",
-                     f"{on_top} ({_pct(on_top, len(have))})",
+                     f"{on_top} ({_pct(on_top, len(have))}; {flat} on a flat one)",
                      f"{hidden} of {len(objs)} ({_pct(hidden, len(objs))})"])
     return ["## Occlusion", "",
             "A target is *partly covered* when another object lies on it: they touch in the"
             " target's upper half and the other's top is higher (`generate._resting_under`;"
             " it finds about 85% of the `covered` arrangements' targets and nearly every"
             " `on_top` base). Objects with no visible grasp (covered, tipped over or at the"
-            " image border) get no have-target sample; their pixels stay in the image.", ""
+            " image border) get no have-target sample; their pixels stay in the image."
+            " A flat one: a box, a notebook, a towel, a wallet, a phone, a card or a remote"
+            " (`objects.scene.SUPPORTS`, the multi experiment's supports).", ""
             ] + _table(["split", "targets partly covered", "targets on top of another",
                         "objects without visible grasps"], rows)
 
@@ -225,6 +237,8 @@ def write_card(root: str | Path, out: str | Path = "docs/data_card.md",
         options += f" --split {'train' if by_split['train'] else 'test'}"
     if stacked_share_of(meta) != DEFAULT_STACKED_SHARE:
         options += f" --stacked-share {stacked_share_of(meta):g}"
+    if flat_share_of(meta) != DEFAULT_FLAT_SHARE:
+        options += f" --flat-share {flat_share_of(meta):g}"
     lines = [
         "# Data card: the command-grasp dataset (VMRD+C reproduced in simulation)", "",
         f"Written by `python -m cgnet.data.card --data {root}` from the dataset made with"

@@ -2,7 +2,7 @@
 
     python -m cgnet.data.generate --out DIR [--scenes N] [--workers W] [--seed S]
                                   [--split train|test|both] [--test-share F]
-                                  [--stacked-share F]
+                                  [--stacked-share F] [--flat-share F]
 
 Each scene: 1 to 8 objects of the 31 categories on the table (scattered, or
 with one object on top of / partly covered by another), rendered by the
@@ -15,6 +15,9 @@ held-out templates. ``--stacked-share F`` is the share of the scenes of two or
 more objects that are stacked (half on top, half partly covered; default 0.4):
 an extra train set with ``--stacked-share 1`` and another seed gives the network
 more targets on or under another object (``cgnet.train --data A --data B``).
+``--flat-share F`` (default 0): the share of the stacked scenes whose lower
+object (on top) or cover (partly covered) is a flat one, a box, a notebook, a
+phone... (``objects.scene.SUPPORTS``, ``COVERS``), as in the multi experiment.
 
 Deterministic per seed: scene ``i`` of a split draws everything from
 ``numpy.random.default_rng([seed, split_id, i])`` in a fresh simulation, so
@@ -69,7 +72,7 @@ from cgnet.data.records import (
 )
 from objects.grasps import Grasp, wrap_theta
 from objects.ground_truth import visible_grasps
-from objects.scene import SceneConfig, SceneError, build_scene
+from objects.scene import SceneConfig, SceneError, build_scene, flat_lead
 from robots.camera import Camera
 from robots.sim import Sim
 
@@ -81,6 +84,7 @@ N_OBJECTS_P = (0.13, 0.26, 0.25, 0.15, 0.09, 0.06, 0.035, 0.025)
 # Arrangements of scenes with two or more objects: this share stacked, half on top, half
 # partly covered, the rest scattered.
 DEFAULT_STACKED_SHARE = 0.4
+DEFAULT_FLAT_SHARE = 0.0  # of the stacked scenes: on or under a flat object (SUPPORTS, COVERS)
 INSTANCE_SPLIT = {"train": "train", "test": "unseen"}  # dataset split -> object instances
 TEMPLATE_SPLIT = {"train": "train", "test": "test"}  # dataset split -> templates
 # A scene whose objects find no valid layout in LAYOUT_ATTEMPTS tries is drawn afresh
@@ -96,6 +100,7 @@ class SceneTask:
     index: int
     seed: int
     stacked_share: float = DEFAULT_STACKED_SHARE
+    flat_share: float = DEFAULT_FLAT_SHARE
 
 
 @dataclass(frozen=True)
@@ -137,17 +142,28 @@ def stacked_share_of(meta: dict) -> float:
     return float(meta.get("stacked_share", DEFAULT_STACKED_SHARE))
 
 
+def flat_share_of(meta: dict) -> float:
+    """The ``--flat-share`` a dataset was made with (a meta without it: the default)."""
+    return float(meta.get("flat_share", DEFAULT_FLAT_SHARE))
+
+
+def _check_share(name: str, value: float) -> None:
+    if not 0.0 <= value <= 1.0:
+        raise DataError(f"--{name} must be in [0, 1], got {value}")
+
+
 def arrangement_p(stacked_share: float = DEFAULT_STACKED_SHARE) -> dict[str, float]:
     """Probabilities of the arrangements of a scene of two or more objects."""
-    if not 0.0 <= stacked_share <= 1.0:
-        raise DataError(f"--stacked-share must be in [0, 1], got {stacked_share}")
+    _check_share("stacked-share", stacked_share)
     return {"scatter": 1.0 - stacked_share, "on_top": stacked_share / 2,
             "covered": stacked_share / 2}
 
 
 def sample_config(rng: np.random.Generator, split: str, names: Sequence[str],
-                  stacked_share: float = DEFAULT_STACKED_SHARE) -> SceneConfig:
-    """The scene's object count, arrangement and (for stacked arrangements) target."""
+                  stacked_share: float = DEFAULT_STACKED_SHARE,
+                  flat_share: float = DEFAULT_FLAT_SHARE) -> SceneConfig:
+    """The scene's object count, arrangement and (for stacked arrangements) target, and
+    with probability ``flat_share`` the flat object it lies on or under."""
     n = int(rng.choice(len(N_OBJECTS_P), p=N_OBJECTS_P)) + 1
     arrangement = "scatter"
     if n >= 2:
@@ -155,8 +171,12 @@ def sample_config(rng: np.random.Generator, split: str, names: Sequence[str],
         kinds = list(probs)
         arrangement = kinds[int(rng.choice(len(kinds), p=list(probs.values())))]
     target = None if arrangement == "scatter" else names[int(rng.integers(len(names)))]
-    return SceneConfig(kind="clutter", n_objects=n, target=target, split=INSTANCE_SPLIT[split],
-                       arrangement=arrangement)
+    objects = None
+    # drawn only with a flat share, so that sets made without one keep their scenes
+    if target is not None and flat_share > 0.0 and rng.random() < flat_share:
+        objects = (target, flat_lead(rng, target, arrangement))  # the second: under / over
+    return SceneConfig(kind="clutter", n_objects=n, objects=objects, target=target,
+                       split=INSTANCE_SPLIT[split], arrangement=arrangement)
 
 
 def _round_grasp(g: Grasp) -> list[float]:
@@ -167,7 +187,8 @@ def _round_grasp(g: Grasp) -> list[float]:
 
 
 def render_scene(sim: Sim, camera: Camera, rng: np.random.Generator, split: str,
-                 aliases: Aliases, stacked_share: float = DEFAULT_STACKED_SHARE
+                 aliases: Aliases, stacked_share: float = DEFAULT_STACKED_SHARE,
+                 flat_share: float = DEFAULT_FLAT_SHARE
                  ) -> tuple[dict, np.ndarray, np.ndarray]:
     """Build, render and label one scene in ``sim``.
 
@@ -175,7 +196,7 @@ def render_scene(sim: Sim, camera: Camera, rng: np.random.Generator, split: str,
     samples, arrangement), the RGB image [H, W, 3] and the object mask [H, W]
     (uint8, 0 = background, i + 1 = object i).
     """
-    config = sample_config(rng, split, sorted(aliases), stacked_share)
+    config = sample_config(rng, split, sorted(aliases), stacked_share, flat_share)
     scene = build_scene(sim, rng, config, max_attempts=LAYOUT_ATTEMPTS)
     frame = camera.capture(sim)
     gts = visible_grasps(sim, camera, frame, scene)
@@ -236,7 +257,7 @@ def make_scene(task: SceneTask) -> dict:
         with sim:
             try:
                 fields, rgb, mask = render_scene(sim, camera, rng, task.split, aliases,
-                                                  task.stacked_share)
+                                                  task.stacked_share, task.flat_share)
             except SceneError as e:
                 problem = e
                 continue
@@ -288,8 +309,8 @@ def code_sha() -> str:
     return h.hexdigest()[:16]
 
 
-def _prepare(root: Path, seed: int, stacked_share: float = DEFAULT_STACKED_SHARE
-             ) -> dict[str, dict]:
+def _prepare(root: Path, seed: int, stacked_share: float = DEFAULT_STACKED_SHARE,
+             flat_share: float = DEFAULT_FLAT_SHARE) -> dict[str, dict]:
     """Create ``root``, check/write meta and vocab, and return the finished records by id
     (a journal with a torn last line is rewritten without it)."""
     root.mkdir(parents=True, exist_ok=True)
@@ -302,13 +323,15 @@ def _prepare(root: Path, seed: int, stacked_share: float = DEFAULT_STACKED_SHARE
     if meta and meta.get("code_sha") != code_sha():
         raise DataError(f"{root} was begun by other code (objects, sim, camera, templates or "
                         "the generator changed since); finish it with that code or use a new --out")
-    made = stacked_share_of(meta) if meta else stacked_share
-    if made != stacked_share:
-        raise DataError(f"{root} holds a dataset of --stacked-share {made}; use that or a "
-                        "new --out")
+    for option, made, asked in (("stacked-share", stacked_share_of(meta), stacked_share),
+                                ("flat-share", flat_share_of(meta), flat_share)):
+        if meta and made != asked:
+            raise DataError(f"{root} holds a dataset of --{option} {made}; use that or a "
+                            "new --out")
     if not meta:
         meta = {"format": FORMAT_VERSION, "seed": seed, "code_sha": code_sha(),
-                "stacked_share": stacked_share, "camera": asdict(Camera().config)}
+                "stacked_share": stacked_share, "flat_share": flat_share,
+                "camera": asdict(Camera().config)}
         write_atomic(root / META, (json.dumps(meta, indent=1) + "\n").encode())
         vocab = training_vocabulary(registry_aliases())
         write_atomic(root / VOCAB, (json.dumps(vocab.to_dict()) + "\n").encode())
@@ -329,13 +352,16 @@ def _run(tasks: list[SceneTask], workers: int) -> Iterator[dict]:
 
 def generate(root: str | Path, n_scenes: int = DEFAULT_SCENES, workers: int = 1,
              seed: int = 0, split: str = "both", test_share: float = DEFAULT_TEST_SHARE,
-             progress: bool = True, stacked_share: float = DEFAULT_STACKED_SHARE) -> Report:
+             progress: bool = True, stacked_share: float = DEFAULT_STACKED_SHARE,
+             flat_share: float = DEFAULT_FLAT_SHARE) -> Report:
     """Generate (or finish) the dataset in ``root``; see the module docstring."""
     root = Path(root)
     counts = plan(n_scenes, split, test_share)
     arrangement_p(stacked_share)  # checked before anything is written
-    done = _prepare(root, seed, stacked_share)
-    tasks = [SceneTask(str(root), s, i, seed, stacked_share) for s, n in counts.items()
+    _check_share("flat-share", flat_share)
+    done = _prepare(root, seed, stacked_share, flat_share)
+    tasks = [SceneTask(str(root), s, i, seed, stacked_share, flat_share)
+             for s, n in counts.items()
              for i in range(n) if scene_id(s, i) not in done]
     t0 = time.perf_counter()
     try:
@@ -382,12 +408,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--stacked-share", type=float, default=DEFAULT_STACKED_SHARE,
                    help="share of the scenes of 2+ objects stacked: half on top, half partly "
                         f"covered (default {DEFAULT_STACKED_SHARE})")
+    p.add_argument("--flat-share", type=float, default=DEFAULT_FLAT_SHARE,
+                   help="share of the stacked scenes on or under a flat object (a box, a "
+                        f"phone...; default {DEFAULT_FLAT_SHARE:g})")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     args = p.parse_args(argv)
     try:
         report = generate(args.out, args.scenes, args.workers, args.seed, args.split,
                           args.test_share, progress=not args.quiet,
-                          stacked_share=args.stacked_share)
+                          stacked_share=args.stacked_share, flat_share=args.flat_share)
     except DataError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
