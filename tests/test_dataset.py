@@ -326,7 +326,9 @@ def test_stacked_share_sets_the_arrangements_and_is_kept_on_resume(tmp_path: Pat
 
 
 def test_flat_share_lays_stacked_targets_on_or_under_flat_objects(tmp_path: Path):
-    from objects.scene import COVERS, NOT_COVERING, SUPPORTS
+    from objects.scene import COVERS, NOT_COVERING, SUPPORTS, SceneError, flat_lead
+    with pytest.raises(SceneError, match="on_top or covered"):
+        flat_lead(np.random.default_rng(0), "apple", "scatter")
     names = sorted(registry_aliases())
     flat = [generate.sample_config(np.random.default_rng(i), "train", names, 1.0, 1.0)
             for i in range(60)]
