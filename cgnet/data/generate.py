@@ -357,7 +357,7 @@ def generate(root: str | Path, n_scenes: int = DEFAULT_SCENES, workers: int = 1,
     """Generate (or finish) the dataset in ``root``; see the module docstring."""
     root = Path(root)
     counts = plan(n_scenes, split, test_share)
-    arrangement_p(stacked_share)  # checked before anything is written
+    _check_share("stacked-share", stacked_share)  # both checked before anything is written
     _check_share("flat-share", flat_share)
     done = _prepare(root, seed, stacked_share, flat_share)
     tasks = [SceneTask(str(root), s, i, seed, stacked_share, flat_share)
