@@ -32,11 +32,11 @@ from robots.grasping import (
     HandoverPose,
     PickConfig,
     ReceiverZone,
+    SimSense,
     grasp_to_pose,
     pick_and_handover,
     rectangle_mask,
     sim_motion,
-    sim_sense,
 )
 from robots.panda import Panda
 from robots.sim import Sim
@@ -211,6 +211,10 @@ class DemoSession:
             on_target = target_body is not None and body == target_body
             correct = target_body is not None and is_correct(
                 best.as_array(), [g.as_array() for g in gts.get(target_body, [])])
+            if correct and not on_target:
+                # the rectangle matches one of the target's grasps, though another object
+                # lies under its centre (across the open handles of pliers on a wallet)
+                body, on_target = target_body, True
             stages["grasp_detection"] = on_target
             self.say(f"grasp detection: {len(grasps)} grasp(s) ({timings['grasp_detection']:.2f}"
                      f" s); executing #{chosen}: x={best.x:.1f} y={best.y:.1f} "
@@ -220,11 +224,14 @@ class DemoSession:
             if body is None:  # nothing under the grasp: the fingers would close on air
                 body = target_body
             if video is None:
-                result = self._execute(pose, body)
+                result, held = self._execute(pose, body)
             else:
                 with VideoRecorder(self.sim, video) as recorder:
-                    result = self._execute(pose, body)
+                    result, held = self._execute(pose, body)
                 self.say(f"video: {video} ({recorder.frames} frames)")
+            if held != body:
+                self.say(f"the fingers closed on the {self._category(held)}")
+                body = held
             timings.update(robot_timings(result))
             say_result(self.say, result)
             if result.handover and body is not None:
@@ -252,11 +259,17 @@ class DemoSession:
     def _choose(self, grasps: Sequence[Grasp], frame: Frame) -> tuple[int, GraspPose]:
         return choose_grasp(grasps, frame.depth, self.camera)
 
-    def _execute(self, pose: GraspPose, body: str | None) -> ExecutionResult:
+    def _execute(self, pose: GraspPose, body: str | None
+                 ) -> tuple[ExecutionResult, str | None]:
+        """Pick and hand over ``body`` (None: nothing under the grasp); the result and the
+        object the fingers held (another one when they closed on it: ``SimSense``)."""
         motion = sim_motion(self.sim, self.panda, self.pick.speed_scale, realtime=self.gui)
         sense_body = body if body is not None else self.scene.objects[0].name
-        sense = sim_sense(self.sim, self.panda, sense_body, self.receiver)
-        return pick_and_handover(pose, motion, sense, self.handover, self.pick)
+        others = [o.name for o in self.scene.objects
+                  if o.name not in self.handed and o.name != sense_body]
+        sense = SimSense(self.sim, self.panda, sense_body, self.receiver, others)
+        result = pick_and_handover(pose, motion, sense.sense(), self.handover, self.pick)
+        return result, (sense.held if sense.held != sense_body else body)
 
     def _remove(self, body: str) -> None:
         """The person took the object: it leaves the simulation."""

@@ -176,10 +176,13 @@ class Motion:
 class Sense:
     """The functions a primitive judges the stages with, reading the simulation."""
 
-    finger_contacts: Callable[[], tuple[bool, bool]]  # on the target object
+    finger_contacts: Callable[[], tuple[bool, bool]]  # on the object being picked
     object_bounds: Callable[[], tuple[np.ndarray, np.ndarray]]  # [3], [3] m world AABB
     in_receiver: Callable[[], bool]
     sim_time: Callable[[], float]  # [s]
+    # once the fingers have closed: follow the object both of them touch when that is
+    # another one than expected; whether the sensed object changed (None: never changes)
+    grip: Callable[[], bool] | None = None
 
 
 @dataclass(frozen=True)
@@ -321,6 +324,8 @@ def pick_and_handover(pose: GraspPose, motion: Motion, sense: Sense,
         return result("unreachable", str(e))
     start = _centre(sense)
     motion.close_gripper()
+    if sense.grip is not None and sense.grip():  # closed on another object: judge that one
+        start = _centre(sense)
     stages["grasped"] = all(sense.finger_contacts())
     clock.lap("pick")
     try:
@@ -513,16 +518,42 @@ def sim_motion(sim: Sim, panda: Panda, speed_scale: float = 0.5,
     return Motion(move_to, move_line, open_gripper, close_gripper, wait, panda.best_yaw, go_home)
 
 
-def sim_sense(sim: Sim, panda: Panda, body: str, receiver: ReceiverZone) -> Sense:
-    """``Sense`` for one target body in the simulation."""
+class SimSense:
+    """``Sense`` of the object a pick is for, in the simulation: ``body``, unless the
+    closed fingers both touch one of ``others`` and not ``body`` (a grasp whose centre
+    lies on a support closes on what lies on it; one beside an object closes on its
+    neighbour), then that one from there on. ``held`` is the body sensed now."""
 
-    def centre() -> np.ndarray:
-        lo, hi = sim.aabb(body)
+    def __init__(self, sim: Sim, panda: Panda, body: str, receiver: ReceiverZone,
+                 others: Sequence[str] = ()) -> None:
+        self.sim, self.panda, self.receiver = sim, panda, receiver
+        self.held = body
+        self.others = [o for o in others if o != body]
+
+    def centre(self) -> np.ndarray:
+        lo, hi = self.sim.aabb(self.held)
         return (lo + hi) / 2.0
 
-    return Sense(
-        finger_contacts=lambda: panda.finger_contacts(body),
-        object_bounds=lambda: sim.aabb(body),
-        in_receiver=lambda: receiver.contains(centre()),
-        sim_time=lambda: sim.time,
-    )
+    def grip(self) -> bool:
+        if all(self.panda.finger_contacts(self.held)):
+            return False
+        for other in self.others:
+            if all(self.panda.finger_contacts(other)):
+                self.held = other
+                return True
+        return False
+
+    def sense(self) -> Sense:
+        return Sense(
+            finger_contacts=lambda: self.panda.finger_contacts(self.held),
+            object_bounds=lambda: self.sim.aabb(self.held),
+            in_receiver=lambda: self.receiver.contains(self.centre()),
+            sim_time=lambda: self.sim.time,
+            grip=self.grip,
+        )
+
+
+def sim_sense(sim: Sim, panda: Panda, body: str, receiver: ReceiverZone,
+              others: Sequence[str] = ()) -> Sense:
+    """``Sense`` for the pick of ``body`` in the simulation (``SimSense``)."""
+    return SimSense(sim, panda, body, receiver, others).sense()

@@ -21,6 +21,7 @@ from robots.grasping import (
     PickConfig,
     ReceiverZone,
     Sense,
+    SimSense,
     finger_footprints,
     grasp_to_pose,
     pick_and_handover,
@@ -195,6 +196,28 @@ def run(world: FakeWorld):  # noqa: ANN201 - ExecutionResult
     return pick_and_handover(POSE, world.motion(), world.sense())
 
 
+def test_grip_switch_judges_the_object_held_from_where_it_lay() -> None:
+    world = FakeWorld()
+    expected = (np.array([0.3, 0.3, 0.48]), np.array([0.34, 0.34, 0.52]))  # another object
+    switched = []
+
+    def bounds() -> tuple[np.ndarray, np.ndarray]:
+        return (world.obj - 0.02, world.obj + 0.02) if switched else expected
+
+    def grip() -> bool:
+        world.calls.append("grip")
+        switched.append(True)
+        return True
+
+    base = world.sense()
+    sense = Sense(base.finger_contacts, bounds, base.in_receiver, base.sim_time, grip=grip)
+    res = pick_and_handover(POSE, world.motion(), sense)
+    # the rise is measured on the held object from where it lay (not from 0.5 m)
+    assert res.outcome == "handed_over", res.detail
+    assert world.calls[world.calls.index("close") + 1] == "grip"
+    assert world.calls.count("grip") == 1
+
+
 def test_success_goes_through_every_stage_in_order() -> None:
     world = FakeWorld()
     res = run(world)
@@ -297,6 +320,32 @@ def test_box_is_picked_held_and_handed_over(box_world: tuple[Sim, Panda, Receive
     lo, hi = sim.aabb("box")
     assert zone.contains((lo + hi) / 2)
     assert np.abs(panda.q() - np.array(HOME)).max() < 0.02  # back home
+
+
+def test_sense_follows_the_object_the_fingers_closed_on(
+        box_world: tuple[Sim, Panda, ReceiverZone]) -> None:
+    sim, panda, zone = box_world
+    sim.add_compound("other", [Shape("box", (0.02, 0.02, 0.02))], 0.1, pos=(0.65, 0.25, 0.02))
+    sim.step(60)
+    frame = CAM.capture(sim)
+    pose = grasp_to_pose(box_grasp(sim), frame.depth, CAM)
+    # expected "other" (say, under the grasp centre in the image): the fingers hold "box"
+    sense = SimSense(sim, panda, "other", zone, others=["box"])
+    res = pick_and_handover(pose, sim_motion(sim, panda), sense.sense(), HandoverPose())
+    assert sense.held == "box"
+    assert res.stages["grasped"] and res.stages["lifted"] and res.stages["held"], res.detail
+
+
+def test_sense_without_others_keeps_its_object(box_world: tuple[Sim, Panda, ReceiverZone]
+                                               ) -> None:
+    sim, panda, zone = box_world
+    sim.add_compound("other", [Shape("box", (0.02, 0.02, 0.02))], 0.1, pos=(0.65, 0.25, 0.02))
+    sim.step(60)
+    frame = CAM.capture(sim)
+    pose = grasp_to_pose(box_grasp(sim), frame.depth, CAM)
+    sense = SimSense(sim, panda, "other", zone)
+    res = pick_and_handover(pose, sim_motion(sim, panda), sense.sense(), HandoverPose())
+    assert res.outcome == "grasp_failed" and sense.held == "other"
 
 
 def test_grasp_in_empty_space_fails(box_world: tuple[Sim, Panda, ReceiverZone]) -> None:

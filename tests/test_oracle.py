@@ -79,3 +79,38 @@ def test_pliers_are_grasped_across_both_grips_which_counts_as_on_the_pliers() ->
                    if session.sim.name_of(int(frame.seg[int(g.y), int(g.x)])) != body]
         assert between, "no grasp across both grips is visible"
         assert all(session.body_under(frame, g) == body for g in grasps)
+
+
+def test_a_grasp_matching_the_targets_counts_on_it_with_its_support_under_the_centre() -> None:
+    """Pliers lying open on a wallet: a grasp across both handles has the wallet under its
+    centre; it matches one of the pliers' ground-truth grasps, so the detection is on the
+    pliers, and the record names the object the fingers actually closed on."""
+    import dataclasses
+
+    from demo.experiments import multi_specs
+    from demo.session import DemoSession
+    from objects.grasps import is_correct
+
+    spec = next(s for s in multi_specs(0) if s.id == "multi-pliers-on_top-02")
+    with DemoSession(spec.scene_config(), spec.seed, report=None) as session:
+        frame = session.capture()
+        target = session.scene.target.name
+        gts = session.ground_truth(frame)[target]
+        shifted = [dataclasses.replace(g, x=g.x + dx, y=g.y + dy)
+                   for g in gts for dx in range(-8, 9, 2) for dy in range(-8, 9, 2)]
+        straddling = [g for g in shifted if session.body_under(frame, g) not in (target, None)
+                      and is_correct(g.as_array(), [t.as_array() for t in gts])]
+        assert straddling, "no correct grasp with the support under its centre"
+
+        class Fixed:
+            name = "fixed"
+
+            def detect(self, frame, text, session):  # noqa: ANN001, ANN201
+                return [straddling[0]]
+
+        record = session.serve(spec.text, Fixed(), target=spec.target)
+    assert record.stages["grasp_detection"] is True
+    assert record.extra["grasp_correct"] is True
+    # the fingers close on the pliers' handles and lift the pliers, not the wallet
+    assert record.extra["grasped_object"] == "pliers"
+    assert record.outcome == "handed_over", record.detail
