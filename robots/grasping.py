@@ -14,7 +14,9 @@ Stages are read from the simulation, never from the plan: grasped = both
 fingers touch the object; execution = the object rose >= 0.1 m and is still
 held (both fingers) 3 s of simulated time later (the paper's "picked up and
 held for 3 seconds"); handover = still held at the handover pose, then after
-release it lies inside the receiver zone.
+release it lies inside the receiver zone. "The object" is the one the grasp
+was for, or the one both fingers touch once closed when that is another
+(``SimSense``: the record then names the object really picked).
 """
 
 from __future__ import annotations
