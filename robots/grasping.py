@@ -15,7 +15,7 @@ fingers touch the object; execution = the object rose >= 0.1 m and is still
 held (both fingers) 3 s of simulated time later (the paper's "picked up and
 held for 3 seconds"); handover = still held at the handover pose, then after
 release it lies inside the receiver zone. "The object" is the one the grasp
-was for, or the one both fingers touch once closed when that is another
+was for, or, when after the lift neither finger touches it, the one both touch
 (``SimSense``: the record then names the object really picked).
 """
 
@@ -182,9 +182,9 @@ class Sense:
     object_bounds: Callable[[], tuple[np.ndarray, np.ndarray]]  # [3], [3] m world AABB
     in_receiver: Callable[[], bool]
     sim_time: Callable[[], float]  # [s]
-    # once the fingers have closed: follow the object both of them touch when that is
-    # another one than expected; whether the sensed object changed (None: never changes)
-    grip: Callable[[], bool] | None = None
+    # after the lift: when the fingers hold another object than expected, follow it and
+    # give its centre [3] m before the pick; None when it stays (no grip: it always does)
+    grip: Callable[[], np.ndarray | None] | None = None
 
 
 @dataclass(frozen=True)
@@ -326,8 +326,6 @@ def pick_and_handover(pose: GraspPose, motion: Motion, sense: Sense,
         return result("unreachable", str(e))
     start = _centre(sense)
     motion.close_gripper()
-    if sense.grip is not None and sense.grip():  # closed on another object: judge that one
-        start = _centre(sense)
     stages["grasped"] = all(sense.finger_contacts())
     clock.lap("pick")
     try:
@@ -335,6 +333,9 @@ def pick_and_handover(pose: GraspPose, motion: Motion, sense: Sense,
     except (Unreachable, TrajectoryError) as e:
         _retreat(motion)
         return result("unreachable", f"lift: {e}", yaw)
+    other_start = sense.grip() if sense.grip is not None else None
+    if other_start is not None:  # the fingers came up with another object: judge that one
+        start = np.asarray(other_start, float)
     rise = float(_centre(sense)[2] - start[2])
     stages["lifted"] = bool(rise >= config.min_lift and all(sense.finger_contacts()))
     clock.lap("lift")
@@ -521,29 +522,32 @@ def sim_motion(sim: Sim, panda: Panda, speed_scale: float = 0.5,
 
 
 class SimSense:
-    """``Sense`` of the object a pick is for, in the simulation: ``body``, unless the
-    closed fingers both touch one of ``others`` and not ``body`` (a grasp whose centre
-    lies on a support closes on what lies on it; one beside an object closes on its
-    neighbour), then that one from there on. ``held`` is the body sensed now."""
+    """``Sense`` of the object a pick is for, in the simulation: ``body``, unless after
+    the lift neither finger touches it and both touch one of ``others`` (a grasp whose
+    centre lies on a support closes on what lies on it; one beside an object closes
+    on its neighbour), then that one from there on. ``held`` is the body sensed now.
+    Judged after the lift, not as the fingers close: a toothpaste lying on a wallet is
+    touched first by fingertips pressing on the wallet, and comes up with the lift."""
 
     def __init__(self, sim: Sim, panda: Panda, body: str, receiver: ReceiverZone,
                  others: Sequence[str] = ()) -> None:
         self.sim, self.panda, self.receiver = sim, panda, receiver
         self.held = body
         self.others = [o for o in others if o != body]
+        self.start = {o: self.centre(o) for o in self.others}  # before the pick
 
-    def centre(self) -> np.ndarray:
-        lo, hi = self.sim.aabb(self.held)
+    def centre(self, body: str | None = None) -> np.ndarray:
+        lo, hi = self.sim.aabb(body or self.held)
         return (lo + hi) / 2.0
 
-    def grip(self) -> bool:
-        if all(self.panda.finger_contacts(self.held)):
-            return False
+    def grip(self) -> np.ndarray | None:
+        if any(self.panda.finger_contacts(self.held)):
+            return None
         for other in self.others:
             if all(self.panda.finger_contacts(other)):
                 self.held = other
-                return True
-        return False
+                return self.start[other]
+        return None
 
     def sense(self) -> Sense:
         return Sense(

@@ -204,17 +204,18 @@ def test_grip_switch_judges_the_object_held_from_where_it_lay() -> None:
     def bounds() -> tuple[np.ndarray, np.ndarray]:
         return (world.obj - 0.02, world.obj + 0.02) if switched else expected
 
-    def grip() -> bool:
+    def grip() -> np.ndarray:
         world.calls.append("grip")
         switched.append(True)
-        return True
+        return np.array([0.5, 0.0, 0.02])  # where the held object lay
 
     base = world.sense()
     sense = Sense(base.finger_contacts, bounds, base.in_receiver, base.sim_time, grip=grip)
     res = pick_and_handover(POSE, world.motion(), sense)
     # the rise is measured on the held object from where it lay (not from 0.5 m)
     assert res.outcome == "handed_over", res.detail
-    assert world.calls[world.calls.index("close") + 1] == "grip"
+    close = world.calls.index("close")
+    assert world.calls[close + 1:close + 3] == ["line", "grip"]  # judged after the lift
     assert world.calls.count("grip") == 1
 
 
@@ -333,7 +334,7 @@ def test_sense_follows_the_object_the_fingers_closed_on(
     sense = SimSense(sim, panda, "other", zone, others=["box"])
     res = pick_and_handover(pose, sim_motion(sim, panda), sense.sense(), HandoverPose())
     assert sense.held == "box"
-    assert res.stages["grasped"] and res.stages["lifted"] and res.stages["held"], res.detail
+    assert res.stages["lifted"] and res.stages["held"], res.detail
 
 
 def test_sense_without_others_keeps_its_object(box_world: tuple[Sim, Panda, ReceiverZone]
