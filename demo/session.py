@@ -230,7 +230,7 @@ class DemoSession:
                     result, held = self._execute(pose, body)
                 self.say(f"video: {video} ({recorder.frames} frames)")
             if held != body:
-                self.say(f"the fingers closed on the {self._category(held)}")
+                self.say(f"the fingers came up with the {self._category(held)}")
                 body = held
             timings.update(robot_timings(result))
             say_result(self.say, result)
@@ -262,7 +262,7 @@ class DemoSession:
     def _execute(self, pose: GraspPose, body: str | None
                  ) -> tuple[ExecutionResult, str | None]:
         """Pick and hand over ``body`` (None: nothing under the grasp); the result and the
-        object the fingers held (another one when they closed on it: ``SimSense``)."""
+        object the fingers held (another one when they came up with it: ``SimSense``)."""
         motion = sim_motion(self.sim, self.panda, self.pick.speed_scale, realtime=self.gui)
         sense_body = body if body is not None else self.scene.objects[0].name
         others = [o.name for o in self.scene.objects

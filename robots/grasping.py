@@ -541,6 +541,8 @@ class SimSense:
         return (lo + hi) / 2.0
 
     def grip(self) -> np.ndarray | None:
+        """``Sense.grip``: call after the lift; the new object's centre before the pick
+        when the sense now follows it, else None."""
         if any(self.panda.finger_contacts(self.held)):
             return None
         for other in self.others:
