@@ -21,6 +21,7 @@ import json
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
@@ -32,6 +33,9 @@ from cgnet.model import CGNet
 from cgnet.model.config import BG_CLASS, N_ORIENT, NT_CLASS
 from cgnet.model.grasp_head import class_theta
 from objects.grasps import is_correct
+
+if TYPE_CHECKING:
+    from cgnet.data.dataset import CommandGraspDataset
 
 # rule(best orientation p(k*), on-target mass, p(BG), p(NT)) -> ROIs kept
 Rule = Callable[[Tensor, Tensor, Tensor, Tensor], Tensor]
@@ -81,9 +85,10 @@ def top1_per_rule(probs: Tensor, deltas: Tensor, props: Tensor, model: CGNet,
     return torch.stack(rows)
 
 
-def score_rules(model: CGNet, data, rules: dict[str, Rule]) -> dict[str, dict[str, float]]:  # noqa: ANN001
-    """R@1 (all, on top, covered; percent) and no-target success per rule on ``data`` (a
-    ``CommandGraspDataset``)."""
+def score_rules(model: CGNet, data: CommandGraspDataset, rules: dict[str, Rule]
+                ) -> dict[str, dict]:
+    """R@1 (all, on top, covered; percent), no-target success and the sample counts per
+    rule on the test scenes ``data``."""
     from cgnet.evaluate import predict_scenes, target_placement
 
     names = list(rules)
