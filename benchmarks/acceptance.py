@@ -31,30 +31,39 @@ from tqdm import tqdm
 from cgnet.checkpoint import DEFAULT_WEIGHTS, CheckpointError, load_checkpoint
 from cgnet.model import CGNet
 from cgnet.model.config import BG_CLASS, N_ORIENT, NT_CLASS
-from cgnet.model.grasp_head import class_theta
+from cgnet.model.grasp_head import class_theta, reject
 from objects.grasps import is_correct
 
 if TYPE_CHECKING:
     from cgnet.data.dataset import CommandGraspDataset
 
-# rule(best orientation p(k*), on-target mass, p(BG), p(NT)) -> ROIs kept
-Rule = Callable[[Tensor, Tensor, Tensor, Tensor], Tensor]
+# rule(class probabilities [K, 21] of one command) -> ROIs kept [K]
+Rule = Callable[[Tensor], Tensor]
+
+
+def _mass(probs: Tensor) -> Tensor:
+    return probs[:, :N_ORIENT].sum(dim=1)
+
+
+def _paper(probs: Tensor) -> Tensor:
+    return ~reject(probs)  # the network's own rule
 
 
 def _mass_above(t: float) -> Rule:
-    return lambda best, mass, bg, nt: mass > t
+    return lambda probs: _mass(probs) > t
 
 
 def _paper_or_mass(t: float) -> Rule:
-    return lambda best, mass, bg, nt: (best > torch.maximum(bg, nt)) | (mass > t)
+    return lambda probs: _paper(probs) | (_mass(probs) > t)
 
 
 def _mass_times(r: float) -> Rule:
-    return lambda best, mass, bg, nt: mass > r * torch.maximum(bg, nt)
+    return lambda probs: _mass(probs) > r * torch.maximum(probs[:, BG_CLASS],
+                                                          probs[:, NT_CLASS])
 
 
 RULES: dict[str, Rule] = {
-    "paper: p(k*) > max(BG, NT)": lambda best, mass, bg, nt: best > torch.maximum(bg, nt),
+    "paper: p(k*) > max(BG, NT)": _paper,
     "mass > max(BG, NT)": _mass_times(1.0),
     "mass > 1.5 max(BG, NT)": _mass_times(1.5),
     "mass > 2 max(BG, NT)": _mass_times(2.0),
@@ -69,12 +78,11 @@ def top1_per_rule(probs: Tensor, deltas: Tensor, props: Tensor, model: CGNet,
     highest on-target mass, decoded in its best orientation class; a NaN row where the
     rule keeps none. ``probs`` [K, 21] of one command, ``deltas`` [K, 19, 4], ``props``
     [K, 4]."""
-    orient = probs[:, :N_ORIENT]
-    best, k = orient.max(dim=1)
-    mass = orient.sum(dim=1)
+    k = probs[:, :N_ORIENT].argmax(dim=1)
+    mass = _mass(probs)
     rows = []
     for rule in rules:
-        kept = rule(best, mass, probs[:, BG_CLASS], probs[:, NT_CLASS])
+        kept = rule(probs)
         if not bool(kept.any()):
             rows.append(torch.full((6,), float("nan")))
             continue
@@ -89,7 +97,7 @@ def score_rules(model: CGNet, data: CommandGraspDataset, rules: dict[str, Rule]
                 ) -> dict[str, dict]:
     """R@1 (all, on top, covered; percent), no-target success and the sample counts per
     rule on the test scenes ``data``."""
-    from cgnet.evaluate import predict_scenes, target_placement
+    from cgnet.evaluate import predict_scenes, scene_placements
 
     names = list(rules)
     head = model.grasp_head
@@ -102,8 +110,7 @@ def score_rules(model: CGNet, data: CommandGraspDataset, rules: dict[str, Rule]
                                                  file=sys.stderr))
     finally:
         del head._select  # back to the class's method
-    placed = {r["scene_id"]: [target_placement(r, s) for s in r["samples"]]
-              for r in data.records}
+    placed = scene_placements(data.records)
     out = {}
     for j, name in enumerate(names):
         hits: dict[str, list[bool]] = {"all": [], "on_top": [], "covered": [], "no_target": []}

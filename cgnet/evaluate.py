@@ -218,6 +218,12 @@ def target_placement(scene: dict, sample: dict) -> str:
     return "under_other" if t < len(objects) and objects[t].get("under") else "apart"
 
 
+def scene_placements(scenes: Iterable[dict]) -> dict[str, list[str]]:
+    """scene_id -> the ``target_placement`` of each of its commands, for dataset scene
+    records (``CommandGraspDataset.records``)."""
+    return {r["scene_id"]: [target_placement(r, smp) for smp in r["samples"]] for r in scenes}
+
+
 def per_placement(records: Sequence[dict], placed: dict[str, list[str]]) -> dict[str, dict]:
     """``cgnet.metrics`` R@1 and P@1 plus the ``no_output`` share of the have-target
     records grouped by where their target lies (``placed``: scene_id -> the
@@ -287,9 +293,7 @@ def main(argv: list[str] | None = None) -> int:
     named = {r["scene_id"]: [smp["category"] for smp in r["samples"]]
              for r in data.records if all("category" in smp for smp in r["samples"])}
     categories = per_category(records, named)
-    placed = {r["scene_id"]: [target_placement(r, smp) for smp in r["samples"]]
-              for r in data.records}
-    placements = per_placement(records, placed)
+    placements = per_placement(records, scene_placements(data.records))
     result = {"metrics": metrics, "top1": failure_breakdown(records),
               "per_category": categories, "per_placement": placements, "fps": fps,
               "paper": PAPER,

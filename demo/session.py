@@ -265,8 +265,7 @@ class DemoSession:
         object the fingers held (another one when they came up with it: ``SimSense``)."""
         motion = sim_motion(self.sim, self.panda, self.pick.speed_scale, realtime=self.gui)
         sense_body = body if body is not None else self.scene.objects[0].name
-        others = [o.name for o in self.scene.objects
-                  if o.name not in self.handed and o.name != sense_body]
+        others = [o.name for o in self.scene.objects if o.name not in self.handed]
         sense = SimSense(self.sim, self.panda, sense_body, self.receiver, others)
         result = pick_and_handover(pose, motion, sense.sense(), self.handover, self.pick)
         return result, (sense.held if sense.held != sense_body else body)

@@ -561,7 +561,7 @@ class SimSense:
         )
 
 
-def sim_sense(sim: Sim, panda: Panda, body: str, receiver: ReceiverZone,
-              others: Sequence[str] = ()) -> Sense:
-    """``Sense`` for the pick of ``body`` in the simulation (``SimSense``)."""
-    return SimSense(sim, panda, body, receiver, others).sense()
+def sim_sense(sim: Sim, panda: Panda, body: str, receiver: ReceiverZone) -> Sense:
+    """``Sense`` for the pick of ``body`` alone in the simulation (``SimSense`` without
+    others to follow)."""
+    return SimSense(sim, panda, body, receiver).sense()
