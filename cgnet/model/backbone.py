@@ -154,14 +154,16 @@ class ResNet50RoiHead(nn.Module):
 
 
 class SmallEncoder(nn.Module):
-    """Images [B, 3, H, W] -> features [B, widths[3], H/16, W/16]."""
+    """Images [B, 3, H, W] -> features [B, widths[3], H/16, W/16]; ``blocks16`` residual
+    blocks at stride 16 (the first one strided)."""
 
-    def __init__(self, widths: tuple[int, ...], norm: str) -> None:
+    def __init__(self, widths: tuple[int, ...], norm: str, blocks16: int = 2) -> None:
         super().__init__()
         w0, w1, w2, w3 = widths[:4]
         self.stem = nn.Sequential(conv_norm_relu(3, w0, 2, norm), conv_norm_relu(w0, w1, 2, norm))
         self.stage8 = BasicBlock(w1, w2, 2, norm)
-        self.stage16 = nn.Sequential(BasicBlock(w2, w3, 2, norm), BasicBlock(w3, w3, 1, norm))
+        self.stage16 = nn.Sequential(BasicBlock(w2, w3, 2, norm),
+                                     *(BasicBlock(w3, w3, 1, norm) for _ in range(blocks16 - 1)))
         self.out_channels = w3
 
     def forward(self, x: Tensor) -> Tensor:
@@ -195,7 +197,7 @@ def build_backbone(config: CGNetConfig) -> tuple[nn.Module, nn.Module]:
         head = ResNet50RoiHead(norm, config.roi_output_size, sr, stride)
         encoder: nn.Module = ResNet50Encoder(norm)
     else:
-        encoder = SmallEncoder(config.backbone_widths, norm)
+        encoder = SmallEncoder(config.backbone_widths, norm, config.backbone_blocks16)
         head = SmallRoiHead(encoder.out_channels, config.backbone_widths[4],
                             config.roi_feature_dim, norm, config.roi_output_size, sr, stride)
     if head.out_dim != config.roi_feature_dim:

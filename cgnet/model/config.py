@@ -38,7 +38,8 @@ class CGNetConfig:
     Backbone: ``backbone`` in ``BACKBONES``; ``backbone_norm`` in ``NORMS``
     (``frozen_bn`` for ImageNet weights, ``group`` for training from scratch at
     batch 1); ``backbone_widths`` are the small backbone's stage widths
-    (stem, stride 4, 8, 16, head map), unused by ResNet-50.
+    (stem, stride 4, 8, 16, head map), unused by ResNet-50; ``backbone_blocks16``
+    the small backbone's residual blocks at stride 16 (the first one strided).
 
     Per-ROI head: ``roi_output_size`` is the ROI-align grid (ResNet-50: 14,
     then layer4 halves it and global average pooling gives ``roi_feature_dim``
@@ -83,6 +84,7 @@ class CGNetConfig:
     backbone: str = "resnet50"
     backbone_norm: str = "frozen_bn"
     backbone_widths: tuple[int, ...] = ()
+    backbone_blocks16: int = 2
     backbone_stride: int = 16
 
     roi_output_size: int = 14
@@ -128,6 +130,8 @@ class CGNetConfig:
         if self.backbone == "small" and len(self.backbone_widths) != 5:
             raise ConfigError("the small backbone needs 5 backbone_widths "
                               f"(stem, stride 4, 8, 16, head map), got {self.backbone_widths}")
+        if self.backbone_blocks16 < 1:
+            raise ConfigError(f"backbone_blocks16 must be >= 1, got {self.backbone_blocks16}")
         if self.backbone_stride != 16:
             raise ConfigError(f"backbone_stride is 16 for every backbone, "
                               f"got {self.backbone_stride}")

@@ -1,0 +1,95 @@
+"""cgnet.grow: a deeper, wider network that starts out computing what the trained one does."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from cgnet.checkpoint import DEFAULT_WEIGHTS, load_checkpoint, load_model
+from cgnet.data.dataset import CommandGraspDataset
+from cgnet.grow import GrowError, copy_index, grow, main, split_shares
+from cgnet.model import CGNet, CGNetConfig, ConfigError, scene_inputs
+from cgnet.model.backbone import make_norm
+from cgnet.model.threads import torch_threads
+from cgnet.ship import FIXTURE
+
+
+@pytest.fixture(scope="module")
+def shipped() -> tuple[CGNet, object]:
+    return load_model()
+
+
+def test_copies_stay_inside_their_groupnorm_group():
+    src = copy_index(32, 2)
+    assert src.shape == (64,) and sorted(src.tolist()) == sorted(list(range(32)) * 2)
+    old_size, new_size = 32 // make_norm("group", 32).num_groups, 64 // 8
+    for n, j in enumerate(src.tolist()):
+        assert n // new_size == j // old_size  # new group = the old channel's group
+    with pytest.raises(GrowError, match="GroupNorm"):
+        copy_index(4, 2)  # 4 groups of 1 -> 8 groups of 1: the statistics would change
+
+
+def test_shares_sum_to_one_and_differ():
+    g = torch.Generator().manual_seed(0)
+    s = split_shares((5, 3), 3, 0.05, g)
+    assert torch.allclose(s.sum(dim=0), torch.ones(5, 3), atol=1e-6)
+    assert not torch.allclose(s[0], s[1])
+
+
+def test_grown_network_detects_what_the_shipped_one_does(shipped):
+    model, vocab = shipped
+    grown = grow(model, blocks16=4, map_channels=64).eval()
+    assert grown.config.backbone_blocks16 == 4 and grown.config.backbone_widths[4] == 64
+    assert grown.num_parameters() > model.num_parameters()
+    items = [CommandGraspDataset(FIXTURE, "test", vocab=vocab, augment=False)[i]
+             for i in range(3)]
+    images, tokens, lengths, _ = scene_inputs(items)
+    with torch_threads(1):
+        want = model.detect(images, tokens, lengths)
+        got = grown.detect(images, tokens, lengths)
+    n_grasps = 0
+    for per_w, per_g in zip(want, got, strict=True):
+        for w, g in zip(per_w, per_g, strict=True):
+            assert w.shape == g.shape
+            assert torch.allclose(w, g, atol=1e-3), (w[:3], g[:3])
+            n_grasps += len(w)
+    assert n_grasps > 0
+
+
+def test_copies_learn_apart(shipped):
+    model, vocab = shipped
+    grown = grow(model, map_channels=64).train()
+    ds = CommandGraspDataset(FIXTURE, "test", vocab=vocab, augment=False)
+    n_objects = len(ds.records[0]["objects"])
+    item = {**ds[0], "category": torch.zeros(n_objects, dtype=torch.int64)}  # aux loss input
+    losses = grown.losses([item])
+    sum(losses.values()).backward()
+    grad = grown.grasp_head.roi_features.map_block.conv1.weight.grad
+    src = copy_index(32, 2)
+    first = [int((src == 0).nonzero()[k]) for k in range(2)]
+    assert grad[first].abs().sum() > 0
+    assert not torch.allclose(grad[first[0]], grad[first[1]])
+
+
+def test_growing_refuses_what_cannot_keep_the_function(shipped):
+    model, _ = shipped
+    with pytest.raises(GrowError, match="multiple"):
+        grow(model, map_channels=48)
+    with pytest.raises(GrowError, match="never removes"):
+        grow(model, blocks16=1)
+    with pytest.raises(ConfigError, match="backbone_blocks16"):
+        CGNetConfig.small(backbone_blocks16=0)
+    big = CGNet(CGNetConfig.resnet50(), 10)
+    with pytest.raises(GrowError, match="small backbone"):
+        grow(big)
+
+
+def test_cli_writes_a_checkpoint_that_loads(tmp_path, capsys):
+    out = tmp_path / "grown.pt"
+    assert main(["--checkpoint", str(DEFAULT_WEIGHTS), "--out", str(out),
+                 "--blocks16", "3"]) == 0
+    ckpt = load_checkpoint(out)
+    assert ckpt.model.config.backbone_blocks16 == 3
+    assert "blocks16 3" in capsys.readouterr().out
+    assert main(["--checkpoint", str(tmp_path / "absent.pt"), "--out", str(out)]) == 2
+    assert "no checkpoint" in capsys.readouterr().err
