@@ -129,8 +129,9 @@ def grow(model: CGNet, blocks16: int | None = None, map_channels: int | None = N
     factor = map_channels // widths[4]
     grown_config = dataclasses.replace(config, backbone_blocks16=blocks16,
                                        backbone_widths=(*widths[:4], map_channels))
-    torch.manual_seed(seed)
-    grown = CGNet(grown_config, model.vocab_size)
+    with torch.random.fork_rng():  # seeds the new blocks, leaves the caller's RNG alone
+        torch.manual_seed(seed)
+        grown = CGNet(grown_config, model.vocab_size)
     old, new = model.state_dict(), grown.state_dict()
     for key, value in old.items():
         if key in new and new[key].shape == value.shape:

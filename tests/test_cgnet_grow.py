@@ -38,7 +38,9 @@ def test_shares_sum_to_one_and_differ():
 
 def test_grown_network_detects_what_the_shipped_one_does(shipped):
     model, vocab = shipped
+    rng = torch.random.get_rng_state()
     grown = grow(model, blocks16=4, map_channels=64).eval()
+    assert torch.equal(rng, torch.random.get_rng_state())  # the caller's RNG untouched
     assert grown.config.backbone_blocks16 == 4 and grown.config.backbone_widths[4] == 64
     assert grown.num_parameters() > model.num_parameters()
     items = [CommandGraspDataset(FIXTURE, "test", vocab=vocab, augment=False)[i]

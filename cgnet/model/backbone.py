@@ -7,8 +7,8 @@ average-pooled to D_I = 2048. ``load_resnet50_weights`` copies a torchvision
 ``resnet50`` state dict (ImageNet weights a user has on disk; nothing is ever
 downloaded) into the two.
 
-Small: three strided conv stages and two residual blocks to stride 16
-(``backbone_widths[3]`` channels); its ROI head runs one more residual block
+Small: three strided conv stages and ``backbone_blocks16`` (default two) residual
+blocks to stride 16 (``backbone_widths[3]`` channels); its ROI head runs one more residual block
 once on the whole map (to ``backbone_widths[4]`` channels), ROI-aligns a
 7 x 7 grid from it and maps that through two FC layers to D_I. The per-ROI
 work is two small matrix products, which is what lets the whole model run at
