@@ -33,7 +33,7 @@ from torch import Tensor
 
 from cgnet.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from cgnet.model import CGNet
-from cgnet.model.backbone import make_norm
+from cgnet.model.backbone import norm_groups
 
 MAP = "grasp_head.roi_features.map_block."
 FC = "grasp_head.roi_features.fc.0."
@@ -44,21 +44,25 @@ class GrowError(ValueError):
     """A growth that cannot keep the network's function (the message says why)."""
 
 
-def _groups(channels: int) -> int:
-    return make_norm("group", channels).num_groups
+def _copies(channels: int, factor: int) -> tuple[Tensor, Tensor]:
+    """(old channel, copy number) of each of the ``channels * factor`` new channels: each
+    old GroupNorm group (``channels / groups`` channels) becomes one new group holding its
+    channels ``factor`` times, so the new groups see the same statistics."""
+    groups = norm_groups(channels)
+    if norm_groups(channels * factor) != groups:
+        raise GrowError(f"{channels} -> {channels * factor} channels changes the GroupNorm "
+                        f"groups ({groups} -> {norm_groups(channels * factor)})")
+    size = channels // groups
+    layout = (groups, factor, size)
+    src = torch.arange(channels).view(groups, 1, size).expand(layout).reshape(-1)
+    copy = torch.arange(factor).view(1, factor, 1).expand(layout).reshape(-1)
+    return src, copy
 
 
 def copy_index(channels: int, factor: int) -> Tensor:
-    """For each of the ``channels * factor`` new channels, the old channel it copies: each
-    old GroupNorm group (``channels / groups`` channels) becomes one new group holding its
-    channels ``factor`` times, so the new groups see the same statistics."""
-    groups = _groups(channels)
-    if _groups(channels * factor) != groups:
-        raise GrowError(f"{channels} -> {channels * factor} channels changes the GroupNorm "
-                        f"groups ({groups} -> {_groups(channels * factor)})")
-    size = channels // groups
-    old = torch.arange(channels).view(groups, 1, size).expand(groups, factor, size)
-    return old.reshape(-1)
+    """For each of the ``channels * factor`` new channels, the old channel it copies (the
+    copies inside their original's GroupNorm group: ``_copies``)."""
+    return _copies(channels, factor)[0]
 
 
 def split_shares(shape: tuple[int, ...], factor: int, noise: float,
@@ -74,40 +78,31 @@ def _widen_map(old: dict[str, Tensor], new: dict[str, Tensor], factor: int, nois
                generator: torch.Generator, roi_cells: int) -> None:
     """Net2Wider on the ROI map block and the first FC layer that reads the map."""
     c = old[MAP + "bn1.weight"].shape[0]
-    src = copy_index(c, factor)
-    # the copies of old channel j, in new-index order: position p of new channel n
-    position = torch.empty_like(src)
-    for j in range(c):
-        where = (src == j).nonzero().flatten()
-        position[where] = torch.arange(len(where))
-
-    def outputs(key: str) -> None:  # rows of a producer: copied
-        new[key] = old[key][src].clone()
-
+    src, copy = _copies(c, factor)
     for key in ("conv1.weight", "bn1.weight", "bn1.bias", "bn2.weight", "bn2.bias",
                 "downsample.0.weight", "downsample.1.weight", "downsample.1.bias"):
-        outputs(MAP + key)
+        new[MAP + key] = old[MAP + key][src].clone()  # producers' rows: copied
     # conv2 reads the widened conv1 and writes the widened map: rows copied, inputs split
     w = old[MAP + "conv2.weight"][src][:, src]  # [kC, kC, 3, 3]
-    new[MAP + "conv2.weight"] = _split_inputs(w, src, position, factor, noise, generator)
+    new[MAP + "conv2.weight"] = _split_inputs(w, src, copy, c, noise, generator)
     # the FC layer reads the flattened [C, P, P] map (channel-major)
     fc = old[FC + "weight"]
     d = fc.shape[0]
     fc3 = fc.view(d, c, roi_cells)[:, src]  # [D, kC, P*P]
-    new[FC + "weight"] = _split_inputs(fc3, src, position, factor, noise, generator
+    new[FC + "weight"] = _split_inputs(fc3, src, copy, c, noise, generator
                                        ).reshape(d, c * factor * roi_cells)
     new[FC + "bias"] = old[FC + "bias"].clone()
 
 
-def _split_inputs(w: Tensor, src: Tensor, position: Tensor, factor: int, noise: float,
+def _split_inputs(w: Tensor, src: Tensor, copy: Tensor, channels: int, noise: float,
                   generator: torch.Generator) -> Tensor:
-    """``w`` [out, kC, ...] whose inputs (axis 1) are copies: scale each copy's weight by
-    its share, the shares of one old input's copies summing to one per weight."""
-    c = int(src.max()) + 1
+    """``w`` [out, kC, ...] whose inputs (axis 1) are copies of ``channels`` old ones: scale
+    each copy's weight by its share, the shares of one old input's copies summing to one
+    per weight."""
+    factor = len(src) // channels
     rest = (w.shape[0],) + tuple(w.shape[2:])
-    shares = split_shares((c,) + rest, factor, noise, generator)  # [k, C, out, ...]
-    s = shares[position, src]  # [kC, out, ...]
-    return w * s.movedim(0, 1)
+    shares = split_shares((channels,) + rest, factor, noise, generator)  # [k, C, out, ...]
+    return w * shares[copy, src].movedim(0, 1)
 
 
 def grow(model: CGNet, blocks16: int | None = None, map_channels: int | None = None,

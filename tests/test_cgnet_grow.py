@@ -9,7 +9,7 @@ from cgnet.checkpoint import DEFAULT_WEIGHTS, load_checkpoint, load_model
 from cgnet.data.dataset import CommandGraspDataset
 from cgnet.grow import GrowError, copy_index, grow, main, split_shares
 from cgnet.model import CGNet, CGNetConfig, ConfigError, scene_inputs
-from cgnet.model.backbone import make_norm
+from cgnet.model.backbone import norm_groups
 from cgnet.model.threads import torch_threads
 from cgnet.ship import FIXTURE
 
@@ -22,7 +22,7 @@ def shipped() -> tuple[CGNet, object]:
 def test_copies_stay_inside_their_groupnorm_group():
     src = copy_index(32, 2)
     assert src.shape == (64,) and sorted(src.tolist()) == sorted(list(range(32)) * 2)
-    old_size, new_size = 32 // make_norm("group", 32).num_groups, 64 // 8
+    old_size, new_size = 32 // norm_groups(32), 64 // norm_groups(64)
     for n, j in enumerate(src.tolist()):
         assert n // new_size == j // old_size  # new group = the old channel's group
     with pytest.raises(GrowError, match="GroupNorm"):

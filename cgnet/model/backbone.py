@@ -52,11 +52,17 @@ class FrozenBatchNorm2d(nn.Module):
         return x * scale.view(1, -1, 1, 1) + shift.view(1, -1, 1, 1)
 
 
+def norm_groups(channels: int) -> int:
+    """GroupNorm groups of a ``group`` norm over ``channels``: 8, or fewer when they do
+    not divide the channels."""
+    return math.gcd(8, channels)
+
+
 def make_norm(kind: str, channels: int) -> nn.Module:
-    """``frozen_bn`` or ``group`` (8 groups, or fewer when channels are not divisible)."""
+    """``frozen_bn`` or ``group`` (``norm_groups(channels)`` groups)."""
     if kind == "frozen_bn":
         return FrozenBatchNorm2d(channels)
-    return nn.GroupNorm(math.gcd(8, channels), channels)
+    return nn.GroupNorm(norm_groups(channels), channels)
 
 
 def conv_norm_relu(cin: int, cout: int, stride: int, norm: str) -> nn.Sequential:
