@@ -28,6 +28,7 @@ import torch
 from cgnet.checkpoint import load_checkpoint
 from cgnet.evaluate import measure_fps
 from cgnet.model import CGNet, CGNetConfig
+from cgnet.model.backbone import rpn_features
 from cgnet.model.threads import torch_threads
 from cgnet.synthetic import draw_scene, synthetic_vocabulary
 
@@ -36,7 +37,7 @@ def rois_seen(model: CGNet, image: np.ndarray) -> int:
     """Proposals the head scores for ``image`` [H, W, 3]."""
     with torch.no_grad():
         batch, _ = model.eval().transform([torch.from_numpy(image.transpose(2, 0, 1).copy())])
-        proposals, _ = model.rpn(batch, model.backbone(batch.tensors))
+        proposals, _ = model.rpn(batch, rpn_features(model.backbone(batch.tensors)))
     return int(proposals[0].shape[0])
 
 

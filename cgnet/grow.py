@@ -14,7 +14,12 @@ sessions on two cores; growing the trained one keeps everything it learned:
   split each weight among the copies. Copies are placed inside their original's
   GroupNorm group, so each group's mean and variance, and so every output, stay as they
   were. The split is random per weight (shares summing to one, spread ``noise``) so the
-  copies get different gradients and drift apart.
+  copies get different gradients and drift apart;
+* **finer ROI map**: ``roi_stride`` 8 adds the stride-8 branch of the small ROI head
+  (``cgnet.model.backbone``) and pools the ROIs from the stride-16 map upsampled
+  bilinearly. The branch's last conv starts at zero, so the network starts out
+  pooling the upsampled map: close to, not exactly, what it pooled at stride 16
+  (bilinear sampling of a bilinear upsampling), within a few hundredths of a score.
 
 ``python -m cgnet.grow --checkpoint RUN/last.pt --out GROWN.pt --blocks16 4
 --map-channels 64`` writes a weights-only checkpoint; ``python -m cgnet.train --init
@@ -34,6 +39,7 @@ from torch import Tensor
 from cgnet.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from cgnet.model import CGNet
 from cgnet.model.backbone import norm_groups
+from cgnet.model.config import ConfigError
 
 MAP = "grasp_head.roi_features.map_block."
 FC = "grasp_head.roi_features.fc.0."
@@ -106,9 +112,10 @@ def _split_inputs(w: Tensor, src: Tensor, copy: Tensor, channels: int, noise: fl
 
 
 def grow(model: CGNet, blocks16: int | None = None, map_channels: int | None = None,
-         noise: float = 0.05, seed: int = 0) -> CGNet:
-    """A new small CGNet, deeper at stride 16 and / or with a wider ROI map, that computes
-    what ``model`` computes (to float rounding); None keeps a dimension as it is."""
+         noise: float = 0.05, seed: int = 0, roi_stride: int | None = None) -> CGNet:
+    """A new small CGNet, deeper at stride 16, with a wider ROI map and / or pooling its
+    ROIs at stride 8, that computes what ``model`` computes (to float rounding; closely
+    for a new stride-8 map); None keeps a dimension as it is."""
     config = model.config
     if config.backbone != "small":
         raise GrowError(f"only the small backbone grows, not {config.backbone!r}")
@@ -121,9 +128,20 @@ def grow(model: CGNet, blocks16: int | None = None, map_channels: int | None = N
     if map_channels % widths[4]:
         raise GrowError(f"map_channels {map_channels} is not a multiple of the network's "
                         f"{widths[4]}")
+    roi_stride = config.roi_stride if roi_stride is None else roi_stride
+    if roi_stride > config.roi_stride:
+        raise GrowError(f"roi_stride {roi_stride} > the network's {config.roi_stride}: "
+                        "growing never coarsens the ROI map")
     factor = map_channels // widths[4]
-    grown_config = dataclasses.replace(config, backbone_blocks16=blocks16,
-                                       backbone_widths=(*widths[:4], map_channels))
+    if factor > 1 and config.roi_stride == 8:
+        raise GrowError("widening the ROI map of a stride-8 network is not supported; "
+                        "widen first, then add the stride-8 map")
+    try:
+        grown_config = dataclasses.replace(config, backbone_blocks16=blocks16,
+                                           backbone_widths=(*widths[:4], map_channels),
+                                           roi_stride=roi_stride)
+    except ConfigError as e:
+        raise GrowError(str(e)) from e
     with torch.random.fork_rng():  # seeds the new blocks, leaves the caller's RNG alone
         torch.manual_seed(seed)
         grown = CGNet(grown_config, model.vocab_size)
@@ -149,19 +167,23 @@ def main(argv: list[str] | None = None) -> int:
                    help="residual blocks at stride 16 (default: the checkpoint's)")
     p.add_argument("--map-channels", type=int, default=None,
                    help="ROI map channels, a multiple of the checkpoint's (default: its own)")
+    p.add_argument("--roi-stride", type=int, default=None, choices=(8, 16),
+                   help="stride of the map the ROIs are pooled from (default: the checkpoint's)")
     p.add_argument("--noise", type=float, default=0.05,
                    help="spread of the random weight shares between channel copies")
     p.add_argument("--seed", type=int, default=0)
     args = p.parse_args(argv)
     try:
         ckpt = load_checkpoint(args.checkpoint)
-        grown = grow(ckpt.model, args.blocks16, args.map_channels, args.noise, args.seed)
+        grown = grow(ckpt.model, args.blocks16, args.map_channels, args.noise, args.seed,
+                     args.roi_stride)
     except (CheckpointError, GrowError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     save_checkpoint(args.out, grown, ckpt.vocab)
     c = grown.config
     print(f"{args.out}: blocks16 {c.backbone_blocks16}, map channels {c.backbone_widths[4]}, "
+          f"ROI stride {c.roi_stride}, "
           f"{grown.num_parameters():,} parameters (from {ckpt.model.num_parameters():,})")
     return 0
 

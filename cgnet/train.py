@@ -60,7 +60,7 @@ from tqdm import tqdm
 from cgnet.checkpoint import CheckpointError, load_weights, read_checkpoint, save_checkpoint
 from cgnet.data.records import STACKED, DataError
 from cgnet.evaluate import evaluate_scenes
-from cgnet.model import CGNet, CGNetConfig
+from cgnet.model import CGNet, CGNetConfig, ConfigError
 from cgnet.vocab import Vocabulary
 
 DEFAULT_LR = {"resnet50": 1e-4, "small": 1e-3}  # paper; the small net learns from scratch
@@ -434,6 +434,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--val-every", type=int, default=None)
     p.add_argument("--val-samples", type=int, default=300)
     p.add_argument("--image-size", type=int, default=None, help="network input size [px]")
+    p.add_argument("--roi-stride", type=int, default=None, choices=(8, 16),
+                   help="stride of the map the ROIs are pooled from (small config; default 16)")
     p.add_argument("--imagenet", type=Path, default=None,
                    help="torchvision resnet50 ImageNet state dict (.pth) for --config resnet50")
     p.add_argument("--category-weight", type=float, default=None,
@@ -484,7 +486,13 @@ def main(argv: list[str] | None = None) -> int:
     overrides = {}
     if args.image_size or tiny:
         overrides["image_size"] = args.image_size or 128
-    config = CGNetConfig.named(args.config, **overrides)
+    if args.roi_stride:
+        overrides["roi_stride"] = args.roi_stride
+    try:
+        config = CGNetConfig.named(args.config, **overrides)
+    except ConfigError as e:
+        print(f"cgnet.train: {e}", file=sys.stderr)
+        return 2
     try:
         final = train(args.out, config, cfg, args.data, tiny, args.resume, args.imagenet,
                       progress=not args.no_progress)

@@ -9,7 +9,8 @@ from cgnet.checkpoint import DEFAULT_WEIGHTS, load_checkpoint, load_model
 from cgnet.data.dataset import CommandGraspDataset
 from cgnet.grow import GrowError, copy_index, grow, main, split_shares
 from cgnet.model import CGNet, CGNetConfig, ConfigError, scene_inputs
-from cgnet.model.backbone import norm_groups
+from cgnet.model.backbone import norm_groups, upsample2
+from cgnet.model.roi_align import roi_align
 from cgnet.model.threads import torch_threads
 from cgnet.ship import FIXTURE
 
@@ -95,3 +96,55 @@ def test_cli_writes_a_checkpoint_that_loads(tmp_path, capsys):
     assert "blocks16 3" in capsys.readouterr().out
     assert main(["--checkpoint", str(tmp_path / "absent.pt"), "--out", str(out)]) == 2
     assert "no checkpoint" in capsys.readouterr().err
+
+
+def test_upsampled_map_pools_what_the_stride16_map_pools():
+    g = torch.Generator().manual_seed(0)
+    x = torch.rand(1, 4, 10, 12, generator=g)
+    xy = torch.rand(20, 2, generator=g) * torch.tensor([150.0, 120.0])
+    wh = 16 + torch.rand(20, 2, generator=g) * 60  # >= one stride-16 cell: no length clamp
+    rois = torch.cat([torch.zeros(20, 1), xy, xy + wh], dim=1)
+    up = upsample2(x)
+    assert up.shape == (1, 4, 20, 24)
+    assert torch.equal(up[..., ::2, ::2], x)  # cell i of the output samples the input at i/2
+    for tv in (True, False):
+        want = roi_align(x, rois, 7, 1 / 16, 2, use_torchvision=tv)
+        got = roi_align(up, rois, 7, 1 / 8, 2, use_torchvision=tv)
+        assert torch.allclose(want, got, atol=1e-5)
+
+
+def test_stride8_growth_starts_from_the_same_roi_features_and_trains(shipped):
+    model, vocab = shipped
+    grown = grow(model, roi_stride=8).eval()
+    assert grown.config.roi_stride == 8 and model.config.roi_stride == 16
+    ds = CommandGraspDataset(FIXTURE, "test", vocab=vocab, augment=False)
+    image = ds[0]["image"]
+    rois = torch.tensor([[0, 40.0, 60.0, 90.0, 80.0], [0, 100.0, 30.0, 130.0, 110.0],
+                         [0, 10.0, 200.0, 60.0, 230.0]])
+    with torch.no_grad():
+        batch, _ = model.transform([image])
+        want = model.grasp_head.roi_features(model.backbone(batch.tensors), rois)
+        f16, f8 = grown.backbone(batch.tensors)
+        assert f8.shape[-1] == 2 * f16.shape[-1]
+        got = grown.grasp_head.roi_features((f16, f8), rois)
+    assert torch.allclose(want, got, atol=1e-4)
+    grown.train()
+    item = {**ds[0], "category": torch.zeros(len(ds.records[0]["objects"]), dtype=torch.int64)}
+    sum(grown.losses([item]).values()).backward()
+    assert grown.grasp_head.roi_features.fine[1].weight.grad.abs().sum() > 0
+    with pytest.raises(GrowError, match="stride-8"):
+        grow(grown, map_channels=128)
+    with pytest.raises(GrowError, match="coarsens"):
+        grow(grown, roi_stride=16)
+    with pytest.raises(ConfigError, match="roi_stride"):
+        CGNetConfig.small(roi_stride=4)
+    with pytest.raises(ConfigError, match="small backbone"):
+        CGNetConfig.resnet50(roi_stride=8)
+
+
+def test_cli_grows_a_stride8_checkpoint(tmp_path, capsys):
+    out = tmp_path / "fine.pt"
+    assert main(["--checkpoint", str(DEFAULT_WEIGHTS), "--out", str(out),
+                 "--roi-stride", "8"]) == 0
+    assert load_checkpoint(out).model.config.roi_stride == 8
+    assert "ROI stride 8" in capsys.readouterr().out

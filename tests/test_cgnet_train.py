@@ -215,3 +215,13 @@ def test_two_datasets_train_together_and_must_share_a_vocabulary(tmp_path: Path)
     (b / "vocab.json").write_text(json.dumps(vocab))
     with pytest.raises(DataError, match="another vocabulary"):
         train.open_data([a, b], False, train.TrainConfig())
+
+
+def test_a_stride8_roi_map_trains_from_scratch(tmp_path: Path, capsys):
+    run = tmp_path / "fine"
+    assert train.main([*TINY, "--out", str(run), "--steps", "2", "--roi-stride", "8"]) == 0
+    assert load_checkpoint(run / "model.pt").model.config.roi_stride == 8
+    assert all(r["loss"] > 0 for r in _log(run) if "loss" in r)
+    assert train.main([*TINY, "--config", "resnet50", "--out", str(tmp_path / "r"),
+                       "--roi-stride", "8"]) == 2
+    assert "small backbone" in capsys.readouterr().err

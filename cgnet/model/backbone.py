@@ -12,7 +12,12 @@ blocks to stride 16 (``backbone_widths[3]`` channels); its ROI head runs one mor
 once on the whole map (to ``backbone_widths[4]`` channels), ROI-aligns a
 7 x 7 grid from it and maps that through two FC layers to D_I. The per-ROI
 work is two small matrix products, which is what lets the whole model run at
->= 20 FPS on two CPU cores.
+>= 20 FPS on two CPU cores. With ``roi_stride`` 8 the encoder also hands on its
+stride-8 stage and the ROI head pools from a stride-8 map: the stride-16 map
+upsampled (bilinear) plus a branch (3 x 3 conv, norm, ReLU, 1 x 1 conv) on the
+stride-8 features, in the manner of a feature-pyramid lateral. The branch's last
+conv starts at zero, so a stride-16 network given the branch starts out pooling the
+upsampled map it had (``cgnet.grow --roi-stride 8``).
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ from pathlib import Path
 
 import torch
 from torch import Tensor, nn
+from torch.nn import functional
 
 from cgnet.model.config import CGNetConfig
 from cgnet.model.roi_align import roi_align
@@ -159,11 +165,22 @@ class ResNet50RoiHead(nn.Module):
         return self.layer4(x).mean(dim=(2, 3))
 
 
+Features = Tensor | tuple[Tensor, Tensor]
+
+
+def rpn_features(features: Features) -> Tensor:
+    """The stride-16 map of an encoder's output (the RPN's input): the tensor itself, or
+    the first of (stride 16, stride 8)."""
+    return features[0] if isinstance(features, tuple) else features
+
+
 class SmallEncoder(nn.Module):
     """Images [B, 3, H, W] -> features [B, widths[3], H/16, W/16]; ``blocks16`` residual
-    blocks at stride 16 (the first one strided)."""
+    blocks at stride 16 (the first one strided). With ``keep8`` the output is the pair
+    (those features, the stride-8 stage's [B, widths[2], H/8, W/8])."""
 
-    def __init__(self, widths: tuple[int, ...], norm: str, blocks16: int = 2) -> None:
+    def __init__(self, widths: tuple[int, ...], norm: str, blocks16: int = 2,
+                 keep8: bool = False) -> None:
         super().__init__()
         w0, w1, w2, w3 = widths[:4]
         self.stem = nn.Sequential(conv_norm_relu(3, w0, 2, norm), conv_norm_relu(w0, w1, 2, norm))
@@ -171,27 +188,56 @@ class SmallEncoder(nn.Module):
         self.stage16 = nn.Sequential(BasicBlock(w2, w3, 2, norm),
                                      *(BasicBlock(w3, w3, 1, norm) for _ in range(blocks16 - 1)))
         self.out_channels = w3
+        self.keep8 = keep8
 
-    def forward(self, x: Tensor) -> Tensor:
-        return self.stage16(self.stage8(self.stem(x)))
+    def forward(self, x: Tensor) -> Features:
+        f8 = self.stage8(self.stem(x))
+        f16 = self.stage16(f8)
+        return (f16, f8) if self.keep8 else f16
+
+
+def upsample2(x: Tensor) -> Tensor:
+    """[B, C, h, w] -> [B, C, 2h, 2w], bilinear, cell i of the output sampling the input at
+    i / 2: the geometry of this module's stride-2 convs (and of ``roi_align``'s
+    ``aligned=False``), where cell j of a stride-s map sits at pixel s j. So ROI align on the
+    output at twice the scale gives what it gives on the input (right and bottom edges
+    replicated, as ``roi_align`` clamps there)."""
+    h, w = x.shape[-2:]
+    x = functional.pad(x, (0, 1, 0, 1), mode="replicate")
+    x = functional.interpolate(x, size=(2 * h + 1, 2 * w + 1), mode="bilinear",
+                               align_corners=True)
+    return x[..., : 2 * h, : 2 * w]
 
 
 class SmallRoiHead(nn.Module):
     """Features [B, C, h, w] + ROIs [K, 5] -> [K, D_I]: one residual block on the whole map,
-    then ROI align (P x P) and two FC + ReLU layers."""
+    then ROI align (P x P) and two FC + ReLU layers. With ``fine_channels`` > 0 the
+    features are (stride 16, stride 8 with that many channels) and the ROIs are pooled
+    at stride 8: ReLU(upsampled map + ``fine``(stride-8 features))."""
 
     def __init__(self, cin: int, map_channels: int, out_dim: int, norm: str, output_size: int,
-                 sampling_ratio: int, stride: int) -> None:
+                 sampling_ratio: int, stride: int, fine_channels: int = 0) -> None:
         super().__init__()
         self.map_block = BasicBlock(cin, map_channels, 1, norm)
+        self.fine = None
+        if fine_channels:
+            self.fine = nn.Sequential(conv_norm_relu(fine_channels, map_channels, 1, norm),
+                                      nn.Conv2d(map_channels, map_channels, 1))
+            nn.init.zeros_(self.fine[1].weight)
+            nn.init.zeros_(self.fine[1].bias)
+            stride //= 2
         self.fc = nn.Sequential(nn.Linear(map_channels * output_size**2, out_dim),
                                 nn.ReLU(inplace=True), nn.Linear(out_dim, out_dim),
                                 nn.ReLU(inplace=True))
         self.output_size, self.sampling_ratio, self.stride = output_size, sampling_ratio, stride
         self.out_dim = out_dim
 
-    def forward(self, features: Tensor, rois: Tensor) -> Tensor:
-        m = self.map_block(features)
+    def forward(self, features: Features, rois: Tensor) -> Tensor:
+        if self.fine is None:
+            m = self.map_block(features)
+        else:
+            f16, f8 = features
+            m = functional.relu(upsample2(self.map_block(f16)) + self.fine(f8))
         x = roi_align(m, rois, self.output_size, 1.0 / self.stride, self.sampling_ratio)
         return self.fc(x.flatten(1))
 
@@ -203,9 +249,11 @@ def build_backbone(config: CGNetConfig) -> tuple[nn.Module, nn.Module]:
         head = ResNet50RoiHead(norm, config.roi_output_size, sr, stride)
         encoder: nn.Module = ResNet50Encoder(norm)
     else:
-        encoder = SmallEncoder(config.backbone_widths, norm, config.backbone_blocks16)
+        fine = config.roi_stride == 8
+        encoder = SmallEncoder(config.backbone_widths, norm, config.backbone_blocks16, fine)
         head = SmallRoiHead(encoder.out_channels, config.backbone_widths[4],
-                            config.roi_feature_dim, norm, config.roi_output_size, sr, stride)
+                            config.roi_feature_dim, norm, config.roi_output_size, sr, stride,
+                            config.backbone_widths[2] if fine else 0)
     if head.out_dim != config.roi_feature_dim:
         raise ValueError(f"{config.backbone} gives D_I = {head.out_dim}, "
                          f"config.roi_feature_dim = {config.roi_feature_dim}")

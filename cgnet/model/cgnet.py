@@ -21,7 +21,7 @@ import torch
 from torch import Tensor, nn
 
 from cgnet.model import box_ops
-from cgnet.model.backbone import build_backbone, load_resnet50_weights
+from cgnet.model.backbone import build_backbone, load_resnet50_weights, rpn_features
 from cgnet.model.command_encoder import CommandEncoder
 from cgnet.model.config import CGNetConfig
 from cgnet.model.grasp_head import GraspHead
@@ -91,7 +91,7 @@ class CGNet(nn.Module):
         features = self.backbone(batch.tensors)
         y_cmd = self._encode_commands(tokens, lengths)
         bounds = None if gt is None else [box_ops.grasp_bounds(g) for g in gt]
-        proposals, rpn_losses = self.rpn(batch, features, bounds)
+        proposals, rpn_losses = self.rpn(batch, rpn_features(features), bounds)
         head_targets = None
         if targets is not None:
             head_targets = [{**t, "grasps": g} for g, t in zip(gt, targets, strict=True)]

@@ -40,6 +40,11 @@ class CGNetConfig:
     batch 1); ``backbone_widths`` are the small backbone's stage widths
     (stem, stride 4, 8, 16, head map), unused by ResNet-50; ``backbone_blocks16``
     the small backbone's residual blocks at stride 16 (the first one strided).
+    ``roi_stride`` is the stride of the map the ROIs are pooled from: 16 (the
+    paper's, the encoder's output) or 8 (small backbone only: the stride-16 ROI map
+    upsampled and added to a branch from the encoder's stride-8 stage, for grasp
+    regions of median 26 px that span under two stride-16 cells). The RPN stays at
+    stride 16 either way.
 
     Per-ROI head: ``roi_output_size`` is the ROI-align grid (ResNet-50: 14,
     then layer4 halves it and global average pooling gives ``roi_feature_dim``
@@ -86,6 +91,7 @@ class CGNetConfig:
     backbone_widths: tuple[int, ...] = ()
     backbone_blocks16: int = 2
     backbone_stride: int = 16
+    roi_stride: int = 16
 
     roi_output_size: int = 14
     roi_sampling_ratio: int = 2
@@ -135,6 +141,10 @@ class CGNetConfig:
         if self.backbone_stride != 16:
             raise ConfigError(f"backbone_stride is 16 for every backbone, "
                               f"got {self.backbone_stride}")
+        if self.roi_stride not in (8, 16):
+            raise ConfigError(f"roi_stride is 16 or 8, got {self.roi_stride}")
+        if self.roi_stride == 8 and self.backbone != "small":
+            raise ConfigError("roi_stride 8 needs the small backbone (its stride-8 stage)")
         if self.image_size % self.backbone_stride or self.image_size < 32:
             raise ConfigError(f"image_size must be a multiple of 16 and >= 32, "
                               f"got {self.image_size}")
