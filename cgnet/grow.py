@@ -17,9 +17,9 @@ sessions on two cores; growing the trained one keeps everything it learned:
   copies get different gradients and drift apart;
 * **finer ROI map**: ``roi_stride`` 8 adds the stride-8 branch of the small ROI head
   (``cgnet.model.backbone``) and pools the ROIs from the stride-16 map upsampled
-  bilinearly. The branch's last conv starts at zero, so the network starts out
-  pooling the upsampled map: close to, not exactly, what it pooled at stride 16
-  (bilinear sampling of a bilinear upsampling), within a few hundredths of a score.
+  (``upsample2``). The branch's last conv starts at zero, so the network starts out
+  pooling what it pooled at stride 16, except for ROIs shorter than one stride-16 cell
+  (ROI align's minimum length of one cell is half as long at stride 8).
 
 ``python -m cgnet.grow --checkpoint RUN/last.pt --out GROWN.pt --blocks16 4
 --map-channels 64`` writes a weights-only checkpoint; ``python -m cgnet.train --init

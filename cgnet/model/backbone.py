@@ -213,7 +213,7 @@ class SmallRoiHead(nn.Module):
     """Features [B, C, h, w] + ROIs [K, 5] -> [K, D_I]: one residual block on the whole map,
     then ROI align (P x P) and two FC + ReLU layers. With ``fine_channels`` > 0 the
     features are (stride 16, stride 8 with that many channels) and the ROIs are pooled
-    at stride 8: ReLU(upsampled map + ``fine``(stride-8 features))."""
+    at ``stride`` 8: ReLU(upsampled map + ``fine``(stride-8 features))."""
 
     def __init__(self, cin: int, map_channels: int, out_dim: int, norm: str, output_size: int,
                  sampling_ratio: int, stride: int, fine_channels: int = 0) -> None:
@@ -225,7 +225,6 @@ class SmallRoiHead(nn.Module):
                                       nn.Conv2d(map_channels, map_channels, 1))
             nn.init.zeros_(self.fine[1].weight)
             nn.init.zeros_(self.fine[1].bias)
-            stride //= 2
         self.fc = nn.Sequential(nn.Linear(map_channels * output_size**2, out_dim),
                                 nn.ReLU(inplace=True), nn.Linear(out_dim, out_dim),
                                 nn.ReLU(inplace=True))
@@ -252,8 +251,8 @@ def build_backbone(config: CGNetConfig) -> tuple[nn.Module, nn.Module]:
         fine = config.roi_stride == 8
         encoder = SmallEncoder(config.backbone_widths, norm, config.backbone_blocks16, fine)
         head = SmallRoiHead(encoder.out_channels, config.backbone_widths[4],
-                            config.roi_feature_dim, norm, config.roi_output_size, sr, stride,
-                            config.backbone_widths[2] if fine else 0)
+                            config.roi_feature_dim, norm, config.roi_output_size, sr,
+                            config.roi_stride, config.backbone_widths[2] if fine else 0)
     if head.out_dim != config.roi_feature_dim:
         raise ValueError(f"{config.backbone} gives D_I = {head.out_dim}, "
                          f"config.roi_feature_dim = {config.roi_feature_dim}")
