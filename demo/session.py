@@ -63,7 +63,8 @@ class Heard:
     seconds: float | None = None
 
 
-MAX_LAYOUTS = 40  # layouts tried per scene (a visible target refuses some more)
+MAX_LAYOUTS = 100  # layouts tried per scene (a visible target refuses some: an apple
+# partly covered by a phone took 57 in the seed-10 multi batch; a scene found sooner is unchanged)
 
 
 class DemoSession:
