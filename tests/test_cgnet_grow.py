@@ -76,15 +76,20 @@ def test_copies_learn_apart(shipped):
 
 def test_growing_refuses_what_cannot_keep_the_function(shipped):
     model, _ = shipped
-    with pytest.raises(GrowError, match="multiple"):
-        grow(model, map_channels=48)
-    with pytest.raises(GrowError, match="never removes"):
-        grow(model, blocks16=1)
-    with pytest.raises(ConfigError, match="backbone_blocks16"):
-        CGNetConfig.small(backbone_blocks16=0)
+    fine = grow(model, roi_stride=8)
     big = CGNet(CGNetConfig.resnet50(), 10)
-    with pytest.raises(GrowError, match="small backbone"):
-        grow(big)
+    for net, kwargs, match in [(model, {"map_channels": 48}, "multiple"),
+                               (model, {"blocks16": 1}, "never removes"),
+                               (fine, {"map_channels": 128}, "stride-8"),
+                               (fine, {"roi_stride": 16}, "coarsens"),
+                               (big, {}, "small backbone")]:
+        with pytest.raises(GrowError, match=match):
+            grow(net, **kwargs)
+    for make, kwargs, match in [(CGNetConfig.small, {"backbone_blocks16": 0}, "backbone_blocks16"),
+                                (CGNetConfig.small, {"roi_stride": 4}, "roi_stride"),
+                                (CGNetConfig.resnet50, {"roi_stride": 8}, "small backbone")]:
+        with pytest.raises(ConfigError, match=match):
+            make(**kwargs)
 
 
 def test_cli_writes_a_checkpoint_that_loads(tmp_path, capsys):
@@ -132,14 +137,6 @@ def test_stride8_growth_starts_from_the_same_roi_features_and_trains(shipped):
     item = {**ds[0], "category": torch.zeros(len(ds.records[0]["objects"]), dtype=torch.int64)}
     sum(grown.losses([item]).values()).backward()
     assert grown.grasp_head.roi_features.fine[1].weight.grad.abs().sum() > 0
-    with pytest.raises(GrowError, match="stride-8"):
-        grow(grown, map_channels=128)
-    with pytest.raises(GrowError, match="coarsens"):
-        grow(grown, roi_stride=16)
-    with pytest.raises(ConfigError, match="roi_stride"):
-        CGNetConfig.small(roi_stride=4)
-    with pytest.raises(ConfigError, match="small backbone"):
-        CGNetConfig.resnet50(roi_stride=8)
 
 
 def test_cli_grows_a_stride8_checkpoint(tmp_path, capsys):
