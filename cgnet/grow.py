@@ -50,7 +50,7 @@ class GrowError(ValueError):
     """A growth that cannot keep the network's function (the message says why)."""
 
 
-def _copies(channels: int, factor: int) -> tuple[Tensor, Tensor]:
+def copy_layout(channels: int, factor: int) -> tuple[Tensor, Tensor]:
     """(old channel, copy number) of each of the ``channels * factor`` new channels: each
     old GroupNorm group (``channels / groups`` channels) becomes one new group holding its
     channels ``factor`` times, so the new groups see the same statistics."""
@@ -63,12 +63,6 @@ def _copies(channels: int, factor: int) -> tuple[Tensor, Tensor]:
     src = torch.arange(channels).view(groups, 1, size).expand(layout).reshape(-1)
     copy = torch.arange(factor).view(1, factor, 1).expand(layout).reshape(-1)
     return src, copy
-
-
-def copy_index(channels: int, factor: int) -> Tensor:
-    """For each of the ``channels * factor`` new channels, the old channel it copies (the
-    copies inside their original's GroupNorm group: ``_copies``)."""
-    return _copies(channels, factor)[0]
 
 
 def split_shares(shape: tuple[int, ...], factor: int, noise: float,
@@ -84,7 +78,7 @@ def _widen_map(old: dict[str, Tensor], new: dict[str, Tensor], factor: int, nois
                generator: torch.Generator, roi_cells: int) -> None:
     """Net2Wider on the ROI map block and the first FC layer that reads the map."""
     c = old[MAP + "bn1.weight"].shape[0]
-    src, copy = _copies(c, factor)
+    src, copy = copy_layout(c, factor)
     for key in ("conv1.weight", "bn1.weight", "bn1.bias", "bn2.weight", "bn2.bias",
                 "downsample.0.weight", "downsample.1.weight", "downsample.1.bias"):
         new[MAP + key] = old[MAP + key][src].clone()  # producers' rows: copied

@@ -7,7 +7,7 @@ import torch
 
 from cgnet.checkpoint import DEFAULT_WEIGHTS, load_checkpoint, load_model
 from cgnet.data.dataset import CommandGraspDataset
-from cgnet.grow import GrowError, copy_index, grow, main, split_shares
+from cgnet.grow import GrowError, copy_layout, grow, main, split_shares
 from cgnet.model import CGNet, CGNetConfig, ConfigError, scene_inputs
 from cgnet.model.backbone import norm_groups, upsample2
 from cgnet.model.roi_align import roi_align
@@ -21,13 +21,13 @@ def shipped() -> tuple[CGNet, object]:
 
 
 def test_copies_stay_inside_their_groupnorm_group():
-    src = copy_index(32, 2)
+    src, _ = copy_layout(32, 2)
     assert src.shape == (64,) and sorted(src.tolist()) == sorted(list(range(32)) * 2)
     old_size, new_size = 32 // norm_groups(32), 64 // norm_groups(64)
     for n, j in enumerate(src.tolist()):
         assert n // new_size == j // old_size  # new group = the old channel's group
     with pytest.raises(GrowError, match="GroupNorm"):
-        copy_index(4, 2)  # 4 groups of 1 -> 8 groups of 1: the statistics would change
+        copy_layout(4, 2)  # 4 groups of 1 -> 8 groups of 1: the statistics would change
 
 
 def test_shares_sum_to_one_and_differ():
@@ -68,7 +68,7 @@ def test_copies_learn_apart(shipped):
     losses = grown.losses([item])
     sum(losses.values()).backward()
     grad = grown.grasp_head.roi_features.map_block.conv1.weight.grad
-    src = copy_index(32, 2)
+    src, _ = copy_layout(32, 2)
     first = [int((src == 0).nonzero()[k]) for k in range(2)]
     assert grad[first].abs().sum() > 0
     assert not torch.allclose(grad[first[0]], grad[first[1]])

@@ -219,6 +219,9 @@ class SmallRoiHead(nn.Module):
                  sampling_ratio: int, stride: int, fine_channels: int = 0) -> None:
         super().__init__()
         self.map_block = BasicBlock(cin, map_channels, 1, norm)
+        if (stride == 8) != bool(fine_channels):
+            raise ValueError(f"a stride-8 ROI map needs the stride-8 branch and only it: "
+                             f"stride {stride}, fine_channels {fine_channels}")
         self.fine = None
         if fine_channels:
             self.fine = nn.Sequential(conv_norm_relu(fine_channels, map_channels, 1, norm),
