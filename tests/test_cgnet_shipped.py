@@ -45,3 +45,21 @@ def test_shipped_weights_score_their_fixture_figures(card: dict):
         n = want["n_no_target"] if k == "no_target_success" else want["n_target"]
         assert got[k] == pytest.approx(want[k], abs=1.0 / n + 1e-6), k
     assert got["P@1"] == pytest.approx(want["P@1"], abs=0.1), "P@1"
+
+
+CANDIDATE = DEFAULT_WEIGHTS.parent / "candidates" / "grow10.pt"
+
+
+def test_the_committed_candidate_is_the_grown_network_and_still_detects():
+    """cgnet/weights/candidates/grow10.pt is what its README says (the next session
+    judges or trains it): a safe file, the grown config, and working detections."""
+    raw = torch.load(CANDIDATE, weights_only=True)
+    assert {"model", "config", "vocab"} <= set(raw)
+    ckpt = load_checkpoint(CANDIDATE)
+    config = ckpt.model.config
+    assert (config.backbone_blocks16, config.backbone_widths[4], config.roi_stride) == (4, 64, 8)
+    assert ckpt.vocab == load_checkpoint(DEFAULT_WEIGHTS).vocab
+    with torch_threads(1):
+        got = evaluate_dir(ckpt.model, ckpt.vocab, FIXTURE)["metrics"]
+    # 20 scenes of the default test split: the shipped weights find 15 of the 17 targets
+    assert got["R@1"] >= 0.7 and got["no_target_success"] >= 2 / 3
