@@ -47,11 +47,11 @@ def test_shipped_weights_score_their_fixture_figures(card: dict):
     assert got["P@1"] == pytest.approx(want["P@1"], abs=0.1), "P@1"
 
 
-CANDIDATE = DEFAULT_WEIGHTS.parent / "candidates" / "grow10.pt"
+CANDIDATE = DEFAULT_WEIGHTS.parent / "candidates" / "grow11.pt"
 
 
 def test_the_committed_candidate_is_the_grown_network_and_still_detects():
-    """cgnet/weights/candidates/grow10.pt is what its README says (the next session
+    """cgnet/weights/candidates/grow11.pt is what its README says (the next session
     judges or trains it): a safe file, the grown config, and working detections."""
     raw = torch.load(CANDIDATE, weights_only=True)
     assert {"model", "config", "vocab"} <= set(raw)
