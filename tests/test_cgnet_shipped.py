@@ -52,7 +52,7 @@ CANDIDATE = DEFAULT_WEIGHTS.parent / "candidates" / "grow11.pt"
 
 def test_the_committed_candidate_is_the_grown_network_and_still_detects():
     """cgnet/weights/candidates/grow11.pt is what its README says (the next session
-    judges or trains it): a safe file, the grown config, and working detections."""
+    trains on from it): a safe file, the grown config, and working detections."""
     raw = torch.load(CANDIDATE, weights_only=True)
     assert {"model", "config", "vocab"} <= set(raw)
     ckpt = load_checkpoint(CANDIDATE)
