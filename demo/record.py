@@ -40,7 +40,9 @@ class TrialRecord:
 
     Optional: tool ("oracle", "cgnet", ...), scene kind, arrangement,
     unseen (instances of the unseen split), chosen_grasp (index into
-    grasps), gripper_pose ({position [m], yaw [rad], opening [m]}),
+    grasps), gripper_pose ({position [m], yaw [rad], opening [m], top [m], clear,
+    nudge: {shift, slide, turn, widen} [m, m, deg, m] or None, executed: the nudged
+    image rectangle {x, y, theta, w, h} or None}),
     robot_stages (grasped, lifted, held, at_handover, released), detail (why
     the robot side failed), sim_time [s] (simulated seconds of the trial).
     """

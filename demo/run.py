@@ -29,7 +29,7 @@ import numpy as np
 from demo.detectors import CGNetDetector, CommandError, OracleDetector
 from demo.hearing import hear
 from demo.record import TrialRecord
-from demo.session import DemoSession, Detector, Heard
+from demo.session import NUDGE_TOP, DemoSession, Detector, Heard
 from objects.grasps import Grasp, draw_grasps
 from objects.model import ObjectError
 from objects.scene import ARRANGEMENTS, KINDS, SceneConfig
@@ -122,10 +122,14 @@ def command_phrases() -> list[str]:
 
 def save_frame(path: Path, frame_rgb: np.ndarray, record: TrialRecord) -> None:
     """The frame (scaled 2x) with the record's top 10 grasps drawn, the executed one
-    highlighted, and the command and outcome as a caption, as a PNG at ``path``."""
+    highlighted (red; when the robot nudged it to come down clear, the nudged rectangle
+    in orange beside it), and the command and outcome as a caption, as a PNG at ``path``."""
     path.parent.mkdir(parents=True, exist_ok=True)
     grasps = [Grasp.from_dict(g) for g in record.grasps]
     img = draw_grasps(frame_rgb, grasps[:10], highlight=record.chosen_grasp)
+    executed = (record.gripper_pose or {}).get("executed")
+    if executed:
+        img = draw_grasps(img, [Grasp.from_dict(executed)], color=(255, 150, 0), thickness=2)
     img = cv2.resize(img, (img.shape[1] * 2, img.shape[0] * 2), interpolation=cv2.INTER_NEAREST)
     caption = f"{record.command!r} -> {record.outcome}"
     cv2.rectangle(img, (0, 0), (img.shape[1], 24), (255, 255, 255), -1)
@@ -217,6 +221,9 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     p.add_argument("--oracle", action="store_true",
                    help="ground-truth grasps instead of CGNet (the robot's upper bound)")
     p.add_argument("--checkpoint", type=Path, default=None, help="CGNet weights (default: shipped)")
+    p.add_argument("--nudge-top", type=int, default=NUDGE_TOP, metavar="K",
+                   help="when no ranked grasp comes down clear, search nudges of the first K "
+                        f"(default {NUDGE_TOP}; 0: execute the first as it is)")
     p.add_argument("--out", type=Path, default=None, help="write pictures and the record here")
     p.add_argument("--json", type=Path, default=None, help="write the trial record here")
     p.add_argument("--video", action="store_true",
@@ -224,6 +231,8 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     args = p.parse_args(argv)
     if args.video and args.out is None:
         p.error("--video needs --out DIR")
+    if args.nudge_top < 0:
+        p.error("--nudge-top must be >= 0")
     return args
 
 
@@ -261,7 +270,7 @@ def _main(args: argparse.Namespace) -> int:
         detector = CGNetDetector(args.checkpoint)
         if command is not None:
             detector.check(command)
-    with DemoSession(config, args.seed, gui=args.gui) as session:
+    with DemoSession(config, args.seed, gui=args.gui, nudge_top=args.nudge_top) as session:
         if command is None:
             interactive(session, detector, args, phrases or command_phrases())
             return 0

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Protocol
 
@@ -30,10 +30,12 @@ from robots.grasping import (
     ExecutionResult,
     GraspPose,
     HandoverPose,
+    Nudge,
     PickConfig,
     ReceiverZone,
     SimSense,
     grasp_to_pose,
+    nudge_to_clear,
     pick_and_handover,
     rectangle_mask,
     sim_motion,
@@ -43,6 +45,8 @@ from robots.sim import Sim
 from robots.video import VideoRecorder
 
 Report = Callable[[str], None]
+
+NUDGE_TOP = 3  # ranked grasps whose nudges are searched when none comes down clear
 
 
 class Detector(Protocol):
@@ -77,14 +81,17 @@ class DemoSession:
 
     ``visible_target``: resample a layout where the config's target shows no
     visible ground-truth grasp (hidden under another object), so that a trial
-    asks for something that can be seen and grasped.
+    asks for something that can be seen and grasped. ``nudge_top``: how many of the
+    ranked grasps ``choose_grasp`` may nudge when none comes down clear (0: never).
     """
 
     def __init__(self, config: SceneConfig, seed: int, gui: bool = False,
                  camera: CameraConfig | None = None, handover: HandoverPose | None = None,
                  receiver: ReceiverZone | None = None, pick: PickConfig | None = None,
-                 report: Report | None = print, visible_target: bool = True) -> None:
+                 report: Report | None = print, visible_target: bool = True,
+                 nudge_top: int = NUDGE_TOP) -> None:
         self.config = config
+        self.nudge_top = nudge_top
         self.seed = seed
         self.gui = gui
         self.handover = handover or HandoverPose()
@@ -206,8 +213,8 @@ class DemoSession:
                 return TrialRecord(**record, stages=stages, outcome="not_found",
                                    sim_time=round(self.sim.time, 4),
                                    extra={"grasp_correct": target_body is None})
-            chosen, pose = self._choose(grasps, frame)
-            best = grasps[chosen]
+            choice = self._choose(grasps, frame)
+            chosen, pose, best = choice.index, choice.pose, grasps[choice.index]
             body = self.body_under(frame, best)
             on_target = target_body is not None and body == target_body
             correct = target_body is not None and is_correct(
@@ -222,6 +229,12 @@ class DemoSession:
                      f"theta={best.theta:.1f} w={best.w:.1f} h={best.h:.1f}"
                      f" score={best.score if best.score is not None else float('nan'):.2f}"
                      f" on {self._category(body) or 'nothing'}")
+            if choice.nudge is not None:
+                n, e = choice.nudge, choice.executed
+                self.say(f"no ranked grasp comes down clear; nudged #{chosen} by shift "
+                         f"{n.shift * 1000:+.0f} mm, slide {n.slide * 1000:+.0f} mm, turn "
+                         f"{n.turn:+.0f} deg, widen {n.widen * 1000:+.0f} mm: x={e.x:.1f} "
+                         f"y={e.y:.1f} theta={e.theta:.1f} w={e.w:.1f}")
             if body is None:  # nothing under the grasp: the fingers would close on air
                 body = target_body
             if video is None:
@@ -244,7 +257,12 @@ class DemoSession:
                 gripper_pose={"position": [round(v, 5) for v in pose.position],
                               "yaw": round(result.yaw if result.yaw is not None else pose.yaw, 5),
                               "opening": round(pose.opening, 5), "top": round(pose.top, 5),
-                              "clear": pose.clear},
+                              "clear": pose.clear,
+                              "nudge": None if choice.nudge is None else {
+                                  k: round(v, 4) for k, v in asdict(choice.nudge).items()},
+                              "executed": None if choice.nudge is None else {
+                                  k: round(v, 3) for k, v in asdict(choice.executed).items()
+                                  if k != "score"}},
                 robot_stages=dict(result.stages), detail=result.detail,
                 sim_time=round(self.sim.time, 4),
                 extra={"grasp_correct": correct, "grasped_object": self._category(body)})
@@ -257,8 +275,8 @@ class DemoSession:
     def _category(self, body: str | None) -> str | None:
         return None if body is None else self.scene.by_name(body).category
 
-    def _choose(self, grasps: Sequence[Grasp], frame: Frame) -> tuple[int, GraspPose]:
-        return choose_grasp(grasps, frame.depth, self.camera)
+    def _choose(self, grasps: Sequence[Grasp], frame: Frame) -> Choice:
+        return choose_grasp(grasps, frame.depth, self.camera, self.nudge_top)
 
     def _execute(self, pose: GraspPose, body: str | None
                  ) -> tuple[ExecutionResult, str | None]:
@@ -277,15 +295,37 @@ class DemoSession:
         self.handed.append(body)
 
 
-def choose_grasp(grasps: Sequence[Grasp], depth: np.ndarray, camera: Camera
-                 ) -> tuple[int, GraspPose]:
+@dataclass(frozen=True)
+class Choice:
+    """The grasp the robot executes: ``index`` into the ranked grasps, its gripper
+    ``pose``, and the ``nudge`` that made its fingers come down clear (None: the ranked
+    grasp as the network gave it) with the ``executed`` image rectangle."""
+
+    index: int
+    pose: GraspPose
+    executed: Grasp
+    nudge: Nudge | None = None
+
+
+def choose_grasp(grasps: Sequence[Grasp], depth: np.ndarray, camera: Camera,
+                 nudge_top: int = NUDGE_TOP) -> Choice:
     """The grasp to execute: the first (best-ranked) whose fingers come down clear
-    (``GraspPose.clear``), else the first. Its index and gripper pose."""
+    (``GraspPose.clear``); when none does, the smallest nudge that clears one of the
+    first ``nudge_top`` grasps (``robots.grasping.nudge_to_clear``, tried in rank order);
+    else the first as it is."""
+    first = None
     for i, g in enumerate(grasps):
         pose = grasp_to_pose(g, depth, camera)
         if pose.clear:
-            return i, pose
-    return 0, grasp_to_pose(grasps[0], depth, camera)
+            return Choice(i, pose, g)
+        first = first or pose
+    for i, g in enumerate(grasps[:nudge_top]):
+        found = nudge_to_clear(g, depth, camera)
+        if found is not None:
+            nudge, rect, pose = found
+            return Choice(i, pose, Grasp(rect.x, rect.y, rect.theta, rect.w, rect.h, g.score),
+                          nudge)
+    return Choice(0, first, grasps[0])
 
 
 def robot_timings(result: ExecutionResult) -> dict[str, float]:

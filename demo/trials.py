@@ -45,7 +45,7 @@ from demo.experiments import EXPERIMENTS, SpecEntry, SpecError, parse_lines, spe
 from demo.hearing import hear, transcriber
 from demo.record import OUTCOMES, TrialRecord
 from demo.run import STT_ENGINES, command_phrases, save_frame
-from demo.session import DemoSession, Detector, Heard
+from demo.session import NUDGE_TOP, DemoSession, Detector, Heard
 from demo.summary import read_records, write_summary
 
 DETECTORS = ("cgnet", "oracle")
@@ -57,7 +57,8 @@ SPEC = "spec.jsonl"
 class RunOptions:
     """How a batch's trials run: where to write, the detector, the speech recogniser.
 
-    threads: torch threads of the CGNet detector (per process)."""
+    threads: torch threads of the CGNet detector (per process); nudge_top: ranked grasps
+    the robot may nudge when none comes down clear (``demo.session.choose_grasp``)."""
 
     out: Path
     detector: str = "cgnet"
@@ -65,6 +66,7 @@ class RunOptions:
     stt: str = "auto"
     vosk_model: str | None = None
     threads: int = 2
+    nudge_top: int = NUDGE_TOP
 
 
 def make_detector(options: RunOptions) -> Detector:
@@ -122,7 +124,8 @@ def run_trial(entry: SpecEntry, options: RunOptions, detector: Detector) -> Tria
                          + (f" at {spec.snr_db:g} dB SNR" if spec.snr_db is not None else ""))
             heard = hear(audio, rate, options.stt, options.vosk_model, phrases(),
                          said=spec.text, report=lines.append)
-        with DemoSession(spec.scene_config(), spec.seed, report=lines.append) as session:
+        with DemoSession(spec.scene_config(), spec.seed, report=lines.append,
+                         nudge_top=options.nudge_top) as session:
             frame = session.capture()
             record = session.serve(spec.text, detector, target=spec.target, heard=heard)
         save_frame(frame_path, frame.rgb, record)
@@ -137,7 +140,8 @@ def run_trial(entry: SpecEntry, options: RunOptions, detector: Detector) -> Tria
         "experiment": entry.spec.experiment if entry.spec else None,
         "voice": entry.spec.voice if entry.spec else None,
         "snr_db": entry.spec.snr_db if entry.spec else None, "stt": heard.engine,
-        "frame": str(frame_path.relative_to(options.out)) if frame_path.is_file() else None}
+        "frame": str(frame_path.relative_to(options.out)) if frame_path.is_file() else None,
+        "nudge_top": options.nudge_top}
     if entry.spec is None:
         extras["bad_spec"] = True
     if isinstance(detector, CGNetDetector):
@@ -292,13 +296,16 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     p.add_argument("--stt", choices=STT_ENGINES, default="auto", help="speech recogniser")
     p.add_argument("--vosk-model", default=None, help="vosk model directory")
     p.add_argument("--limit", type=int, default=None, help="only the batch's first K trials")
+    p.add_argument("--nudge-top", type=int, default=NUDGE_TOP, metavar="K",
+                   help="when no ranked grasp comes down clear, search nudges of the first K "
+                        f"(default {NUDGE_TOP}; 0: execute the first as it is)")
     p.add_argument("--retry-errors", action="store_true",
                    help="rerun the trials whose record is an error")
     args = p.parse_args(argv)
     if args.summarize is None and args.out is None:
         p.error("--out DIR is needed with --experiment or --spec")
-    if args.workers < 1 or (args.limit is not None and args.limit < 0):
-        p.error("--workers must be >= 1 and --limit >= 0")
+    if args.workers < 1 or (args.limit is not None and args.limit < 0) or args.nudge_top < 0:
+        p.error("--workers must be >= 1, --limit and --nudge-top >= 0")
     return args
 
 
@@ -337,7 +344,8 @@ def _main(args: argparse.Namespace) -> int:
             print(f"error: {entry.error} (recorded as an error trial)", file=sys.stderr)
     options = RunOptions(out=args.out, detector=args.detector, checkpoint=args.checkpoint,
                          stt=args.stt, vosk_model=args.vosk_model,
-                         threads=max(1, (os.cpu_count() or 2) // args.workers))
+                         threads=max(1, (os.cpu_count() or 2) // args.workers),
+                         nudge_top=args.nudge_top)
     records = run_batch(entries, options, args.workers, args.limit, args.retry_errors)
     summary = write_summary(args.out)
     errors = sum(r.outcome == "error" for r in records)

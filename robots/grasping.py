@@ -250,6 +250,30 @@ def finger_footprints(grasp: ImageGrasp, opening: float, mpp: float) -> list[_Re
                   FINGER_THICKNESS / mpp, FINGER_WIDTH / mpp) for s in (-1.0, 1.0)]
 
 
+def _heights(depth: np.ndarray, camera: Camera) -> np.ndarray:
+    """World height [m] of every pixel's centre [H, W]."""
+    v, u = np.mgrid[0:depth.shape[0], 0:depth.shape[1]]
+    return camera.pixel_to_world(u + 0.5, v + 0.5, depth)[..., 2]
+
+
+def _values_in(heights: np.ndarray, rect: ImageGrasp) -> np.ndarray:
+    """The heights of the pixels whose centres lie in ``rect`` (``rectangle_mask``'s
+    pixels, found in the rectangle's bounding box rather than the whole image)."""
+    t = np.radians(rect.theta)
+    c, s = abs(np.cos(t)), abs(np.sin(t))
+    ex, ey = (rect.w * c + rect.h * s) / 2, (rect.w * s + rect.h * c) / 2
+    h, w = heights.shape
+    u0, u1 = max(int(np.floor(rect.x - ex)) - 1, 0), min(int(np.ceil(rect.x + ex)) + 1, w)
+    v0, v1 = max(int(np.floor(rect.y - ey)) - 1, 0), min(int(np.ceil(rect.y + ey)) + 1, h)
+    if u0 >= u1 or v0 >= v1:
+        return heights[:0, 0]
+    v, u = np.mgrid[v0:v1, u0:u1]
+    du, dv = u + 0.5 - rect.x, v + 0.5 - rect.y
+    a = du * np.cos(t) + dv * np.sin(t)  # along w (closing)
+    b = -du * np.sin(t) + dv * np.cos(t)  # along h (jaws)
+    return heights[v0:v1, u0:u1][(np.abs(a) <= rect.w / 2) & (np.abs(b) <= rect.h / 2)]
+
+
 def grasp_to_pose(grasp: ImageGrasp, depth: np.ndarray, camera: Camera,
                   table_z: float = TABLE_Z) -> GraspPose:
     """The top-down gripper pose of an image grasp.
@@ -265,32 +289,106 @@ def grasp_to_pose(grasp: ImageGrasp, depth: np.ndarray, camera: Camera,
     image angle in the world (mod pi); the opening is w at the intended grasp
     height plus ``OPENING_MARGIN``, within [0.01, 0.08] m.
     """
-    shape = depth.shape
-    h, w = shape
+    h, w = depth.shape
     if not (0 <= grasp.x < w and 0 <= grasp.y < h):
         raise RobotError(f"grasp centre ({grasp.x:.1f}, {grasp.y:.1f}) px outside the "
                          f"{w} x {h} image")
-    v, u = np.mgrid[0:h, 0:w]
-    heights = camera.pixel_to_world(u + 0.5, v + 0.5, depth)[..., 2]
-    region = rectangle_mask(shape, grasp)
-    if not region.any():  # a sub-pixel rectangle: its centre pixel
-        region = np.zeros(shape, bool)
-        region[int(grasp.y), int(grasp.x)] = True
-    top = max(float(np.percentile(heights[region], TOP_PERCENTILE)), table_z)
+    return _pose(grasp, _heights(depth, camera), camera, table_z)
+
+
+def _pose(grasp: ImageGrasp, heights: np.ndarray, camera: Camera, table_z: float
+          ) -> GraspPose:
+    """``grasp_to_pose`` on the pixels' world heights (the centre inside the image)."""
+    region = _values_in(heights, grasp)
+    if not region.size:  # a sub-pixel rectangle: its centre pixel
+        region = heights[int(grasp.y), int(grasp.x)][None]
+    top = max(float(np.percentile(region, TOP_PERCENTILE)), table_z)
     lowest = table_z + FINGERTIP_BELOW_TCP + TIP_CLEARANCE
     # at most half-way down: a round body is held at or above its widest part, not cradled
     wanted = max(top - min(GRASP_DEPTH, (top - table_z) / 2), lowest,
                  top - PALM_ABOVE_TCP + PALM_CLEARANCE)
     mpp = camera.config.metres_per_pixel(wanted)
     opening = float(np.clip(grasp.w * mpp + OPENING_MARGIN, MIN_OPENING, MAX_OPENING))
-    under = [heights[m] for m in (rectangle_mask(shape, f)
-                                  for f in finger_footprints(grasp, opening, mpp)) if m.any()]
+    under = [x for x in (_values_in(heights, f) for f in finger_footprints(grasp, opening, mpp))
+             if x.size]
     # a footprint off the image counts as the table
     floor = max([table_z] + [float(np.percentile(x, FINGER_PERCENTILE)) for x in under])
     z = max(wanted, min(floor, top) + FINGERTIP_BELOW_TCP + TIP_CLEARANCE)
     x, y, _ = camera.pixel_to_plane(grasp.x, grasp.y, z)
     yaw = camera.image_theta_to_world_yaw(grasp.theta)
     return GraspPose((float(x), float(y), float(z)), yaw, opening, top, clear=bool(z <= wanted))
+
+
+# Nudges tried when a grasp's fingers do not come down clear: the centre shifted along the
+# closing direction or slid along the jaws [m], the rectangle turned [deg] or opened wider
+# [m]; each is scored by its size in these steps, and the smallest clear one wins.
+NUDGE_SHIFTS = (0.0, 0.005, -0.005, 0.01, -0.01, 0.015, -0.015)  # [m] along closing
+NUDGE_SLIDES = (0.0, 0.005, -0.005, 0.01, -0.01)  # [m] along the jaws
+NUDGE_TURNS = (0.0, 10.0, -10.0, 20.0, -20.0, 30.0, -30.0)  # [deg]
+NUDGE_WIDENS = (0.0, 0.005, 0.01, 0.02)  # [m] of opening
+NUDGE_STEP = 0.005  # [m] one step of shift, slide or widening ...
+NUDGE_TURN_STEP = 10.0  # [deg] ... and of turn, in a nudge's size
+NUDGE_TOP_TOLERANCE = 0.005  # [m] a nudged rectangle's top stays this close to the grasp's
+
+
+@dataclass(frozen=True)
+class Nudge:
+    """A small change of an image grasp: ``shift`` of the centre along the closing
+    direction and ``slide`` along the jaws [m, on the object's top], ``turn`` [deg] and
+    ``widen`` (more opening) [m]."""
+
+    shift: float = 0.0
+    slide: float = 0.0
+    turn: float = 0.0
+    widen: float = 0.0
+
+    @property
+    def size(self) -> float:
+        """How far the nudge moves the grasp, in steps (``NUDGE_STEP``, ``NUDGE_TURN_STEP``)."""
+        return ((abs(self.shift) + abs(self.slide) + self.widen) / NUDGE_STEP
+                + abs(self.turn) / NUDGE_TURN_STEP)
+
+    def apply(self, grasp: ImageGrasp, mpp: float) -> _Rect:
+        """The nudged rectangle (``mpp`` [m/px] on the object's top)."""
+        t = np.radians(grasp.theta)
+        du = (self.shift * np.cos(t) - self.slide * np.sin(t)) / mpp
+        dv = (self.shift * np.sin(t) + self.slide * np.cos(t)) / mpp
+        return _Rect(grasp.x + du, grasp.y + dv, grasp.theta + self.turn,
+                     grasp.w + self.widen / mpp, grasp.h)
+
+
+NUDGES = tuple(sorted((Nudge(a, b, c, d) for a in NUDGE_SHIFTS for b in NUDGE_SLIDES
+                       for c in NUDGE_TURNS for d in NUDGE_WIDENS
+                       if (a, b, c, d) != (0.0, 0.0, 0.0, 0.0)), key=lambda n: n.size))
+
+
+def nudge_to_clear(grasp: ImageGrasp, depth: np.ndarray, camera: Camera,
+                   table_z: float = TABLE_Z, nudges: Sequence[Nudge] = NUDGES
+                   ) -> tuple[Nudge, _Rect, GraspPose] | None:
+    """The smallest nudge of ``grasp`` whose fingers come down clear, on the same top.
+
+    For a grasp whose fingertips would land on what lies beside the object (a
+    cover, the support it rests on, the object's own rim when the predicted
+    opening is short): ``nudges`` are tried smallest first (``Nudge.size``),
+    and the first whose pose is ``clear``, whose centre stays in the image
+    and whose rectangle's top is within ``NUDGE_TOP_TOLERANCE`` of the
+    grasp's (still on the same object, not on the cover) is returned with
+    its rectangle and pose; None when no nudge comes down clear.
+    """
+    h, w = depth.shape
+    heights = _heights(depth, camera)
+    base = grasp_to_pose(grasp, depth, camera, table_z)
+    mpp = camera.config.metres_per_pixel(base.top)
+    for nudge in nudges:
+        rect = nudge.apply(grasp, mpp)
+        if not (0 <= rect.x < w and 0 <= rect.y < h):
+            continue
+        if nudge.widen and base.opening >= MAX_OPENING:
+            continue  # no wider than the gripper opens
+        pose = _pose(rect, heights, camera, table_z)
+        if pose.clear and abs(pose.top - base.top) <= NUDGE_TOP_TOLERANCE:
+            return nudge, rect, pose
+    return None
 
 
 # ---------------------------------------------------------------- the primitive

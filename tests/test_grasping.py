@@ -12,6 +12,8 @@ from objects.grasps import Grasp
 from robots.camera import Camera
 from robots.grasping import (
     GRASP_DEPTH,
+    NUDGE_TOP_TOLERANCE,
+    NUDGES,
     OPENING_MARGIN,
     OUTCOMES,
     TIP_CLEARANCE,
@@ -24,6 +26,7 @@ from robots.grasping import (
     SimSense,
     finger_footprints,
     grasp_to_pose,
+    nudge_to_clear,
     pick_and_handover,
     rectangle_mask,
     sim_motion,
@@ -99,6 +102,62 @@ def test_opening_is_clamped_to_the_gripper() -> None:
 def test_grasp_outside_the_image_is_refused() -> None:
     with pytest.raises(RobotError, match="outside"):
         grasp_to_pose(Grasp(400.0, 10.0, 0.0, 20.0, 10.0), depth_of(flat()), CAM)
+
+
+def test_pose_reads_the_same_pixels_as_the_rectangle_mask() -> None:
+    """The pose's heights come from each rectangle's bounding box: the same pixels as the
+    whole-image mask, rotated or partly off the image."""
+    from robots.grasping import _values_in
+
+    rng = np.random.default_rng(0)
+    heights = rng.uniform(0.0, 0.1, (CAM.config.height, CAM.config.width))
+    for _ in range(200):
+        g = Grasp(*rng.uniform(-10, 330, 2), rng.uniform(-90, 90), *rng.uniform(0.5, 60, 2))
+        expect = np.sort(heights[rectangle_mask(heights.shape, g)])
+        np.testing.assert_array_equal(np.sort(_values_in(heights, g)), expect)
+
+
+def blocked_bar() -> tuple[np.ndarray, Grasp]:
+    """A 3 cm bar lying along the image y axis with a 4.5 cm block beside its right side,
+    under where the grasp's right finger comes down; the grasp straddles the bar."""
+    heights = block(flat(), 154, 166, 110, 190, 0.03)
+    heights = block(heights, 172, 190, 140, 160, 0.045)
+    return heights, Grasp(160.0, 150.0, 0.0, 20.0, 10.0)
+
+
+def test_nudge_slides_a_blocked_grasp_along_the_object() -> None:
+    heights, g = blocked_bar()
+    assert not grasp_to_pose(g, depth_of(heights), CAM).clear
+    found = nudge_to_clear(g, depth_of(heights), CAM)
+    assert found is not None
+    nudge, rect, pose = found
+    assert pose.clear and pose.top == pytest.approx(0.03, abs=1e-4)
+    assert pose.position[2] == pytest.approx(0.03 - 0.015, abs=1e-4)  # half-way down
+    assert nudge.slide != 0.0 or nudge.turn != 0.0  # off the block, still on the bar
+    assert 154 <= rect.x <= 166 and 110 <= rect.y <= 190
+    # the smallest that works: no nudge of a smaller size is clear
+    smaller = [n for n in NUDGES if n.size < nudge.size]
+    assert all(nudge_to_clear(g, depth_of(heights), CAM, nudges=[n]) is None for n in smaller)
+
+
+def test_nudge_widens_a_grasp_whose_fingers_land_on_its_own_object() -> None:
+    heights = block(flat(), 150, 171, 140, 160, 0.03)  # 21 px wide, the grasp says 14
+    g = Grasp(160.5, 150.0, 0.0, 14.0, 10.0)
+    assert not grasp_to_pose(g, depth_of(heights), CAM).clear
+    nudge, _, pose = nudge_to_clear(g, depth_of(heights), CAM)
+    assert nudge.widen > 0 and pose.clear
+    assert pose.opening > grasp_to_pose(g, depth_of(heights), CAM).opening
+
+
+def test_no_nudge_when_the_object_is_blocked_all_round() -> None:
+    """A 1.5 cm bump on a cover: every finger lands on the cover, and nudges that leave
+    the bump see another top."""
+    heights = block(flat(), 120, 200, 110, 190, 0.06)  # the cover
+    heights = block(heights, 155, 165, 145, 155, 0.075)  # a 1.5 cm bump on it
+    g = Grasp(160.0, 150.0, 0.0, 10.0, 10.0)
+    assert not grasp_to_pose(g, depth_of(heights), CAM).clear
+    assert nudge_to_clear(g, depth_of(heights), CAM) is None
+    assert NUDGE_TOP_TOLERANCE < 0.015
 
 
 def test_receiver_zone_contains_its_inside_only() -> None:
@@ -363,3 +422,19 @@ def test_grasp_out_of_reach_is_unreachable(box_world: tuple[Sim, Panda, Receiver
     pose = GraspPose((1.2, 0.3, 0.02), 0.0, 0.05, 0.03)
     res = pick_and_handover(pose, sim_motion(sim, panda), sim_sense(sim, panda, "box", zone))
     assert res.outcome == "unreachable" and "no IK solution" in res.detail
+
+
+# ---------------------------------------------------------------- the demo's choice
+def test_choice_prefers_a_clear_ranked_grasp_then_a_nudge_then_the_first() -> None:
+    from demo.session import choose_grasp
+
+    heights, blocked = blocked_bar()
+    depth = depth_of(heights)
+    clear_low = Grasp(160.0, 120.0, 0.0, 20.0, 10.0, 0.5)  # on the bar, away from the block
+    choice = choose_grasp([blocked, clear_low], depth, CAM)
+    assert (choice.index, choice.nudge, choice.executed) == (1, None, clear_low)
+    choice = choose_grasp([blocked], depth, CAM)
+    assert choice.index == 0 and choice.nudge is not None and choice.pose.clear
+    assert choice.executed != blocked and choice.executed.score == blocked.score
+    nothing = choose_grasp([blocked], depth, CAM, nudge_top=0)
+    assert nothing.index == 0 and nothing.nudge is None and not nothing.pose.clear
