@@ -114,3 +114,30 @@ def test_a_grasp_matching_the_targets_counts_on_it_with_its_support_under_the_ce
     # the fingers close on the pliers' handles and lift the pliers, not the wallet
     assert record.extra["grasped_object"] == "pliers"
     assert record.outcome == "handed_over", record.detail
+
+
+@pytest.mark.parametrize("nudge_top", [3, 0])
+def test_a_grasp_that_does_not_come_down_clear_is_nudged(nudge_top: int) -> None:
+    """A wrist developer on a box (multi seed 11): the shipped network's one grasp has a
+    fingertip on the box, above the grip. Nudged, the fingers come down clear and the
+    developer is handed over; executed as it is (``nudge_top=0``) the grip is empty."""
+    from demo.detectors import FixedDetector
+    from demo.experiments import multi_specs
+    from demo.session import DemoSession
+    from objects.grasps import Grasp
+
+    spec = next(s for s in multi_specs(11) if s.id == "multi-wrist_developer-on_top-00")
+    grasp = Grasp(201.451, 200.809, 75.789, 41.984, 11.983, 0.69)  # the network's
+    with DemoSession(spec.scene_config(), spec.seed, report=None,
+                     nudge_top=nudge_top) as session:
+        record = session.serve(spec.text, FixedDetector([grasp]), target=spec.target)
+    pose = record.gripper_pose
+    assert record.stages["grasp_detection"] is True and record.chosen_grasp == 0
+    if nudge_top:
+        assert pose["clear"] and pose["nudge"] is not None
+        assert pose["executed"]["x"] != grasp.x or pose["executed"]["theta"] != grasp.theta
+        assert record.outcome == "handed_over", record.detail
+        assert record.extra["grasped_object"] == "wrist developer"
+    else:
+        assert not pose["clear"] and pose["nudge"] is None and pose["executed"] is None
+        assert record.outcome == "grasp_failed"

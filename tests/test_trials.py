@@ -447,3 +447,15 @@ def test_summary_does_not_count_a_wrong_object_handed_over():
     right["grasped_object"] = "wrench"
     assert summary.count([right, wrong], "execution") == (1, 2)
     assert summary.count([right, wrong], "handover") == (1, 2)
+
+
+def test_nudge_top_is_a_batch_option_kept_in_each_record(tmp_path: Path):
+    with pytest.raises(SystemExit):
+        trials.parse_args(["--experiment", "multi", "--out", str(tmp_path), "--nudge-top", "-1"])
+    args = trials.parse_args(["--experiment", "multi", "--out", str(tmp_path), "--nudge-top", "0"])
+    assert args.nudge_top == 0
+    assert trials.parse_args(["--experiment", "multi", "--out", "x"]).nudge_top == 3
+    spec = spec_from_dict(QUICK[1])  # the apple asked for, a banana on the table
+    record = run_trial(SpecEntry(0, "absent", spec), RunOptions(tmp_path, nudge_top=0),
+                       OracleDetector())
+    assert record.outcome == "not_found" and record.extra["nudge_top"] == 0
