@@ -213,7 +213,9 @@ class DemoSession:
                 return TrialRecord(**record, stages=stages, outcome="not_found",
                                    sim_time=round(self.sim.time, 4),
                                    extra={"grasp_correct": target_body is None})
+            t0 = time.perf_counter()
             choice = self._choose(grasps, frame)
+            timings["grasp_choice"] = round(time.perf_counter() - t0, 4)
             chosen, pose, best = choice.index, choice.pose, grasps[choice.index]
             body = self.body_under(frame, best)
             on_target = target_body is not None and body == target_body
