@@ -46,7 +46,7 @@ from robots.video import VideoRecorder
 
 Report = Callable[[str], None]
 
-NUDGE_TOP = 3  # ranked grasps whose nudges are searched when none comes down clear
+NUDGE_TOP = 0  # ranked grasps nudged when none comes down clear (0: none; docs/results.md)
 
 
 class Detector(Protocol):

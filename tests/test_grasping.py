@@ -431,9 +431,9 @@ def test_choice_prefers_a_clear_ranked_grasp_then_a_nudge_then_the_first() -> No
     heights, blocked = blocked_bar()
     depth = depth_of(heights)
     clear_low = Grasp(160.0, 120.0, 0.0, 20.0, 10.0, 0.5)  # on the bar, away from the block
-    choice = choose_grasp([blocked, clear_low], depth, CAM)
+    choice = choose_grasp([blocked, clear_low], depth, CAM, nudge_top=3)
     assert (choice.index, choice.nudge, choice.executed) == (1, None, clear_low)
-    choice = choose_grasp([blocked], depth, CAM)
+    choice = choose_grasp([blocked], depth, CAM, nudge_top=3)
     assert choice.index == 0 and choice.nudge is not None and choice.pose.clear
     assert choice.executed != blocked and choice.executed.score == blocked.score
     nothing = choose_grasp([blocked], depth, CAM, nudge_top=0)

@@ -27,6 +27,7 @@ from demo.experiments import (
     spec_from_dict,
 )
 from demo.record import TrialRecord
+from demo.session import NUDGE_TOP
 from demo.speech import VOICES, Transcript
 from demo.trials import RunOptions, main, run_batch, run_trial
 from objects.scene import COVERS, NOT_COVERING, SUPPORTS
@@ -454,7 +455,7 @@ def test_nudge_top_is_a_batch_option_kept_in_each_record(tmp_path: Path):
         trials.parse_args(["--experiment", "multi", "--out", str(tmp_path), "--nudge-top", "-1"])
     args = trials.parse_args(["--experiment", "multi", "--out", str(tmp_path), "--nudge-top", "0"])
     assert args.nudge_top == 0
-    assert trials.parse_args(["--experiment", "multi", "--out", "x"]).nudge_top == 3
+    assert trials.parse_args(["--experiment", "multi", "--out", "x"]).nudge_top == NUDGE_TOP
     spec = spec_from_dict(QUICK[1])  # the apple asked for, a banana on the table
     record = run_trial(SpecEntry(0, "absent", spec), RunOptions(tmp_path, nudge_top=0),
                        OracleDetector())
