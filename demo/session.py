@@ -46,7 +46,7 @@ from robots.video import VideoRecorder
 
 Report = Callable[[str], None]
 
-NUDGE_TOP = 0  # ranked grasps nudged when none comes down clear (0: none; docs/results.md)
+NUDGE_TOP = 3  # ranked grasps nudged when none comes down clear (0: none; docs/results.md)
 
 
 class Detector(Protocol):
