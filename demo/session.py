@@ -315,12 +315,15 @@ def choose_grasp(grasps: Sequence[Grasp], depth: np.ndarray, camera: Camera,
     (``GraspPose.clear``); when none does, the smallest nudge that clears one of the
     first ``nudge_top`` grasps (``robots.grasping.nudge_to_clear``, tried in rank order);
     else the first as it is."""
-    first = None
+    if not grasps:
+        raise ValueError("no grasp to choose from")
+    first: GraspPose | None = None
     for i, g in enumerate(grasps):
         pose = grasp_to_pose(g, depth, camera)
         if pose.clear:
             return Choice(i, pose, g)
-        first = first or pose
+        if first is None:
+            first = pose
     for i, g in enumerate(grasps[:nudge_top]):
         found = nudge_to_clear(g, depth, camera)
         if found is not None:
