@@ -27,6 +27,7 @@ from objects.ground_truth import visible_grasps
 from objects.scene import Scene, SceneConfig, build_scene
 from robots.camera import Camera, CameraConfig, Frame
 from robots.grasping import (
+    MIN_GRIP,
     ExecutionResult,
     GraspPose,
     HandoverPose,
@@ -263,7 +264,7 @@ class DemoSession:
                               "nudge": None if choice.nudge is None else {
                                   k: round(v, 4) for k, v in asdict(choice.nudge).items()},
                               "executed": None if choice.nudge is None else {
-                                  k: round(v, 3) for k, v in asdict(choice.executed).items()
+                                  k: round(float(v), 3) for k, v in asdict(choice.executed).items()
                                   if k != "score"}},
                 robot_stages=dict(result.stages), detail=result.detail,
                 sim_time=round(self.sim.time, 4),
@@ -312,9 +313,12 @@ class Choice:
 def choose_grasp(grasps: Sequence[Grasp], depth: np.ndarray, camera: Camera,
                  nudge_top: int = NUDGE_TOP) -> Choice:
     """The grasp to execute: the first (best-ranked) whose fingers come down clear
-    (``GraspPose.clear``); when none does, the smallest nudge that clears one of the
-    first ``nudge_top`` grasps (``robots.grasping.nudge_to_clear``, tried in rank order);
-    else the first as it is."""
+    (``GraspPose.clear``); when none does and the first's fingertips would stop less
+    than ``MIN_GRIP`` below its top (on a cover, or the object's own rim), the smallest
+    nudge that clears one of the first ``nudge_top`` grasps
+    (``robots.grasping.nudge_to_clear``, tried in rank order); else the first as it is
+    (a grasp stopped by the support under the target still holds it when its fingertips
+    reach ``MIN_GRIP`` below the top; nudged, they could close on the support)."""
     if not grasps:
         raise ValueError("no grasp to choose from")
     first: GraspPose | None = None
@@ -324,6 +328,8 @@ def choose_grasp(grasps: Sequence[Grasp], depth: np.ndarray, camera: Camera,
             return Choice(i, pose, g)
         if first is None:
             first = pose
+    if first.grip >= MIN_GRIP:  # stopped on the support, yet low enough to hold it
+        return Choice(0, first, grasps[0])
     for i, g in enumerate(grasps[:nudge_top]):
         found = nudge_to_clear(g, depth, camera)
         if found is not None:

@@ -86,6 +86,12 @@ class GraspPose:
     top: float
     clear: bool = True  # the fingers' landing zones let them reach the intended depth
 
+    @property
+    def grip(self) -> float:
+        """How far [m] the fingertips reach below the object's top (<= 0: above it, the
+        fingers close on nothing)."""
+        return self.top - (self.position[2] - FINGERTIP_BELOW_TCP)
+
 
 RECEIVER_FLOOR_Z = 0.25  # [m] top of the receiver tray's floor (default)
 
@@ -329,6 +335,7 @@ NUDGE_WIDENS = (0.0, 0.005, 0.01, 0.02)  # [m] of opening
 NUDGE_STEP = 0.005  # [m] one step of shift, slide or widening ...
 NUDGE_TURN_STEP = 10.0  # [deg] ... and of turn, in a nudge's size
 NUDGE_TOP_TOLERANCE = 0.005  # [m] a nudged rectangle's top stays this close to the grasp's
+MIN_GRIP = 0.005  # [m] a blocked grasp whose fingertips still reach this far below the top runs
 
 
 @dataclass(frozen=True)

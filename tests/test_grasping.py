@@ -438,3 +438,20 @@ def test_choice_prefers_a_clear_ranked_grasp_then_a_nudge_then_the_first() -> No
     assert choice.executed != blocked and choice.executed.score == blocked.score
     nothing = choose_grasp([blocked], depth, CAM, nudge_top=0)
     assert nothing.index == 0 and nothing.nudge is None and not nothing.pose.clear
+
+
+def test_choice_keeps_a_grasp_stopped_by_the_support_that_still_holds() -> None:
+    """A 1 cm bar on a 2 cm slab: the fingers stop on the slab, short of the intended
+    depth (not clear), but 8 mm below the bar's top: executed as it is, not nudged
+    (a nudge off the slab's edge would close the fingers on the slab)."""
+    from demo.session import choose_grasp
+    from robots.grasping import MIN_GRIP
+
+    heights = block(flat(), 100, 220, 100, 200, 0.02)  # the support
+    heights = block(heights, 154, 166, 110, 190, 0.03)  # the target on it
+    g = Grasp(160.0, 150.0, 0.0, 20.0, 10.0)
+    pose = grasp_to_pose(g, depth_of(heights), CAM)
+    assert not pose.clear and pose.grip == pytest.approx(0.03 - 0.02 - TIP_CLEARANCE, abs=1e-6)
+    assert pose.grip >= MIN_GRIP
+    choice = choose_grasp([g], depth_of(heights), CAM, nudge_top=3)
+    assert choice.index == 0 and choice.nudge is None and choice.executed == g
