@@ -226,14 +226,30 @@ STAGES = ("grasped", "lifted", "held", "at_handover", "released")
 
 
 # ---------------------------------------------------------------- grasp -> pose
-def rectangle_mask(shape: tuple[int, int], rect: ImageGrasp) -> np.ndarray:
-    """Pixels [H, W] (bool) whose centres lie in the rotated rectangle ``rect``."""
-    v, u = np.mgrid[0:shape[0], 0:shape[1]]
+def _rect_window(shape: tuple[int, int], rect: ImageGrasp
+                 ) -> tuple[slice, slice, np.ndarray]:
+    """The rows and columns of ``rect``'s bounding box in an image of ``shape`` and, over
+    them, which pixels' centres lie in the rotated rectangle."""
     t = np.radians(rect.theta)
+    c, s = abs(np.cos(t)), abs(np.sin(t))
+    ex, ey = (rect.w * c + rect.h * s) / 2, (rect.w * s + rect.h * c) / 2
+    h, w = shape
+    u0, u1 = max(int(np.floor(rect.x - ex)) - 1, 0), min(int(np.ceil(rect.x + ex)) + 1, w)
+    v0, v1 = max(int(np.floor(rect.y - ey)) - 1, 0), min(int(np.ceil(rect.y + ey)) + 1, h)
+    u1, v1 = max(u1, u0), max(v1, v0)  # an empty window when the box is off the image
+    v, u = np.mgrid[v0:v1, u0:u1]
     du, dv = u + 0.5 - rect.x, v + 0.5 - rect.y
     a = du * np.cos(t) + dv * np.sin(t)  # along w (closing)
     b = -du * np.sin(t) + dv * np.cos(t)  # along h (jaws)
-    return (np.abs(a) <= rect.w / 2) & (np.abs(b) <= rect.h / 2)
+    return slice(v0, v1), slice(u0, u1), (np.abs(a) <= rect.w / 2) & (np.abs(b) <= rect.h / 2)
+
+
+def rectangle_mask(shape: tuple[int, int], rect: ImageGrasp) -> np.ndarray:
+    """Pixels [H, W] (bool) whose centres lie in the rotated rectangle ``rect``."""
+    rows, cols, inside = _rect_window(shape, rect)
+    mask = np.zeros(shape, bool)
+    mask[rows, cols] = inside
+    return mask
 
 
 @dataclass(frozen=True)
@@ -264,20 +280,9 @@ def _heights(depth: np.ndarray, camera: Camera) -> np.ndarray:
 
 def _values_in(heights: np.ndarray, rect: ImageGrasp) -> np.ndarray:
     """The heights of the pixels whose centres lie in ``rect`` (``rectangle_mask``'s
-    pixels, found in the rectangle's bounding box rather than the whole image)."""
-    t = np.radians(rect.theta)
-    c, s = abs(np.cos(t)), abs(np.sin(t))
-    ex, ey = (rect.w * c + rect.h * s) / 2, (rect.w * s + rect.h * c) / 2
-    h, w = heights.shape
-    u0, u1 = max(int(np.floor(rect.x - ex)) - 1, 0), min(int(np.ceil(rect.x + ex)) + 1, w)
-    v0, v1 = max(int(np.floor(rect.y - ey)) - 1, 0), min(int(np.ceil(rect.y + ey)) + 1, h)
-    if u0 >= u1 or v0 >= v1:
-        return heights[:0, 0]
-    v, u = np.mgrid[v0:v1, u0:u1]
-    du, dv = u + 0.5 - rect.x, v + 0.5 - rect.y
-    a = du * np.cos(t) + dv * np.sin(t)  # along w (closing)
-    b = -du * np.sin(t) + dv * np.cos(t)  # along h (jaws)
-    return heights[v0:v1, u0:u1][(np.abs(a) <= rect.w / 2) & (np.abs(b) <= rect.h / 2)]
+    pixels, read in the rectangle's bounding box rather than over the whole image)."""
+    rows, cols, inside = _rect_window(heights.shape, rect)
+    return heights[rows, cols][inside]
 
 
 def grasp_to_pose(grasp: ImageGrasp, depth: np.ndarray, camera: Camera,
@@ -387,11 +392,11 @@ def nudge_to_clear(grasp: ImageGrasp, depth: np.ndarray, camera: Camera,
     base = grasp_to_pose(grasp, depth, camera, table_z)
     mpp = camera.config.metres_per_pixel(base.top)
     for nudge in nudges:
+        if nudge.widen and base.opening >= MAX_OPENING:
+            continue  # no wider than the gripper opens
         rect = nudge.apply(grasp, mpp)
         if not (0 <= rect.x < w and 0 <= rect.y < h):
             continue
-        if nudge.widen and base.opening >= MAX_OPENING:
-            continue  # no wider than the gripper opens
         pose = _pose(rect, heights, camera, table_z)
         if pose.clear and abs(pose.top - base.top) <= NUDGE_TOP_TOLERANCE:
             return nudge, rect, pose
