@@ -362,6 +362,45 @@ def test_flat_share_lays_stacked_targets_on_or_under_flat_objects(tmp_path: Path
                           progress=False)
 
 
+def test_stacked_targets_draw_the_stacked_target_from_the_list_and_are_kept(tmp_path: Path):
+    names = sorted(registry_aliases())
+    aimed = [generate.sample_config(np.random.default_rng(i), "train", names, 1.0, 1.0,
+                                    ("apple", "apple", "tape"))
+             for i in range(80)]
+    targets = [c.target for c in aimed if c.arrangement != "scatter"]
+    assert set(targets) == {"apple", "tape"}
+    assert targets.count("apple") > targets.count("tape")  # a name twice: twice as often
+    # the same draws otherwise: object counts and arrangements do not change
+    plain = [generate.sample_config(np.random.default_rng(i), "train", names, 1.0, 1.0)
+             for i in range(80)]
+    assert [(c.n_objects, c.arrangement) for c in aimed] == \
+        [(c.n_objects, c.arrangement) for c in plain]
+    with pytest.raises(DataError, match="unknown category 'aple'.*the categories are"):
+        generate.generate(tmp_path / "bad", 1, seed=SEED, stacked_targets=["aple"],
+                          progress=False)
+    assert not (tmp_path / "bad").exists()
+    assert generate.main(["--out", str(tmp_path / "bad"), "--scenes", "1",
+                          "--stacked-targets", ",", "--quiet"]) == 2
+    generate.generate(tmp_path / "d", 2, seed=SEED, split="train", stacked_share=1.0,
+                      stacked_targets=["wrist developer"], progress=False)
+    assert json.loads((tmp_path / "d" / "meta.json").read_text())["stacked_targets"] == \
+        ["wrist developer"]
+    records = [json.loads(line) for line in
+               (tmp_path / "d" / "index.jsonl").read_text().splitlines()]
+    stacked = [r["objects"][r["arrangement_target"]]["category"] for r in records
+               if r["arrangement"] != "scatter"]
+    assert stacked == ["wrist developer"] * len(stacked) and stacked
+    card = write_card(tmp_path / "d", tmp_path / "card.md", tmp_path / "img").read_text()
+    assert "--stacked-share 1 --stacked-targets wrist developer`" in card
+    with pytest.raises(DataError, match="--stacked-targets wrist developer; use that"):
+        generate.generate(tmp_path / "d", 2, seed=SEED, split="train", stacked_share=1.0,
+                          progress=False)
+    with pytest.raises(DataError, match="all stacked targets; use that"):
+        generate.generate(tmp_path / "e", 1, seed=SEED, split="train", progress=False)
+        generate.generate(tmp_path / "e", 1, seed=SEED, split="train",
+                          stacked_targets=["apple"], progress=False)
+
+
 def test_object_tones_scale_each_object_alone_and_keep_its_hue():
     from cgnet.data.augment import scale_object_tones
 

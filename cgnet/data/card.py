@@ -27,6 +27,7 @@ from cgnet.data.generate import (
     flat_share_of,
     plan,
     stacked_share_of,
+    stacked_targets_of,
 )
 from cgnet.data.records import SPLITS, DataError, read_index, read_meta
 from cgnet.vocab import UNK_ID
@@ -239,6 +240,8 @@ def write_card(root: str | Path, out: str | Path = "docs/data_card.md",
         options += f" --stacked-share {stacked_share_of(meta):g}"
     if flat_share_of(meta) != DEFAULT_FLAT_SHARE:
         options += f" --flat-share {flat_share_of(meta):g}"
+    if stacked_targets_of(meta):
+        options += f" --stacked-targets {','.join(stacked_targets_of(meta))}"
     lines = [
         "# Data card: the command-grasp dataset (VMRD+C reproduced in simulation)", "",
         f"Written by `python -m cgnet.data.card --data {root}` from the dataset made with"

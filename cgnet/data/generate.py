@@ -18,6 +18,10 @@ more targets on or under another object (``cgnet.train --data A --data B``).
 ``--flat-share F`` (default 0): the share of the stacked scenes whose lower
 object (on top) or cover (partly covered) is a flat one, a box, a notebook, a
 phone... (``objects.scene.SUPPORTS``, ``COVERS``), as in the multi experiment.
+``--stacked-targets A,B,...`` draws the stacked scenes' target (the object on top or
+partly covered) from these categories instead of all 31, a name given twice twice as
+often: a set aimed at the targets a network misses (the other objects, the scattered
+scenes and the commands are drawn as before).
 
 Deterministic per seed: scene ``i`` of a split draws everything from
 ``numpy.random.default_rng([seed, split_id, i])`` in a fresh simulation, so
@@ -101,6 +105,7 @@ class SceneTask:
     seed: int
     stacked_share: float = DEFAULT_STACKED_SHARE
     flat_share: float = DEFAULT_FLAT_SHARE
+    stacked_targets: tuple[str, ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -147,6 +152,26 @@ def flat_share_of(meta: dict) -> float:
     return float(meta.get("flat_share", DEFAULT_FLAT_SHARE))
 
 
+def stacked_targets_of(meta: dict) -> tuple[str, ...] | None:
+    """The ``--stacked-targets`` a dataset was made with (None: all categories)."""
+    targets = meta.get("stacked_targets")
+    return None if targets is None else tuple(targets)
+
+
+def check_stacked_targets(targets: Sequence[str] | None) -> tuple[str, ...] | None:
+    """``targets`` as a tuple, each a known category; None stays None (all of them)."""
+    if targets is None:
+        return None
+    targets = tuple(t.strip() for t in targets)
+    known = registry_aliases()
+    unknown = [t for t in targets if t not in known]
+    if not targets or unknown:
+        raise DataError(f"--stacked-targets: unknown categor{'ies' if len(unknown) > 1 else 'y'} "
+                        f"{', '.join(map(repr, unknown)) or '(none given)'}; the categories "
+                        f"are {', '.join(sorted(known))}")
+    return targets
+
+
 def _check_share(name: str, value: float) -> None:
     if not 0.0 <= value <= 1.0:
         raise DataError(f"--{name} must be in [0, 1], got {value}")
@@ -161,16 +186,19 @@ def arrangement_p(stacked_share: float = DEFAULT_STACKED_SHARE) -> dict[str, flo
 
 def sample_config(rng: np.random.Generator, split: str, names: Sequence[str],
                   stacked_share: float = DEFAULT_STACKED_SHARE,
-                  flat_share: float = DEFAULT_FLAT_SHARE) -> SceneConfig:
-    """The scene's object count, arrangement and (for stacked arrangements) target, and
-    with probability ``flat_share`` the flat object it lies on or under."""
+                  flat_share: float = DEFAULT_FLAT_SHARE,
+                  stacked_targets: Sequence[str] | None = None) -> SceneConfig:
+    """The scene's object count, arrangement and (for stacked arrangements) target, drawn
+    from ``stacked_targets`` if given, and with probability ``flat_share`` the flat object
+    it lies on or under."""
     n = int(rng.choice(len(N_OBJECTS_P), p=N_OBJECTS_P)) + 1
     arrangement = "scatter"
     if n >= 2:
         probs = arrangement_p(stacked_share)
         kinds = list(probs)
         arrangement = kinds[int(rng.choice(len(kinds), p=list(probs.values())))]
-    target = None if arrangement == "scatter" else names[int(rng.integers(len(names)))]
+    pool = names if stacked_targets is None else stacked_targets
+    target = None if arrangement == "scatter" else pool[int(rng.integers(len(pool)))]
     objects = None
     # drawn only with a flat share, so that sets made without one keep their scenes
     if target is not None and flat_share > 0.0 and rng.random() < flat_share:
@@ -188,7 +216,8 @@ def _round_grasp(g: Grasp) -> list[float]:
 
 def render_scene(sim: Sim, camera: Camera, rng: np.random.Generator, split: str,
                  aliases: Aliases, stacked_share: float = DEFAULT_STACKED_SHARE,
-                 flat_share: float = DEFAULT_FLAT_SHARE
+                 flat_share: float = DEFAULT_FLAT_SHARE,
+                 stacked_targets: Sequence[str] | None = None
                  ) -> tuple[dict, np.ndarray, np.ndarray]:
     """Build, render and label one scene in ``sim``.
 
@@ -196,7 +225,8 @@ def render_scene(sim: Sim, camera: Camera, rng: np.random.Generator, split: str,
     samples, arrangement), the RGB image [H, W, 3] and the object mask [H, W]
     (uint8, 0 = background, i + 1 = object i).
     """
-    config = sample_config(rng, split, sorted(aliases), stacked_share, flat_share)
+    config = sample_config(rng, split, sorted(aliases), stacked_share, flat_share,
+                           stacked_targets)
     scene = build_scene(sim, rng, config, max_attempts=LAYOUT_ATTEMPTS)
     frame = camera.capture(sim)
     gts = visible_grasps(sim, camera, frame, scene)
@@ -257,7 +287,8 @@ def make_scene(task: SceneTask) -> dict:
         with sim:
             try:
                 fields, rgb, mask = render_scene(sim, camera, rng, task.split, aliases,
-                                                  task.stacked_share, task.flat_share)
+                                                  task.stacked_share, task.flat_share,
+                                                  task.stacked_targets)
             except SceneError as e:
                 problem = e
                 continue
@@ -310,7 +341,8 @@ def code_sha() -> str:
 
 
 def _prepare(root: Path, seed: int, stacked_share: float = DEFAULT_STACKED_SHARE,
-             flat_share: float = DEFAULT_FLAT_SHARE) -> dict[str, dict]:
+             flat_share: float = DEFAULT_FLAT_SHARE,
+             stacked_targets: tuple[str, ...] | None = None) -> dict[str, dict]:
     """Create ``root``, check/write meta and vocab, and return the finished records by id
     (a journal with a torn last line is rewritten without it)."""
     root.mkdir(parents=True, exist_ok=True)
@@ -328,9 +360,14 @@ def _prepare(root: Path, seed: int, stacked_share: float = DEFAULT_STACKED_SHARE
         if meta and made != asked:
             raise DataError(f"{root} holds a dataset of --{option} {made}; use that or a "
                             "new --out")
+    if meta and stacked_targets_of(meta) != stacked_targets:
+        made = stacked_targets_of(meta)
+        what = f"--stacked-targets {','.join(made)}" if made else "all stacked targets"
+        raise DataError(f"{root} holds a dataset of {what}; use that or a new --out")
     if not meta:
         meta = {"format": FORMAT_VERSION, "seed": seed, "code_sha": code_sha(),
                 "stacked_share": stacked_share, "flat_share": flat_share,
+                **({"stacked_targets": list(stacked_targets)} if stacked_targets else {}),
                 "camera": asdict(Camera().config)}
         write_atomic(root / META, (json.dumps(meta, indent=1) + "\n").encode())
         vocab = training_vocabulary(registry_aliases())
@@ -353,14 +390,16 @@ def _run(tasks: list[SceneTask], workers: int) -> Iterator[dict]:
 def generate(root: str | Path, n_scenes: int = DEFAULT_SCENES, workers: int = 1,
              seed: int = 0, split: str = "both", test_share: float = DEFAULT_TEST_SHARE,
              progress: bool = True, stacked_share: float = DEFAULT_STACKED_SHARE,
-             flat_share: float = DEFAULT_FLAT_SHARE) -> Report:
+             flat_share: float = DEFAULT_FLAT_SHARE,
+             stacked_targets: Sequence[str] | None = None) -> Report:
     """Generate (or finish) the dataset in ``root``; see the module docstring."""
     root = Path(root)
     counts = plan(n_scenes, split, test_share)
     _check_share("stacked-share", stacked_share)  # both checked before anything is written
     _check_share("flat-share", flat_share)
-    done = _prepare(root, seed, stacked_share, flat_share)
-    tasks = [SceneTask(str(root), s, i, seed, stacked_share, flat_share)
+    targets = check_stacked_targets(stacked_targets)
+    done = _prepare(root, seed, stacked_share, flat_share, targets)
+    tasks = [SceneTask(str(root), s, i, seed, stacked_share, flat_share, targets)
              for s, n in counts.items()
              for i in range(n) if scene_id(s, i) not in done]
     t0 = time.perf_counter()
@@ -411,12 +450,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--flat-share", type=float, default=DEFAULT_FLAT_SHARE,
                    help="share of the stacked scenes on or under a flat object (a box, a "
                         f"phone...; default {DEFAULT_FLAT_SHARE:g})")
+    p.add_argument("--stacked-targets", metavar="A,B,...",
+                   type=lambda v: [t for t in v.split(",") if t.strip()],
+                   help="draw the stacked scenes' targets from these categories (comma-"
+                        "separated; repeat one to weight it; default: all)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     args = p.parse_args(argv)
     try:
         report = generate(args.out, args.scenes, args.workers, args.seed, args.split,
                           args.test_share, progress=not args.quiet,
-                          stacked_share=args.stacked_share, flat_share=args.flat_share)
+                          stacked_share=args.stacked_share, flat_share=args.flat_share,
+                          stacked_targets=args.stacked_targets)
     except DataError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
