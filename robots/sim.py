@@ -56,7 +56,9 @@ class Shape:
     length along the local z axis), "capsule" (radius, length of the
     cylindrical part), "sphere" (radius,) or "mesh" (vertices, indices
     given in ``mesh``). ``pos`` [m] and ``quat`` (x, y, z, w) place the
-    primitive; ``rgba`` colours it.
+    primitive; ``rgba`` colours it. ``collide=False`` makes it only seen (no contacts,
+    no mass), ``visible=False`` only felt (not rendered): a part may look one way and
+    touch another, e.g. a thin painted layer over a thicker solid wall.
     """
 
     kind: str
@@ -65,6 +67,8 @@ class Shape:
     quat: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)
     rgba: tuple[float, float, float, float] = (0.7, 0.7, 0.7, 1.0)
     mesh: tuple[tuple[tuple[float, float, float], ...], tuple[int, ...]] | None = None
+    collide: bool = True
+    visible: bool = True
 
     def volume(self) -> float:
         """Approximate volume [m^3], used to share a body's mass among its shapes."""
@@ -267,23 +271,35 @@ class Sim:
         """
         if not shapes:
             raise SimError(f"body {name!r} needs at least one shape")
-        c = self.client
+        if any(not (s.collide or s.visible) for s in shapes):
+            raise SimError(f"body {name!r}: a shape must collide, be visible or both")
         prims = [s for s in shapes if s.kind != "mesh"]
         meshes = [s for s in shapes if s.kind == "mesh"]
+        if any(not (m.collide and m.visible) for m in meshes):
+            raise SimError(f"body {name!r}: mesh shapes always collide and show")
+        solid = [s for s in prims if s.collide]
+        if prims and not solid:
+            raise SimError(f"body {name!r}: its primitives are all visual-only")
+        c = self.client
         zero, ident = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]
         links: list[tuple[float, int, int, Sequence[float], Sequence[float]]] = []
-        vols = np.array([s.volume() for s in shapes])
+        vols = np.array([s.volume() for s in solid + meshes])  # mass goes where contacts are
         density = mass / vols.sum() if mass > 0 else 0.0
         if prims:
-            chunks = [prims[i:i + SHAPES_PER_ARRAY] for i in range(0, len(prims), SHAPES_PER_ARRAY)]
-            col, vis = self._collision_array(chunks[0]), self._visual_array(chunks[0])
-            for chunk in chunks[1:]:  # further parts: fixed links at the body frame
-                cv = np.array([s.volume() for s in chunk])
-                links.append((density * cv.sum(), self._collision_array(chunk),
-                              self._visual_array(chunk), zero, ident))
-            pv = np.array([s.volume() for s in chunks[0]])
+            def chunked(part: list[Shape]) -> list[list[Shape]]:
+                return [part[i:i + SHAPES_PER_ARRAY] for i in range(0, len(part), SHAPES_PER_ARRAY)]
+
+            cols, viss = chunked(solid), chunked([s for s in prims if s.visible])
+            col = self._collision_array(cols[0])
+            vis = self._visual_array(viss[0]) if viss else -1
+            for k in range(1, max(len(cols), len(viss))):  # further parts: fixed links
+                cv = np.array([s.volume() for s in cols[k]]) if k < len(cols) else np.zeros(1)
+                links.append((density * cv.sum(),
+                              self._collision_array(cols[k]) if k < len(cols) else -1,
+                              self._visual_array(viss[k]) if k < len(viss) else -1, zero, ident))
+            pv = np.array([s.volume() for s in cols[0]])
             base_mass = density * pv.sum()
-            centroid = (pv[:, None] * np.array([s.pos for s in chunks[0]])).sum(0) / pv.sum()
+            centroid = (pv[:, None] * np.array([s.pos for s in cols[0]])).sum(0) / pv.sum()
         else:
             first, meshes = meshes[0], meshes[1:]
             col = self._collision_shape(first, first.pos, first.quat)

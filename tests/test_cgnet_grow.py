@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 import torch
 
-from cgnet.checkpoint import DEFAULT_WEIGHTS, load_checkpoint, load_model
+from cgnet.checkpoint import load_checkpoint, load_model
 from cgnet.data.dataset import CommandGraspDataset
 from cgnet.grow import GrowError, copy_layout, grow, main, split_shares
 from cgnet.model import CGNet, CGNetConfig, ConfigError, scene_inputs
@@ -14,10 +16,16 @@ from cgnet.model.roi_align import roi_align
 from cgnet.model.threads import torch_threads
 from cgnet.ship import FIXTURE
 
+# The small network shipped from session 6 to 13 (CGNetConfig.small, 4.4 M parameters,
+# ROIs at stride 16): what cgnet.grow grows. The shipped weights are grown ones now.
+SMALL = Path(__file__).parent / "data" / "cgnet_small_session6.pt"
+
 
 @pytest.fixture(scope="module")
-def shipped() -> tuple[CGNet, object]:
-    return load_model()
+def small() -> tuple[CGNet, object]:
+    model, vocab = load_model(SMALL)
+    assert model.config.backbone_blocks16 == CGNetConfig.small().backbone_blocks16
+    return model, vocab
 
 
 def test_copies_stay_inside_their_groupnorm_group():
@@ -37,8 +45,8 @@ def test_shares_sum_to_one_and_differ():
     assert not torch.allclose(s[0], s[1])
 
 
-def test_grown_network_detects_what_the_shipped_one_does(shipped):
-    model, vocab = shipped
+def test_grown_network_detects_what_the_small_one_does(small):
+    model, vocab = small
     rng = torch.random.get_rng_state()
     grown = grow(model, blocks16=4, map_channels=64).eval()
     assert torch.equal(rng, torch.random.get_rng_state())  # the caller's RNG untouched
@@ -59,8 +67,8 @@ def test_grown_network_detects_what_the_shipped_one_does(shipped):
     assert n_grasps > 0
 
 
-def test_copies_learn_apart(shipped):
-    model, vocab = shipped
+def test_copies_learn_apart(small):
+    model, vocab = small
     grown = grow(model, map_channels=64).train()
     ds = CommandGraspDataset(FIXTURE, "test", vocab=vocab, augment=False)
     n_objects = len(ds.records[0]["objects"])
@@ -74,8 +82,8 @@ def test_copies_learn_apart(shipped):
     assert not torch.allclose(grad[first[0]], grad[first[1]])
 
 
-def test_growing_refuses_what_cannot_keep_the_function(shipped):
-    model, _ = shipped
+def test_growing_refuses_what_cannot_keep_the_function(small):
+    model, _ = small
     fine = grow(model, roi_stride=8)
     big = CGNet(CGNetConfig.resnet50(), 10)
     for net, kwargs, match in [(model, {"map_channels": 48}, "multiple"),
@@ -94,7 +102,7 @@ def test_growing_refuses_what_cannot_keep_the_function(shipped):
 
 def test_cli_writes_a_checkpoint_that_loads(tmp_path, capsys):
     out = tmp_path / "grown.pt"
-    assert main(["--checkpoint", str(DEFAULT_WEIGHTS), "--out", str(out),
+    assert main(["--checkpoint", str(SMALL), "--out", str(out),
                  "--blocks16", "3"]) == 0
     ckpt = load_checkpoint(out)
     assert ckpt.model.config.backbone_blocks16 == 3
@@ -118,8 +126,8 @@ def test_upsampled_map_pools_what_the_stride16_map_pools():
         assert torch.allclose(want, got, atol=1e-5)
 
 
-def test_stride8_growth_starts_from_the_same_roi_features_and_trains(shipped):
-    model, vocab = shipped
+def test_stride8_growth_starts_from_the_same_roi_features_and_trains(small):
+    model, vocab = small
     grown = grow(model, roi_stride=8).eval()
     assert grown.config.roi_stride == 8 and model.config.roi_stride == 16
     ds = CommandGraspDataset(FIXTURE, "test", vocab=vocab, augment=False)
@@ -141,7 +149,7 @@ def test_stride8_growth_starts_from_the_same_roi_features_and_trains(shipped):
 
 def test_cli_grows_a_stride8_checkpoint(tmp_path, capsys):
     out = tmp_path / "fine.pt"
-    assert main(["--checkpoint", str(DEFAULT_WEIGHTS), "--out", str(out),
+    assert main(["--checkpoint", str(SMALL), "--out", str(out),
                  "--roi-stride", "8"]) == 0
     assert load_checkpoint(out).model.config.roi_stride == 8
     assert "ROI stride 8" in capsys.readouterr().out

@@ -25,7 +25,11 @@ def test_shipped_weights_load_with_weights_only():
     assert {"model", "config", "vocab"} <= set(raw)
     assert DEFAULT_WEIGHTS.stat().st_size < 50 * 2**20
     ckpt = load_checkpoint(DEFAULT_WEIGHTS)
-    assert ckpt.model.config.backbone == "small" and not ckpt.model.training
+    config = ckpt.model.config
+    assert config.backbone == "small" and not ckpt.model.training
+    # grown from the small config (python -m cgnet.grow, docs/cgnet_network.md): 4
+    # residual blocks at stride 16, a 64-channel ROI map pooled at stride 8
+    assert (config.backbone_blocks16, config.backbone_widths[4], config.roi_stride) == (4, 64, 8)
 
 
 def test_the_figures_belong_to_the_shipped_file(card: dict):
@@ -46,22 +50,3 @@ def test_shipped_weights_score_their_fixture_figures(card: dict):
         assert got[k] == pytest.approx(want[k], abs=1.0 / n + 1e-6), k
     assert got["P@1"] == pytest.approx(want["P@1"], abs=0.1), "P@1"
 
-
-CANDIDATE = DEFAULT_WEIGHTS.parent / "candidates" / "grow13.pt"
-
-
-def test_the_committed_candidate_is_the_grown_network_and_still_detects():
-    """cgnet/weights/candidates/grow13.pt is what its README says (the next session
-    trains on from it): a safe file, the grown config, and working detections."""
-    raw = torch.load(CANDIDATE, weights_only=True)
-    assert {"model", "config", "vocab"} <= set(raw)
-    ckpt = load_checkpoint(CANDIDATE)
-    config = ckpt.model.config
-    assert (config.backbone_blocks16, config.backbone_widths[4], config.roi_stride) == (4, 64, 8)
-    assert ckpt.vocab == load_checkpoint(DEFAULT_WEIGHTS).vocab
-    with torch_threads(1):
-        got = evaluate_dir(ckpt.model, ckpt.vocab, FIXTURE)["metrics"]
-    # 20 scenes of the default test split: the shipped weights find 15 of the 17 targets;
-    # grow13.pt finds 16 and refuses 1 of the 3 absent ones (79.5% of val_d's 600: its
-    # quality is judged there, docs/cgnet_network.md; this checks a working file)
-    assert got["R@1"] >= 0.7 and got["no_target_success"] >= 1 / 3

@@ -282,9 +282,18 @@ def build_tape(s: Sampler) -> Body:
     height = s.uniform("height", 0.013, 0.048)
     r_core, r_out = r_in + core, r_in + core + wall
     n = 16
-    tape = _ring((0.0, 0.0), r_core, r_out, height, color, n=n)
-    shapes = [seg if k % 4 == 0 else _lifted([seg])[0] for k, seg in enumerate(tape)]  # 4 supports
-    shapes += _ring((0.0, 0.0), r_in, r_core + 0.0005, height, CARDBOARD, n=n, z0=LIFT)
+
+    def supported(ring: list[Shape]) -> list[Shape]:  # 4 segments on the table, 12 lifted
+        return [seg if k % 4 == 0 else _lifted([seg])[0] for k, seg in enumerate(ring)]
+
+    # Seen: the tape around a thin cardboard core. Felt: one solid wall from the hole to
+    # the rim, so a fingertip in the hole presses a thick box, not the 2.5-4 mm core
+    # (thin boxes squeezed at grip force give contact normals that hold a finger shut).
+    look = supported(_ring((0.0, 0.0), r_core, r_out, height, color, n=n))
+    look += _ring((0.0, 0.0), r_in, r_core + 0.0005, height, CARDBOARD, n=n, z0=LIFT)
+    shapes = [dataclasses.replace(seg, collide=False) for seg in look]
+    shapes += [dataclasses.replace(seg, visible=False)
+               for seg in supported(_ring((0.0, 0.0), r_in, r_out, height, color, n=n))]
     r_mid = (r_in + r_out) / 2
     grasps = [
         _grasp(r_mid * np.cos(a), r_mid * np.sin(a), height / 2, a, r_out - r_in,
