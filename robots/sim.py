@@ -267,7 +267,8 @@ class Sim:
         make the base and each further 16 a fixed link. Mesh shapes, which
         shape arrays cannot take from vertices, become fixed links with their
         own collision hull. The body frame is the frame the
-        shapes are given in; ``mass`` [kg] is shared by volume (0 = static).
+        shapes are given in; ``mass`` [kg] is shared by volume (0 = static) among the
+        shapes that collide; felt-only and seen-only primitives fill their own arrays.
         """
         if not shapes:
             raise SimError(f"body {name!r} needs at least one shape")
