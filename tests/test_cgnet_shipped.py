@@ -50,3 +50,22 @@ def test_shipped_weights_score_their_fixture_figures(card: dict):
         assert got[k] == pytest.approx(want[k], abs=1.0 / n + 1e-6), k
     assert got["P@1"] == pytest.approx(want["P@1"], abs=0.1), "P@1"
 
+
+
+CANDIDATES = sorted((DEFAULT_WEIGHTS.parent / "candidates").glob("*.pt"))
+
+
+@pytest.mark.parametrize("path", CANDIDATES, ids=[p.name for p in CANDIDATES])
+def test_committed_candidates_load_safely_and_still_detect(path):
+    """cgnet/weights/candidates/*.pt are what their README says (a later session judges
+    or trains on from them): safe files, the shipped vocabulary, working detections."""
+    raw = torch.load(path, weights_only=True)
+    assert {"model", "config", "vocab"} <= set(raw)
+    ckpt = load_checkpoint(path)
+    assert ckpt.vocab == load_checkpoint(DEFAULT_WEIGHTS).vocab
+    with torch_threads(1):
+        got = evaluate_dir(ckpt.model, ckpt.vocab, FIXTURE)["metrics"]
+    # 20 scenes of the default test split (the shipped weights find 16 of the 17 targets
+    # and refuse 1 of the 3 absent ones); a candidate's quality is judged on the
+    # validation set and the end targets (docs/cgnet_network.md); this checks a working file
+    assert got["R@1"] >= 0.7 and got["no_target_success"] >= 1 / 3
