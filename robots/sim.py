@@ -291,13 +291,15 @@ class Sim:
                 return [part[i:i + SHAPES_PER_ARRAY] for i in range(0, len(part), SHAPES_PER_ARRAY)]
 
             cols, viss = chunked(solid), chunked([s for s in prims if s.visible])
-            col = self._collision_array(cols[0])
-            vis = self._visual_array(viss[0]) if viss else -1
+
+            def part(k: int) -> tuple[int, int]:  # k-th collision / visual array, -1: none
+                return (self._collision_array(cols[k]) if k < len(cols) else -1,
+                        self._visual_array(viss[k]) if k < len(viss) else -1)
+
+            col, vis = part(0)
             for k in range(1, max(len(cols), len(viss))):  # further parts: fixed links
-                cv = np.array([s.volume() for s in cols[k]]) if k < len(cols) else np.zeros(1)
-                links.append((density * cv.sum(),
-                              self._collision_array(cols[k]) if k < len(cols) else -1,
-                              self._visual_array(viss[k]) if k < len(viss) else -1, zero, ident))
+                felt = np.array([s.volume() for s in cols[k]]) if k < len(cols) else np.zeros(1)
+                links.append((density * felt.sum(), *part(k), zero, ident))
             pv = np.array([s.volume() for s in cols[0]])
             base_mass = density * pv.sum()
             centroid = (pv[:, None] * np.array([s.pos for s in cols[0]])).sum(0) / pv.sum()

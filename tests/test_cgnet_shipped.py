@@ -51,7 +51,6 @@ def test_shipped_weights_score_their_fixture_figures(card: dict):
     assert got["P@1"] == pytest.approx(want["P@1"], abs=0.1), "P@1"
 
 
-
 CANDIDATES = sorted((DEFAULT_WEIGHTS.parent / "candidates").glob("*.pt"))
 
 
