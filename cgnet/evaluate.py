@@ -33,7 +33,7 @@ from cgnet.checkpoint import DEFAULT_WEIGHTS, CheckpointError, load_checkpoint
 from cgnet.data.records import STACKED
 from cgnet.metrics import KS, grasp_metrics
 from cgnet.model import CGNet
-from cgnet.model.config import SCORES
+from cgnet.model.config import FLIPS, SCORES, ConfigError, parse_flips
 from cgnet.model.threads import torch_threads
 from cgnet.vocab import Vocabulary
 from objects.grasps import angle_diff, draw_grasps, is_correct
@@ -263,6 +263,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--box-score", choices=SCORES, default=None,
                    help="what ranks the kept grasps (default: the checkpoint's config; "
                         "'orientation' = the paper)")
+    p.add_argument("--test-flips", default=None, metavar="LIST",
+                   help="comma-separated mirrored views whose class probabilities are "
+                        f"averaged at test, of {', '.join(FLIPS)}; 'none' = off (default: "
+                        "the checkpoint's config)")
     args = p.parse_args(argv)
     from cgnet.data.dataset import CommandGraspDataset
     from cgnet.data.records import DataError
@@ -280,6 +284,12 @@ def main(argv: list[str] | None = None) -> int:
     model = ckpt.model
     if args.box_score is not None:
         model.set_box_score(args.box_score)
+    if args.test_flips is not None:
+        try:
+            model.set_test_flips(parse_flips(args.test_flips))
+        except ConfigError as e:
+            print(f"cgnet.evaluate: {e}", file=sys.stderr)
+            return 2
     records = predict_scenes(model, (data[i] for i in range(len(data))), args.max_samples,
                              keep_images=args.n_images)
     metrics = record_metrics(records)

@@ -95,10 +95,29 @@ class CGNet(nn.Module):
         head_targets = None
         if targets is not None:
             head_targets = [{**t, "grasps": g} for g, t in zip(gt, targets, strict=True)]
-        detections, head_losses = self.grasp_head(features, proposals, y_cmd, head_targets)
+        views = [] if targets is not None else [
+            self._view(images, proposals, batch.sizes, flip) for flip in self.config.test_flips]
+        detections, head_losses = self.grasp_head(features, proposals, y_cmd, head_targets,
+                                                  views)
         detections = [[scale_grasps(d, 1.0 / s) for d in per_image]
                       for per_image, s in zip(detections, batch.scales, strict=False)]
         return detections, {**rpn_losses, **head_losses}
+
+    def _view(self, images: list[Tensor], proposals: list[Tensor],
+              sizes: list[tuple[int, int]], flip: str) -> tuple[Tensor, list[Tensor], bool]:
+        """(features, proposals in its px, mirrored) of the images seen through ``flip``
+        (``CGNetConfig.test_flips``) for ``GraspHead``: the same boxes, flipped with them."""
+        dims = {"hflip": [-1], "vflip": [-2], "rot180": [-2, -1]}[flip]
+        batch, _ = self.transform([im.flip(dims) for im in images], None)
+        boxes = []
+        for p, (h, w) in zip(proposals, sizes, strict=True):
+            x1, y1, x2, y2 = p.unbind(dim=1)
+            if -1 in dims:
+                x1, x2 = w - x2, w - x1
+            if -2 in dims:
+                y1, y2 = h - y2, h - y1
+            boxes.append(torch.stack([x1, y1, x2, y2], dim=1))
+        return self.backbone(batch.tensors), boxes, flip != "rot180"
 
     def _encode_commands(self, tokens: list[Tensor], lengths: list[Tensor]) -> list[Tensor]:
         """One LSTM pass over every command of the batch; y_cmd [C_i, 512] per image."""
@@ -142,6 +161,12 @@ class CGNet(nn.Module):
         """Rank test grasps by ``box_score`` ("target" or "orientation", the paper's; see
         ``CGNetConfig``): a test-time setting, the weights are the same."""
         self.config = dataclasses.replace(self.config, box_score=box_score)
+        self.grasp_head.config = self.config
+
+    def set_test_flips(self, flips: Sequence[str]) -> None:
+        """Average the class probabilities over these mirrored views at test (see
+        ``CGNetConfig.test_flips``; () = off): a test-time setting, the weights are the same."""
+        self.config = dataclasses.replace(self.config, test_flips=tuple(flips))
         self.grasp_head.config = self.config
 
     def load_imagenet(self, weights: dict[str, Tensor] | str) -> list[str]:

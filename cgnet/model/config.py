@@ -22,10 +22,23 @@ N_CLASSES = N_ORIENT + 2  # 21 logits of the classification branch
 BACKBONES = ("resnet50", "small")
 NORMS = ("frozen_bn", "group")
 SCORES = ("target", "orientation")
+FLIPS = ("hflip", "vflip", "rot180")  # test-time views (``test_flips``)
 
 
 class ConfigError(ValueError):
     """A configuration that cannot build a network (the message lists what is allowed)."""
+
+
+def parse_flips(text: str) -> tuple[str, ...]:
+    """``test_flips`` from a comma-separated list ("hflip,vflip,rot180"; "none" or "" = ())."""
+    flips = tuple(f.strip() for f in text.split(",") if f.strip())
+    if flips in ((), ("none",)):
+        return ()
+    bad = [f for f in flips if f not in FLIPS]
+    if bad or len(set(flips)) != len(flips):
+        raise ConfigError(f"test flips {text!r}: each at most once, of {', '.join(FLIPS)} "
+                          "(or 'none')")
+    return flips
 
 
 @dataclass(frozen=True)
@@ -79,7 +92,13 @@ class CGNetConfig:
     orientation probabilities; the default, 4-5 points of R@1 better on the
     simulated test scenes) or ``"orientation"`` that of its best orientation class
     alone (the paper). Either way the paper's rule rejects a candidate and the
-    best class gives the angle.
+    best class gives the angle. ``test_flips`` (test only, not in the paper; ()
+    = off) adds mirrored views of the image ("hflip", "vflip", "rot180", which the
+    training augmentation covers): the proposals of the image as it is are also
+    pooled from each view's features, and each ROI's class probabilities are the
+    mean over the views (a mirror's orientation classes mapped back, k <-> 18 - k)
+    before the rejection rule and the ranking; the boxes regress from the image
+    as it is (docs/cgnet_network.md "Session 15").
     """
 
     image_size: int = 320
@@ -127,6 +146,7 @@ class CGNetConfig:
     box_category_weight: float = 1.0
     box_target_weight: float = 1.0
     box_score: str = "target"
+    test_flips: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if self.backbone not in BACKBONES:
@@ -152,6 +172,9 @@ class CGNetConfig:
             raise ConfigError(f"cmd_word_dropout must be in [0, 1), got {self.cmd_word_dropout}")
         if self.box_score not in SCORES:
             raise ConfigError(f"box_score {self.box_score!r} unknown; use one of {SCORES}")
+        bad = [f for f in self.test_flips if f not in FLIPS]
+        if bad or len(set(self.test_flips)) != len(self.test_flips):
+            raise ConfigError(f"test_flips {self.test_flips!r}: each at most once, of {FLIPS}")
         if self.box_target_weight <= 0:
             raise ConfigError(f"box_target_weight must be > 0, got {self.box_target_weight}")
         if self.roi_sampling_ratio < 1:

@@ -20,10 +20,13 @@ grasp (its deltas, theta = the class centre); a candidate is rejected when
 max(p(BG), p(NT)) > p(k*); the score is the ROI's on-target probability, the
 sum of its orientation probabilities (``box_score="target"``, the default) or
 p(k*) (``"orientation"``, the paper); NMS on the grasps' bounds; ranked by
-score.
+score. With ``test_flips`` the class probabilities are first averaged over mirrored
+views of the image (``CGNet``).
 """
 
 from __future__ import annotations
+
+from collections.abc import Sequence
 
 import torch
 from torch import Tensor, nn
@@ -64,6 +67,11 @@ def assign_grasp_labels(matched: Tensor, owner: Tensor, grasp_class: Tensor,
     return torch.where(pos[None, :], fg, labels)
 
 
+# A mirror image turns a grasp at theta into one at -theta: class k <-> 18 - k (the class
+# centres are symmetric about 0); BG and NT stay.
+MIRRORED = [*range(N_ORIENT - 1, -1, -1), BG_CLASS, NT_CLASS]
+
+
 def reject(probs: Tensor) -> Tensor:
     """Mask [...] of candidates to drop: max(p(BG), p(NT)) beats the best orientation score.
 
@@ -96,7 +104,8 @@ class GraspHead(nn.Module):
                                                        config.box_positive_fraction)
 
     def forward(self, features: Tensor, proposals: list[Tensor], commands: list[Tensor],
-                targets: list[dict[str, Tensor]] | None = None
+                targets: list[dict[str, Tensor]] | None = None,
+                views: Sequence[tuple[Tensor, list[Tensor], bool]] = ()
                 ) -> tuple[list[list[Tensor]], dict[str, Tensor]]:
         """``features`` [B, C_f, h, w]; ``proposals`` [K_i, 4] per image; ``commands`` y_cmd
         [C_i, 512] per image; ``targets`` per image {"grasps": [N, 5] (network px), "owner":
@@ -105,9 +114,13 @@ class GraspHead(nn.Module):
         Without targets: grasps per image per command [G, 6] (x, y, theta, w, h, score) best
         first, network px, and no losses; with targets: the losses
         ``loss_grasp_classifier``, ``loss_grasp_box_reg`` (and ``loss_grasp_category``
-        when ``box_category_classes`` > 0) and no grasps."""
+        when ``box_category_classes`` > 0) and no grasps. ``views`` (test only): more
+        views of the same images as (features, the same proposals in that view's px,
+        mirrored): each ROI's class probabilities are averaged over the image and its
+        views (a mirror's orientation classes mapped back) before selection; the deltas
+        come from ``features``."""
         if targets is None:
-            return self._detect(features, proposals, commands), {}
+            return self._detect(features, proposals, commands, views), {}
         return [], self._losses(features, proposals, commands, targets)
 
     def _roi_feats(self, features: Tensor, boxes: list[Tensor]) -> Tensor:
@@ -115,18 +128,28 @@ class GraspHead(nn.Module):
                           for i, b in enumerate(boxes)])
         return self.roi_features(features, rois)
 
-    def _detect(self, features: Tensor, proposals: list[Tensor],
-                commands: list[Tensor]) -> list[list[Tensor]]:
+    def _detect(self, features: Tensor, proposals: list[Tensor], commands: list[Tensor],
+                views: Sequence[tuple[Tensor, list[Tensor], bool]] = ()
+                ) -> list[list[Tensor]]:
         y_img = self._roi_feats(features, proposals)
+        y_views = [(self._roi_feats(f, p), mirrored) for f, p, mirrored in views]
         out, start = [], 0
         for props, y_cmd in zip(proposals, commands, strict=True):
-            y = y_img[start:start + props.shape[0]]
+            rows = slice(start, start + props.shape[0])
             start += props.shape[0]
-            deltas = self.loc(y).view(-1, N_ORIENT, 4)
-            fused = self.f_red(y)[None] * y_cmd[:, None]  # y_M [C, K, 512]
-            probs = functional.softmax(self.cls(fused), dim=-1)  # [C, K, 21]
+            deltas = self.loc(y_img[rows]).view(-1, N_ORIENT, 4)
+            probs = self._class_probs(y_img[rows], y_cmd)  # [C, K, 21]
+            for y_v, mirrored in y_views:
+                p = self._class_probs(y_v[rows], y_cmd)
+                probs = probs + (p[..., MIRRORED] if mirrored else p)
+            probs = probs / (1 + len(y_views))
             out.append([self._select(p, deltas, props) for p in probs])
         return out
+
+    def _class_probs(self, y: Tensor, y_cmd: Tensor) -> Tensor:
+        """Class probabilities [C, K, 21] of ROI features y_img [K, D_I] under y_cmd [C, 512]."""
+        fused = self.f_red(y)[None] * y_cmd[:, None]  # y_M [C, K, 512]
+        return functional.softmax(self.cls(fused), dim=-1)
 
     def _select(self, probs: Tensor, deltas: Tensor, props: Tensor) -> Tensor:
         """Grasps [G, 6] of one command from class probabilities [K, 21]."""
