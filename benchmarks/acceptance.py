@@ -11,7 +11,9 @@ network pass per scene on the test split of each ``--data`` set: R@1 (the
 top-ranked kept grasp passes the paper's test) over all have-target samples, the
 on-top and the partly covered targets, and the no-target success (no ROI kept).
 The top grasp of a rule is its highest on-target ROI among those it keeps (NMS
-never removes the best one), decoded as the network does. Prints JSON.
+never removes the best one), decoded as the network does. ``--test-flips``
+scores the rules on the class probabilities averaged over mirrored views
+(``CGNetConfig.test_flips``). Prints JSON.
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ from tqdm import tqdm
 
 from cgnet.checkpoint import DEFAULT_WEIGHTS, CheckpointError, load_checkpoint
 from cgnet.model import CGNet
-from cgnet.model.config import BG_CLASS, N_ORIENT, NT_CLASS
+from cgnet.model.config import BG_CLASS, N_ORIENT, NT_CLASS, ConfigError, parse_flips
 from cgnet.model.grasp_head import class_theta, reject
 from objects.grasps import is_correct
 
@@ -140,6 +142,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--data", type=Path, action="append", required=True,
                    help="dataset directory (its test split); given twice or more, each")
     p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--test-flips", default=None, metavar="LIST",
+                   help="mirrored views whose class probabilities are averaged before the "
+                        "rules (CGNetConfig.test_flips; 'none' = off; default: the "
+                        "checkpoint's config)")
     args = p.parse_args(argv)
     from cgnet.data.dataset import CommandGraspDataset
     from cgnet.data.records import DataError
@@ -149,10 +155,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         ckpt = load_checkpoint(args.checkpoint or DEFAULT_WEIGHTS)
         sets = [CommandGraspDataset(d, "test", vocab=ckpt.vocab, augment=False)
                 for d in args.data]
-    except (CheckpointError, DataError) as e:
+        if args.test_flips is not None:
+            ckpt.model.set_test_flips(parse_flips(args.test_flips))
+    except (CheckpointError, DataError, ConfigError) as e:
         print(f"benchmarks.acceptance: {e}", file=sys.stderr)
         return 2
     result = {"checkpoint": str(args.checkpoint or DEFAULT_WEIGHTS),
+              "test_flips": list(ckpt.model.config.test_flips),
               "sets": {str(d): score_rules(ckpt.model.eval(), s, RULES)
                        for d, s in zip(args.data, sets, strict=True)}}
     print(json.dumps(result, indent=2))
