@@ -267,6 +267,9 @@ def main(argv: list[str] | None = None) -> int:
                    help="comma-separated mirrored views whose class probabilities are "
                         f"averaged at test, of {', '.join(FLIPS)}; 'none' = off (default: "
                         "the checkpoint's config)")
+    p.add_argument("--accept-mass", type=float, default=None, metavar="M",
+                   help="also keep candidates whose on-target mass is above M "
+                        "(CGNetConfig.box_accept_mass; default: the checkpoint's config)")
     args = p.parse_args(argv)
     from cgnet.data.dataset import CommandGraspDataset
     from cgnet.data.records import DataError
@@ -284,12 +287,14 @@ def main(argv: list[str] | None = None) -> int:
     model = ckpt.model
     if args.box_score is not None:
         model.set_box_score(args.box_score)
-    if args.test_flips is not None:
-        try:
+    try:
+        if args.test_flips is not None:
             model.set_test_flips(parse_flips(args.test_flips))
-        except ConfigError as e:
-            print(f"cgnet.evaluate: {e}", file=sys.stderr)
-            return 2
+        if args.accept_mass is not None:
+            model.set_accept_mass(args.accept_mass)
+    except ConfigError as e:
+        print(f"cgnet.evaluate: {e}", file=sys.stderr)
+        return 2
     records = predict_scenes(model, (data[i] for i in range(len(data))), args.max_samples,
                              keep_images=args.n_images)
     metrics = record_metrics(records)

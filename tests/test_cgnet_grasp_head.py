@@ -152,3 +152,25 @@ def test_set_box_score_switches_the_ranking_of_a_built_model():
     assert model.config.box_score == "target"
     model.set_box_score("orientation")
     assert model.config.box_score == model.grasp_head.config.box_score == "orientation"
+
+
+def test_accept_by_mass_keeps_a_spread_target_the_paper_rejects():
+    """An apple's mass over several angles: no class beats NT, the sum does."""
+    props = torch.tensor([[4.0, 4, 20, 14], [40.0, 40, 56, 50]])
+    probs = torch.zeros(2, N_CLASSES)
+    probs[0, 3:8] = 0.14  # mass 0.7, best 0.14 < NT 0.25
+    probs[0, BG], probs[0, NT] = 0.05, 0.25
+    probs[1, 6], probs[1, BG], probs[1, NT] = 0.3, 0.1, 0.6  # mass 0.3: refused either way
+    for mass, kept in ((None, 0), (0.6, 1), (0.75, 0)):
+        config = CGNetConfig.small(image_size=64, box_accept_mass=mass)
+        _, roi_features = build_backbone(config)
+        head = GraspHead(roi_features, config).eval()
+        g = head._select(probs, torch.zeros(2, N_ORIENT, 4), props)
+        assert g.shape[0] == kept
+        if kept:
+            assert g[0, 5] == pytest.approx(0.7)
+    from cgnet.model.config import ConfigError
+
+    for bad in (0.0, 1.0, -0.2):
+        with pytest.raises(ConfigError, match="box_accept_mass"):
+            CGNetConfig.small(box_accept_mass=bad)

@@ -169,6 +169,12 @@ class CGNet(nn.Module):
         self.config = dataclasses.replace(self.config, test_flips=tuple(flips))
         self.grasp_head.config = self.config
 
+    def set_accept_mass(self, mass: float | None) -> None:
+        """Also keep candidates whose on-target mass is above ``mass`` (see
+        ``CGNetConfig.box_accept_mass``; None = the paper's rule alone): test-time only."""
+        self.config = dataclasses.replace(self.config, box_accept_mass=mass)
+        self.grasp_head.config = self.config
+
     def load_imagenet(self, weights: dict[str, Tensor] | str) -> list[str]:
         """Load torchvision ResNet-50 ImageNet weights (resnet50 config); the unused keys."""
         return load_resnet50_weights(self.backbone, self.grasp_head.roi_features, weights)

@@ -98,7 +98,10 @@ class CGNetConfig:
     pooled from each view's features, and each ROI's class probabilities are the
     mean over the views (a mirror's orientation classes mapped back, k <-> 18 - k)
     before the rejection rule and the ranking; the boxes regress from the image
-    as it is (docs/cgnet_network.md "Session 15").
+    as it is (docs/cgnet_network.md "Session 15"). ``box_accept_mass`` (test only, not
+    in the paper; None = off) keeps as well a candidate the paper's rule rejects when its
+    on-target probability (the sum of the 19) is above it: a round target spreads its
+    mass over several angles, so that no single one beats NT.
     """
 
     image_size: int = 320
@@ -147,6 +150,7 @@ class CGNetConfig:
     box_target_weight: float = 1.0
     box_score: str = "target"
     test_flips: tuple[str, ...] = ()
+    box_accept_mass: float | None = None
 
     def __post_init__(self) -> None:
         if self.backbone not in BACKBONES:
@@ -175,6 +179,9 @@ class CGNetConfig:
         bad = [f for f in self.test_flips if f not in FLIPS]
         if bad or len(set(self.test_flips)) != len(self.test_flips):
             raise ConfigError(f"test_flips {self.test_flips!r}: each at most once, of {FLIPS}")
+        if self.box_accept_mass is not None and not 0.0 < self.box_accept_mass < 1.0:
+            raise ConfigError(f"box_accept_mass must be in (0, 1) or None, "
+                              f"got {self.box_accept_mass}")
         if self.box_target_weight <= 0:
             raise ConfigError(f"box_target_weight must be > 0, got {self.box_target_weight}")
         if self.roi_sampling_ratio < 1:

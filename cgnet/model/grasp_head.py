@@ -20,7 +20,8 @@ grasp (its deltas, theta = the class centre); a candidate is rejected when
 max(p(BG), p(NT)) > p(k*); the score is the ROI's on-target probability, the
 sum of its orientation probabilities (``box_score="target"``, the default) or
 p(k*) (``"orientation"``, the paper); NMS on the grasps' bounds; ranked by
-score. With ``test_flips`` the class probabilities are first averaged over mirrored
+score. ``box_accept_mass`` also keeps a candidate whose on-target mass is above it.
+With ``test_flips`` the class probabilities are first averaged over mirrored
 views of the image (``CGNet``).
 """
 
@@ -156,7 +157,10 @@ class GraspHead(nn.Module):
         orient = probs[:, :N_ORIENT]
         best, k = orient.max(dim=1)
         score = orient.sum(dim=1) if self.config.box_score == "target" else best
-        keep = torch.where(~reject(probs) & (score > self.config.box_score_thresh))[0]
+        accept = ~reject(probs)
+        if self.config.box_accept_mass is not None:
+            accept |= orient.sum(dim=1) > self.config.box_accept_mass
+        keep = torch.where(accept & (score > self.config.box_score_thresh))[0]
         d = deltas[keep, k[keep]]
         grasps = self.coder.decode(d, props[keep], class_theta(k[keep]))
         score = score[keep]
