@@ -8,6 +8,7 @@
 
 from __future__ import annotations
 
+import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -28,14 +29,29 @@ class CGNetDetector:
 
     name = "cgnet"
 
-    def __init__(self, checkpoint: str | Path | None = None, threads: int = 2) -> None:
+    def __init__(self, checkpoint: str | Path | None = None, threads: int = 2,
+                 test_flips: str | None = None, accept_mass: str | None = None) -> None:
+        """``test_flips`` / ``accept_mass``: the test-time settings as text ("hflip,rot180",
+        "none"; "0.6", "none"), None = the checkpoint's (``CGNetConfig.test_flips``,
+        ``box_accept_mass``); a bad one is a ``ConfigError``."""
         import torch
 
         from cgnet.checkpoint import load_model
+        from cgnet.model.config import parse_accept_mass, parse_flips
 
         torch.set_num_threads(threads)
         self.model, self.vocab = load_model(checkpoint)
         self.checkpoint = checkpoint
+        if test_flips is not None:
+            self.model.set_test_flips(parse_flips(test_flips))
+        if accept_mass is not None:
+            self.model.set_accept_mass(parse_accept_mass(accept_mass))
+
+    @property
+    def settings(self) -> dict[str, object]:
+        """The test-time settings detections are made with (for trial records)."""
+        c = self.model.config
+        return {"test_flips": list(c.test_flips), "accept_mass": c.box_accept_mass}
 
     def check(self, text: str) -> None:
         """Raise ``CommandError`` for a command the network cannot read: empty, or made
@@ -52,6 +68,16 @@ class CGNetDetector:
     def detect(self, frame: Frame, text: str, session: DemoSession | None = None) -> list[Grasp]:
         self.check(text)
         return self.model.predict(frame.rgb, text, self.vocab)
+
+
+def add_detection_options(p: argparse.ArgumentParser) -> None:
+    """The CGNet test-time settings on a command line (``CGNetDetector``'s arguments)."""
+    p.add_argument("--test-flips", default=None, metavar="LIST",
+                   help="mirrored views CGNet averages (hflip,vflip,rot180; 'none' = one "
+                        "view; default: the weights' setting)")
+    p.add_argument("--accept-mass", default=None, metavar="M",
+                   help="also answer with ROIs whose on-target mass is above M (0-1; 'none' "
+                        "= the paper's rule alone; default: the weights' setting)")
 
 
 class OracleDetector:

@@ -26,7 +26,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from demo.detectors import CGNetDetector, CommandError, OracleDetector
+from demo.detectors import CGNetDetector, CommandError, OracleDetector, add_detection_options
 from demo.hearing import hear
 from demo.record import TrialRecord
 from demo.session import NUDGE_TOP, DemoSession, Detector, Heard
@@ -221,6 +221,7 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     p.add_argument("--oracle", action="store_true",
                    help="ground-truth grasps instead of CGNet (the robot's upper bound)")
     p.add_argument("--checkpoint", type=Path, default=None, help="CGNet weights (default: shipped)")
+    add_detection_options(p)
     p.add_argument("--nudge-top", type=int, default=NUDGE_TOP, metavar="K",
                    help="when no ranked grasp comes down clear, search nudges of the first K "
                         f"(default {NUDGE_TOP}; 0: execute the first as it is)")
@@ -245,9 +246,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     except Exception as e:  # speech / checkpoint errors: a message, never a traceback
         from cgnet.checkpoint import CheckpointError
+        from cgnet.model.config import ConfigError
         from demo.speech import SpeechError
 
-        if isinstance(e, SpeechError | CheckpointError):
+        if isinstance(e, SpeechError | CheckpointError | ConfigError):
             print(f"error: {e}", file=sys.stderr)
             return 2
         raise
@@ -267,7 +269,8 @@ def _main(args: argparse.Namespace) -> int:
     if args.oracle:
         detector = OracleDetector()
     else:
-        detector = CGNetDetector(args.checkpoint)
+        detector = CGNetDetector(args.checkpoint, test_flips=args.test_flips,
+                                 accept_mass=args.accept_mass)
         if command is not None:
             detector.check(command)
     with DemoSession(config, args.seed, gui=args.gui, nudge_top=args.nudge_top) as session:

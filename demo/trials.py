@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from demo.detectors import CGNetDetector, OracleDetector
+from demo.detectors import CGNetDetector, OracleDetector, add_detection_options
 from demo.experiments import EXPERIMENTS, SpecEntry, SpecError, parse_lines, spec_lines
 from demo.hearing import hear, transcriber
 from demo.record import OUTCOMES, TrialRecord
@@ -67,6 +67,8 @@ class RunOptions:
     vosk_model: str | None = None
     threads: int = 2
     nudge_top: int = NUDGE_TOP
+    test_flips: str | None = None
+    accept_mass: str | None = None
 
 
 def make_detector(options: RunOptions) -> Detector:
@@ -74,7 +76,8 @@ def make_detector(options: RunOptions) -> Detector:
     if options.detector == "oracle":
         return OracleDetector()
     if options.detector == "cgnet":
-        return CGNetDetector(options.checkpoint, threads=options.threads)
+        return CGNetDetector(options.checkpoint, threads=options.threads,
+                             test_flips=options.test_flips, accept_mass=options.accept_mass)
     raise SpecError(f"unknown detector {options.detector!r}; use one of {DETECTORS}")
 
 
@@ -146,6 +149,7 @@ def run_trial(entry: SpecEntry, options: RunOptions, detector: Detector) -> Tria
         extras["bad_spec"] = True
     if isinstance(detector, CGNetDetector):
         extras["checkpoint"] = str(detector.checkpoint or "shipped")
+        extras.update(detector.settings)
     return with_extras(record, extras, timings)
 
 
@@ -292,6 +296,7 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     p.add_argument("--detector", choices=DETECTORS, default="cgnet")
     p.add_argument("--checkpoint", type=Path, default=None,
                    help="CGNet weights (default: the shipped ones)")
+    add_detection_options(p)
     p.add_argument("--workers", type=int, default=1, help="trials in parallel processes")
     p.add_argument("--stt", choices=STT_ENGINES, default="auto", help="speech recogniser")
     p.add_argument("--vosk-model", default=None, help="vosk model directory")
@@ -318,9 +323,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
     except Exception as e:  # bad input, missing weights or recogniser: a message
         from cgnet.checkpoint import CheckpointError
+        from cgnet.model.config import ConfigError
         from demo.speech import SpeechError
 
-        if isinstance(e, SpecError | CheckpointError | SpeechError | OSError):
+        if isinstance(e, SpecError | CheckpointError | SpeechError | OSError | ConfigError):
             print(f"error: {e}", file=sys.stderr)
             return 2
         raise
@@ -345,7 +351,8 @@ def _main(args: argparse.Namespace) -> int:
     options = RunOptions(out=args.out, detector=args.detector, checkpoint=args.checkpoint,
                          stt=args.stt, vosk_model=args.vosk_model,
                          threads=max(1, (os.cpu_count() or 2) // args.workers),
-                         nudge_top=args.nudge_top)
+                         nudge_top=args.nudge_top, test_flips=args.test_flips,
+                         accept_mass=args.accept_mass)
     records = run_batch(entries, options, args.workers, args.limit, args.retry_errors)
     summary = write_summary(args.out)
     errors = sum(r.outcome == "error" for r in records)

@@ -45,6 +45,27 @@ def test_typed_command_on_the_shipped_weights(tmp_path: Path, capsys):
     assert (out / "trial.png").stat().st_size > 1000
 
 
+@pytest.mark.parametrize(("option", "value", "message"), [
+    ("--test-flips", "hflip,turn", "test flips"), ("--accept-mass", "1.5", "accept mass")])
+def test_bad_detection_setting_is_a_clear_error(option: str, value: str, message: str,
+                                                capsys):
+    assert run.main(["--text", "pass me the apple", option, value]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error:") and message in err and "Traceback" not in err
+
+
+def test_detection_settings_reach_the_network():
+    from demo.detectors import CGNetDetector
+
+    shipped = CGNetDetector()
+    assert shipped.settings == {"test_flips": [], "accept_mass": None}  # the weights' own
+    tuned = CGNetDetector(test_flips="hflip,vflip,rot180", accept_mass="0.6")
+    assert tuned.settings == {"test_flips": ["hflip", "vflip", "rot180"], "accept_mass": 0.6}
+    assert tuned.model.grasp_head.config.box_accept_mass == 0.6  # what the head reads
+    off = CGNetDetector(test_flips="none", accept_mass="none")
+    assert off.settings == shipped.settings
+
+
 def test_oracle_run_writes_an_mp4_of_the_execution(tmp_path: Path):
     out = tmp_path / "demo"
     assert run.main(["--oracle", "--text", "hand me the banana", "--scene", "single",

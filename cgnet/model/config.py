@@ -41,6 +41,19 @@ def parse_flips(text: str) -> tuple[str, ...]:
     return flips
 
 
+def parse_accept_mass(text: str) -> float | None:
+    """``box_accept_mass`` from text: a number in (0, 1), or "none" (the paper's rule)."""
+    if text.strip().lower() == "none":
+        return None
+    try:
+        mass = float(text)
+    except ValueError:
+        mass = float("nan")
+    if not 0.0 < mass < 1.0:
+        raise ConfigError(f"accept mass {text!r}: a number in (0, 1), or 'none'")
+    return mass
+
+
 @dataclass(frozen=True)
 class CGNetConfig:
     """Hyperparameters of CGNet; defaults are the paper's (ResNet-50, 320 px images).
