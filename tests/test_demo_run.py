@@ -57,13 +57,14 @@ def test_bad_detection_setting_is_a_clear_error(option: str, value: str, message
 def test_detection_settings_reach_the_network():
     from demo.detectors import CGNetDetector
 
-    shipped = CGNetDetector()
-    assert shipped.settings == {"test_flips": [], "accept_mass": None}  # the weights' own
-    tuned = CGNetDetector(test_flips="hflip,vflip,rot180", accept_mass="0.6")
-    assert tuned.settings == {"test_flips": ["hflip", "vflip", "rot180"], "accept_mass": 0.6}
-    assert tuned.model.grasp_head.config.box_accept_mass == 0.6  # what the head reads
-    off = CGNetDetector(test_flips="none", accept_mass="none")
-    assert off.settings == shipped.settings
+    shipped = CGNetDetector()  # the weights' own settings (docs/cgnet_network.md, "Session 15")
+    assert shipped.settings == {"test_flips": ["hflip", "vflip", "rot180"], "accept_mass": 0.6}
+    paper = CGNetDetector(test_flips="none", accept_mass="none")
+    assert paper.settings == {"test_flips": [], "accept_mass": None}
+    assert paper.model.grasp_head.config.box_accept_mass is None  # what the head reads
+    tuned = CGNetDetector(test_flips="rot180", accept_mass="0.7")
+    assert tuned.settings == {"test_flips": ["rot180"], "accept_mass": 0.7}
+    assert tuned.model.grasp_head.config.test_flips == ("rot180",)
 
 
 def test_oracle_run_writes_an_mp4_of_the_execution(tmp_path: Path):
