@@ -33,7 +33,7 @@ from cgnet.checkpoint import DEFAULT_WEIGHTS, CheckpointError, load_checkpoint
 from cgnet.data.records import STACKED
 from cgnet.metrics import KS, grasp_metrics
 from cgnet.model import CGNet
-from cgnet.model.config import FLIPS, SCORES, ConfigError, parse_flips
+from cgnet.model.config import FLIPS, SCORES, ConfigError, parse_accept_mass, parse_flips
 from cgnet.model.threads import torch_threads
 from cgnet.vocab import Vocabulary
 from objects.grasps import angle_diff, draw_grasps, is_correct
@@ -267,9 +267,10 @@ def main(argv: list[str] | None = None) -> int:
                    help="comma-separated mirrored views whose class probabilities are "
                         f"averaged at test, of {', '.join(FLIPS)}; 'none' = off (default: "
                         "the checkpoint's config)")
-    p.add_argument("--accept-mass", type=float, default=None, metavar="M",
-                   help="also keep candidates whose on-target mass is above M "
-                        "(CGNetConfig.box_accept_mass; default: the checkpoint's config)")
+    p.add_argument("--accept-mass", default=None, metavar="M",
+                   help="also keep candidates whose on-target mass is above M (0-1, "
+                        "CGNetConfig.box_accept_mass; 'none' = the paper's rule alone; "
+                        "default: the checkpoint's config)")
     args = p.parse_args(argv)
     from cgnet.data.dataset import CommandGraspDataset
     from cgnet.data.records import DataError
@@ -291,7 +292,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.test_flips is not None:
             model.set_test_flips(parse_flips(args.test_flips))
         if args.accept_mass is not None:
-            model.set_accept_mass(args.accept_mass)
+            model.set_accept_mass(parse_accept_mass(args.accept_mass))
     except ConfigError as e:
         print(f"cgnet.evaluate: {e}", file=sys.stderr)
         return 2

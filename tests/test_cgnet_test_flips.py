@@ -1,5 +1,6 @@
-"""Mirrored test-time views (``CGNetConfig.test_flips``): the config, the class mapping, and
-that the averaged probabilities are the same whichever of the mirrored frames is given."""
+"""Mirrored test-time views (``CGNetConfig.test_flips``) and the mass acceptance's
+parsing: the config, the class mapping, and that the averaged probabilities are the same
+whichever of the mirrored frames is given."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ import pytest
 import torch
 
 from cgnet.model import CGNet, CGNetConfig, ConfigError
-from cgnet.model.config import FLIPS, parse_flips
+from cgnet.model.config import FLIPS, parse_accept_mass, parse_flips
 from cgnet.model.grasp_head import MIRRORED, class_theta
 from cgnet.model.threads import torch_threads
 from cgnet.synthetic import synthetic_scenes, synthetic_vocabulary
@@ -27,6 +28,10 @@ def test_parse_and_validate():
     for bad in ("hflip,hflip", "transpose", "none,hflip"):
         with pytest.raises(ConfigError, match="flips"):
             parse_flips(bad)
+    assert parse_accept_mass("0.6") == 0.6 and parse_accept_mass("None") is None
+    for bad in ("0", "1", "1.5", "much"):
+        with pytest.raises(ConfigError, match="accept mass"):
+            parse_accept_mass(bad)
     with pytest.raises(ConfigError, match="test_flips"):
         CGNetConfig.small(test_flips=("turn90",))
     config = CGNetConfig.small(test_flips=FLIPS)

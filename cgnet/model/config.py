@@ -29,13 +29,16 @@ class ConfigError(ValueError):
     """A configuration that cannot build a network (the message lists what is allowed)."""
 
 
+def _valid_flips(flips: tuple[str, ...]) -> bool:
+    return all(f in FLIPS for f in flips) and len(set(flips)) == len(flips)
+
+
 def parse_flips(text: str) -> tuple[str, ...]:
     """``test_flips`` from a comma-separated list ("hflip,vflip,rot180"; "none" or "" = ())."""
     flips = tuple(f.strip() for f in text.split(",") if f.strip())
     if flips in ((), ("none",)):
         return ()
-    bad = [f for f in flips if f not in FLIPS]
-    if bad or len(set(flips)) != len(flips):
+    if not _valid_flips(flips):
         raise ConfigError(f"test flips {text!r}: each at most once, of {', '.join(FLIPS)} "
                           "(or 'none')")
     return flips
@@ -189,8 +192,7 @@ class CGNetConfig:
             raise ConfigError(f"cmd_word_dropout must be in [0, 1), got {self.cmd_word_dropout}")
         if self.box_score not in SCORES:
             raise ConfigError(f"box_score {self.box_score!r} unknown; use one of {SCORES}")
-        bad = [f for f in self.test_flips if f not in FLIPS]
-        if bad or len(set(self.test_flips)) != len(self.test_flips):
+        if not _valid_flips(self.test_flips):
             raise ConfigError(f"test_flips {self.test_flips!r}: each at most once, of {FLIPS}")
         if self.box_accept_mass is not None and not 0.0 < self.box_accept_mass < 1.0:
             raise ConfigError(f"box_accept_mass must be in (0, 1) or None, "
