@@ -32,8 +32,9 @@ from tqdm import tqdm
 
 from cgnet.checkpoint import DEFAULT_WEIGHTS, CheckpointError, load_checkpoint
 from cgnet.model import CGNet
-from cgnet.model.config import BG_CLASS, N_ORIENT, NT_CLASS, ConfigError, parse_flips
+from cgnet.model.config import BG_CLASS, N_ORIENT, NT_CLASS, ConfigError
 from cgnet.model.grasp_head import class_theta, reject
+from cgnet.test_options import add_test_options, apply_test_options
 from objects.grasps import is_correct
 
 if TYPE_CHECKING:
@@ -142,10 +143,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--data", type=Path, action="append", required=True,
                    help="dataset directory (its test split); given twice or more, each")
     p.add_argument("--threads", type=int, default=1)
-    p.add_argument("--test-flips", default=None, metavar="LIST",
-                   help="mirrored views whose class probabilities are averaged before the "
-                        "rules (CGNetConfig.test_flips; 'none' = off; default: the "
-                        "checkpoint's config)")
+    add_test_options(p, accept_mass=False)  # the rules replace the acceptance setting
     args = p.parse_args(argv)
     from cgnet.data.dataset import CommandGraspDataset
     from cgnet.data.records import DataError
@@ -155,8 +153,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         ckpt = load_checkpoint(args.checkpoint or DEFAULT_WEIGHTS)
         sets = [CommandGraspDataset(d, "test", vocab=ckpt.vocab, augment=False)
                 for d in args.data]
-        if args.test_flips is not None:
-            ckpt.model.set_test_flips(parse_flips(args.test_flips))
+        apply_test_options(ckpt.model, args.test_flips)
     except (CheckpointError, DataError, ConfigError) as e:
         print(f"benchmarks.acceptance: {e}", file=sys.stderr)
         return 2

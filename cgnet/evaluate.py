@@ -33,8 +33,9 @@ from cgnet.checkpoint import DEFAULT_WEIGHTS, CheckpointError, load_checkpoint
 from cgnet.data.records import STACKED
 from cgnet.metrics import KS, grasp_metrics
 from cgnet.model import CGNet
-from cgnet.model.config import FLIPS, SCORES, ConfigError, parse_accept_mass, parse_flips
+from cgnet.model.config import SCORES, ConfigError
 from cgnet.model.threads import torch_threads
+from cgnet.test_options import add_test_options, apply_test_options
 from cgnet.vocab import Vocabulary
 from objects.grasps import angle_diff, draw_grasps, is_correct
 
@@ -263,14 +264,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--box-score", choices=SCORES, default=None,
                    help="what ranks the kept grasps (default: the checkpoint's config; "
                         "'orientation' = the paper)")
-    p.add_argument("--test-flips", default=None, metavar="LIST",
-                   help="comma-separated mirrored views whose class probabilities are "
-                        f"averaged at test, of {', '.join(FLIPS)}; 'none' = off (default: "
-                        "the checkpoint's config)")
-    p.add_argument("--accept-mass", default=None, metavar="M",
-                   help="also keep candidates whose on-target mass is above M (0-1, "
-                        "CGNetConfig.box_accept_mass; 'none' = the paper's rule alone; "
-                        "default: the checkpoint's config)")
+    add_test_options(p)
     args = p.parse_args(argv)
     from cgnet.data.dataset import CommandGraspDataset
     from cgnet.data.records import DataError
@@ -289,10 +283,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.box_score is not None:
         model.set_box_score(args.box_score)
     try:
-        if args.test_flips is not None:
-            model.set_test_flips(parse_flips(args.test_flips))
-        if args.accept_mass is not None:
-            model.set_accept_mass(parse_accept_mass(args.accept_mass))
+        apply_test_options(model, args.test_flips, args.accept_mass)
     except ConfigError as e:
         print(f"cgnet.evaluate: {e}", file=sys.stderr)
         return 2

@@ -8,7 +8,6 @@
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -37,15 +36,12 @@ class CGNetDetector:
         import torch
 
         from cgnet.checkpoint import load_model
-        from cgnet.model.config import parse_accept_mass, parse_flips
+        from cgnet.test_options import apply_test_options
 
         torch.set_num_threads(threads)
         self.model, self.vocab = load_model(checkpoint)
         self.checkpoint = checkpoint
-        if test_flips is not None:
-            self.model.set_test_flips(parse_flips(test_flips))
-        if accept_mass is not None:
-            self.model.set_accept_mass(parse_accept_mass(accept_mass))
+        apply_test_options(self.model, test_flips, accept_mass)
 
     @property
     def settings(self) -> dict[str, object]:
@@ -68,16 +64,6 @@ class CGNetDetector:
     def detect(self, frame: Frame, text: str, session: DemoSession | None = None) -> list[Grasp]:
         self.check(text)
         return self.model.predict(frame.rgb, text, self.vocab)
-
-
-def add_detection_options(p: argparse.ArgumentParser) -> None:
-    """The CGNet test-time settings on a command line (``CGNetDetector``'s arguments)."""
-    p.add_argument("--test-flips", default=None, metavar="LIST",
-                   help="mirrored views CGNet averages (hflip,vflip,rot180; 'none' = one "
-                        "view; default: the weights' setting)")
-    p.add_argument("--accept-mass", default=None, metavar="M",
-                   help="also answer with ROIs whose on-target mass is above M (0-1; 'none' "
-                        "= the paper's rule alone; default: the weights' setting)")
 
 
 class OracleDetector:

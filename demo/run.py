@@ -26,7 +26,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from demo.detectors import CGNetDetector, CommandError, OracleDetector, add_detection_options
+from cgnet.test_options import add_test_options
+from demo.detectors import CGNetDetector, CommandError, OracleDetector
 from demo.hearing import hear
 from demo.record import TrialRecord
 from demo.session import NUDGE_TOP, DemoSession, Detector, Heard
@@ -221,7 +222,7 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     p.add_argument("--oracle", action="store_true",
                    help="ground-truth grasps instead of CGNet (the robot's upper bound)")
     p.add_argument("--checkpoint", type=Path, default=None, help="CGNet weights (default: shipped)")
-    add_detection_options(p)
+    add_test_options(p)
     p.add_argument("--nudge-top", type=int, default=NUDGE_TOP, metavar="K",
                    help="when no ranked grasp comes down clear, search nudges of the first K "
                         f"(default {NUDGE_TOP}; 0: execute the first as it is)")

@@ -40,7 +40,8 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from demo.detectors import CGNetDetector, OracleDetector, add_detection_options
+from cgnet.test_options import add_test_options
+from demo.detectors import CGNetDetector, OracleDetector
 from demo.experiments import EXPERIMENTS, SpecEntry, SpecError, parse_lines, spec_lines
 from demo.hearing import hear, transcriber
 from demo.record import OUTCOMES, TrialRecord
@@ -296,7 +297,7 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     p.add_argument("--detector", choices=DETECTORS, default="cgnet")
     p.add_argument("--checkpoint", type=Path, default=None,
                    help="CGNet weights (default: the shipped ones)")
-    add_detection_options(p)
+    add_test_options(p)
     p.add_argument("--workers", type=int, default=1, help="trials in parallel processes")
     p.add_argument("--stt", choices=STT_ENGINES, default="auto", help="speech recogniser")
     p.add_argument("--vosk-model", default=None, help="vosk model directory")

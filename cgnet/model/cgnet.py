@@ -160,19 +160,21 @@ class CGNet(nn.Module):
     def set_box_score(self, box_score: str) -> None:
         """Rank test grasps by ``box_score`` ("target" or "orientation", the paper's; see
         ``CGNetConfig``): a test-time setting, the weights are the same."""
-        self.config = dataclasses.replace(self.config, box_score=box_score)
-        self.grasp_head.config = self.config
+        self._set_config(box_score=box_score)
 
     def set_test_flips(self, flips: Sequence[str]) -> None:
         """Average the class probabilities over these mirrored views at test (see
         ``CGNetConfig.test_flips``; () = off): a test-time setting, the weights are the same."""
-        self.config = dataclasses.replace(self.config, test_flips=tuple(flips))
-        self.grasp_head.config = self.config
+        self._set_config(test_flips=tuple(flips))
 
     def set_accept_mass(self, mass: float | None) -> None:
         """Also keep candidates whose on-target mass is above ``mass`` (see
         ``CGNetConfig.box_accept_mass``; None = the paper's rule alone): test-time only."""
-        self.config = dataclasses.replace(self.config, box_accept_mass=mass)
+        self._set_config(box_accept_mass=mass)
+
+    def _set_config(self, **changes: object) -> None:
+        """The config with test-time ``changes`` (validated), shared with the head."""
+        self.config = dataclasses.replace(self.config, **changes)
         self.grasp_head.config = self.config
 
     def load_imagenet(self, weights: dict[str, Tensor] | str) -> list[str]:

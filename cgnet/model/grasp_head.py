@@ -156,10 +156,11 @@ class GraspHead(nn.Module):
         """Grasps [G, 6] of one command from class probabilities [K, 21]."""
         orient = probs[:, :N_ORIENT]
         best, k = orient.max(dim=1)
-        score = orient.sum(dim=1) if self.config.box_score == "target" else best
+        mass = orient.sum(dim=1)
+        score = mass if self.config.box_score == "target" else best
         accept = ~reject(probs)
         if self.config.box_accept_mass is not None:
-            accept |= orient.sum(dim=1) > self.config.box_accept_mass
+            accept |= mass > self.config.box_accept_mass
         keep = torch.where(accept & (score > self.config.box_score_thresh))[0]
         d = deltas[keep, k[keep]]
         grasps = self.coder.decode(d, props[keep], class_theta(k[keep]))

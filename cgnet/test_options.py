@@ -1,0 +1,39 @@
+"""CGNet's test-time settings overridden from a command line: ``--test-flips`` and
+``--accept-mass`` (``CGNetConfig.test_flips``, ``box_accept_mass``), one definition for
+demo.run, demo.trials, cgnet.evaluate and benchmarks.acceptance.
+
+Importing this module does not import torch (demo.run parses its arguments first).
+"""
+
+from __future__ import annotations
+
+import argparse
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from cgnet.model import CGNet
+
+
+def add_test_options(p: argparse.ArgumentParser, accept_mass: bool = True) -> None:
+    """``--test-flips`` (and ``--accept-mass``); ``apply_test_options`` sets what they say."""
+    p.add_argument("--test-flips", default=None, metavar="LIST",
+                   help="mirrored views whose class probabilities CGNet averages, of "
+                        "hflip,vflip,rot180; 'none' = one view (default: the weights' "
+                        "setting, CGNetConfig.test_flips)")
+    if accept_mass:
+        p.add_argument("--accept-mass", default=None, metavar="M",
+                       help="also answer with ROIs whose on-target mass is above M (0-1; "
+                            "'none' = the paper's rule alone; default: the weights' "
+                            "setting, CGNetConfig.box_accept_mass)")
+
+
+def apply_test_options(model: CGNet, test_flips: str | None = None,
+                       accept_mass: str | None = None) -> None:
+    """Set the test-time settings given as text ("hflip,rot180" / "0.6"; "none" = off; None
+    keeps the weights' own); a bad one is a ``ConfigError``."""
+    from cgnet.model.config import parse_accept_mass, parse_flips
+
+    if test_flips is not None:
+        model.set_test_flips(parse_flips(test_flips))
+    if accept_mass is not None:
+        model.set_accept_mass(parse_accept_mass(accept_mass))
