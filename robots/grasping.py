@@ -61,6 +61,21 @@ PALM_CLEARANCE = 0.005  # [m] palm above the object's top
 OPENING_MARGIN = 0.01  # [m] added to the image opening (which holds finger room already)
 MIN_OPENING = 0.01  # [m]
 TABLE_Z = 0.0  # [m] the table top
+# The hand above the fingers: the panda_hand link's bounding box, pointing down, is
+# 0.212 m along the closing direction and 0.071 m across it, centred on the TCP
+# (tests/test_grasping.py); whatever stands higher than its underside under that footprint
+# stops the descent before the fingers reach their depth.
+HAND_LENGTH = 0.215  # [m] along the closing direction
+HAND_WIDTH = 0.075  # [m] across it
+HAND_PERCENTILE = 99.0  # of heights under the hand: what it comes down on (not a stem)
+# A lower layer in the fingers' way: closing from where they come down, a fingertip meets
+# first whatever stands above it; when that is a flat run (within LAYER_TOLERANCE, at
+# least LAYER_RUN long) that ends in a rise of at least LAYER_STEP further in, it is the
+# top of what the object lies on (a box, a towel, a phone narrower than the opening),
+# and the fingers are raised above it, as above the table.
+LAYER_TOLERANCE = 0.002  # [m]
+LAYER_RUN = 0.003  # [m]
+LAYER_STEP = 0.003  # [m]
 
 
 class ImageGrasp(Protocol):
@@ -314,20 +329,77 @@ def _pose(grasp: ImageGrasp, heights: np.ndarray, camera: Camera, table_z: float
     if not region.size:  # a sub-pixel rectangle: its centre pixel
         region = heights[int(grasp.y), int(grasp.x)][None]
     top = max(float(np.percentile(region, TOP_PERCENTILE)), table_z)
-    lowest = table_z + FINGERTIP_BELOW_TCP + TIP_CLEARANCE
-    # at most half-way down: a round body is held at or above its widest part, not cradled
-    wanted = max(top - min(GRASP_DEPTH, (top - table_z) / 2), lowest,
-                 top - PALM_ABOVE_TCP + PALM_CLEARANCE)
-    mpp = camera.config.metres_per_pixel(wanted)
-    opening = float(np.clip(grasp.w * mpp + OPENING_MARGIN, MIN_OPENING, MAX_OPENING))
+    support = table_z
+    for _ in range(3):  # each lower layer found raises the fingers; one more may show then
+        wanted, mpp, opening = _wanted(grasp, top, support, camera)
+        layer = lower_layer(heights, grasp, opening, mpp, wanted - FINGERTIP_BELOW_TCP)
+        if layer is None or top - layer - TIP_CLEARANCE < MIN_GRIP:
+            break
+        support = layer
     under = [x for x in (_values_in(heights, f) for f in finger_footprints(grasp, opening, mpp))
              if x.size]
     # a footprint off the image counts as the table
     floor = max([table_z] + [float(np.percentile(x, FINGER_PERCENTILE)) for x in under])
-    z = max(wanted, min(floor, top) + FINGERTIP_BELOW_TCP + TIP_CLEARANCE)
+    hand = _values_in(heights, _Rect(grasp.x, grasp.y, grasp.theta, HAND_LENGTH / mpp,
+                                     HAND_WIDTH / mpp))
+    hand_floor = float(np.percentile(hand, HAND_PERCENTILE)) if hand.size else table_z
+    z = max(wanted, min(floor, top) + FINGERTIP_BELOW_TCP + TIP_CLEARANCE,
+            hand_floor - PALM_ABOVE_TCP + PALM_CLEARANCE)
     x, y, _ = camera.pixel_to_plane(grasp.x, grasp.y, z)
     yaw = camera.image_theta_to_world_yaw(grasp.theta)
     return GraspPose((float(x), float(y), float(z)), yaw, opening, top, clear=bool(z <= wanted))
+
+
+def _wanted(grasp: ImageGrasp, top: float, support: float, camera: Camera
+            ) -> tuple[float, float, float]:
+    """The intended TCP height [m] for an object whose top is ``top`` resting on
+    ``support`` (the table or a lower layer), the pixel size there [m/px] and the opening."""
+    lowest = support + FINGERTIP_BELOW_TCP + TIP_CLEARANCE
+    # at most half-way down: a round body is held at or above its widest part, not cradled
+    wanted = max(top - min(GRASP_DEPTH, (top - support) / 2), lowest,
+                 top - PALM_ABOVE_TCP + PALM_CLEARANCE)
+    mpp = camera.config.metres_per_pixel(wanted)
+    opening = float(np.clip(grasp.w * mpp + OPENING_MARGIN, MIN_OPENING, MAX_OPENING))
+    return wanted, mpp, opening
+
+
+def closing_profile(heights: np.ndarray, grasp: ImageGrasp, opening: float, mpp: float
+                    ) -> np.ndarray:
+    """The highest point [m] under the jaws (``FINGER_WIDTH``) in each 1 px step along the
+    closing direction, from one open fingertip's inner face to the other's (``opening``
+    [m] apart): what the closing fingers sweep. NaN where the strip leaves the image."""
+    n = max(int(np.ceil(opening / mpp)), 1)
+    rows, cols, inside = _rect_window(heights.shape, _Rect(grasp.x, grasp.y, grasp.theta,
+                                                           n, FINGER_WIDTH / mpp))
+    v, u = np.mgrid[rows, cols]
+    t = np.radians(grasp.theta)
+    a = (u + 0.5 - grasp.x) * np.cos(t) + (v + 0.5 - grasp.y) * np.sin(t)
+    k = np.clip(np.floor(a[inside] + n / 2).astype(int), 0, n - 1)
+    profile = np.full(n, -np.inf)
+    np.maximum.at(profile, k, heights[rows, cols][inside])
+    return np.where(np.isfinite(profile), profile, np.nan)
+
+
+def lower_layer(heights: np.ndarray, grasp: ImageGrasp, opening: float, mpp: float,
+                tips: float) -> float | None:
+    """The top [m] of a lower layer that a fingertip closing at height ``tips`` meets before
+    the object (see ``LAYER_TOLERANCE``), the higher of the two sides'; None when each
+    finger first meets something that rises on towards the grasp centre, or comes down on
+    it (what lies under an open fingertip is ``grasp_to_pose``'s ``floor``)."""
+    profile = closing_profile(heights, grasp, opening, mpp)
+    half = len(profile) // 2
+    found: list[float] = []
+    for side in (profile[::-1][:half], profile[:half]):  # each from its finger inwards
+        hit = np.flatnonzero(side > tips + 0.001)
+        if not hit.size or hit[0] == 0:  # a layer under the open fingertip: ``floor``'s
+            continue
+        first = side[hit[0]:]
+        flat = np.abs(first - first[0]) <= LAYER_TOLERANCE
+        run = int(np.argmin(flat)) if not flat.all() else len(first)
+        if (run < len(first) and run * mpp >= LAYER_RUN
+                and first[run] >= first[0] + LAYER_STEP):
+            found.append(float(np.median(first[:run])))  # its level, not an edge pixel
+    return max(found) if found else None
 
 
 # Nudges tried when a grasp's fingers do not come down clear: the centre shifted along the
