@@ -61,10 +61,10 @@ PALM_CLEARANCE = 0.005  # [m] palm above the object's top
 OPENING_MARGIN = 0.01  # [m] added to the image opening (which holds finger room already)
 MIN_OPENING = 0.01  # [m]
 TABLE_Z = 0.0  # [m] the table top
-# The hand above the fingers: the panda_hand link's bounding box, pointing down, is
-# 0.212 m along the closing direction and 0.071 m across it, centred on the TCP
-# (tests/test_grasping.py); whatever stands higher than its underside under that footprint
-# stops the descent before the fingers reach their depth.
+# The hand above the fingers: the panda_hand link's bounding box, pointing down, reaches
+# 0.108 and 0.104 m either way along the closing direction and 0.036 m either way across
+# it from the TCP (tests/test_grasping.py); whatever stands higher than its underside
+# under that footprint stops the descent before the fingers reach their depth.
 HAND_LENGTH = 0.215  # [m] along the closing direction
 HAND_WIDTH = 0.075  # [m] across it
 HAND_PERCENTILE = 99.0  # of heights under the hand: what it comes down on (not a stem)

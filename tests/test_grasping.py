@@ -12,10 +12,14 @@ from objects.grasps import Grasp
 from robots.camera import Camera
 from robots.grasping import (
     GRASP_DEPTH,
+    HAND_LENGTH,
+    HAND_WIDTH,
+    MIN_GRIP,
     NUDGE_TOP_TOLERANCE,
     NUDGES,
     OPENING_MARGIN,
     OUTCOMES,
+    PALM_CLEARANCE,
     TIP_CLEARANCE,
     GraspPose,
     HandoverPose,
@@ -26,13 +30,22 @@ from robots.grasping import (
     SimSense,
     finger_footprints,
     grasp_to_pose,
+    lower_layer,
     nudge_to_clear,
     pick_and_handover,
     rectangle_mask,
     sim_motion,
     sim_sense,
 )
-from robots.panda import FINGERTIP_BELOW_TCP, HOME, MAX_OPENING, Panda, RobotError, Unreachable
+from robots.panda import (
+    FINGERTIP_BELOW_TCP,
+    HOME,
+    MAX_OPENING,
+    PALM_ABOVE_TCP,
+    Panda,
+    RobotError,
+    Unreachable,
+)
 from robots.sim import Shape, Sim
 
 CAM = Camera()
@@ -158,6 +171,108 @@ def test_no_nudge_when_the_object_is_blocked_all_round() -> None:
     assert not grasp_to_pose(g, depth_of(heights), CAM).clear
     assert nudge_to_clear(g, depth_of(heights), CAM) is None
     assert NUDGE_TOP_TOLERANCE < 0.015
+
+
+
+def heights_at(heights: np.ndarray) -> np.ndarray:
+    """The world heights ``grasp_to_pose`` reads back from ``depth_of(heights)``."""
+    from robots.grasping import _heights
+
+    return _heights(depth_of(heights), CAM)
+
+
+def tube_on_a_box() -> tuple[np.ndarray, Grasp]:
+    """A 2 cm thick bar (top 6.5 cm) lying across a 4.5 cm box that is narrower (30 px)
+    than the grasp's opening (40 px + margin): the open fingers come down on the table
+    beside the box, and closing at the usual depth they would meet the box first."""
+    heights = block(flat(), 145, 175, 120, 180, 0.045)  # the box
+    heights = block(heights, 154, 166, 100, 200, 0.065)  # the bar on it
+    return heights, Grasp(160.0, 150.0, 0.0, 40.0, 10.0)
+
+
+def test_fingers_are_raised_above_a_support_narrower_than_the_opening() -> None:
+    heights, g = tube_on_a_box()
+    pose = grasp_to_pose(g, depth_of(heights), CAM)
+    # half-way down from the bar's top to the box's, as from an object's top to the table
+    assert pose.position[2] == pytest.approx((0.065 + 0.045) / 2, abs=1e-4)
+    assert pose.position[2] - FINGERTIP_BELOW_TCP >= 0.045 + TIP_CLEARANCE  # above the box
+    assert pose.clear and pose.grip >= MIN_GRIP
+    # the depth the table alone would give puts the fingertips below the box's top
+    assert 0.065 - GRASP_DEPTH - FINGERTIP_BELOW_TCP < 0.045
+    mpp = CAM.config.metres_per_pixel(0.04)
+    assert lower_layer(heights_at(heights), g, pose.opening, mpp, 0.033) == pytest.approx(
+        0.045, abs=1e-4)
+
+
+def test_a_layer_that_leaves_too_little_grip_is_not_climbed() -> None:
+    """A 4 mm bar on a 1 cm slab narrower than the opening: above the slab the fingers
+    would hold 2 mm of the bar, under ``MIN_GRIP``; the depth stays the table's."""
+    heights = block(flat(), 145, 175, 120, 180, 0.010)
+    heights = block(heights, 154, 166, 100, 200, 0.014)
+    g = Grasp(160.0, 150.0, 0.0, 40.0, 10.0)
+    mpp = CAM.config.metres_per_pixel(0.01)
+    assert lower_layer(heights_at(heights), g, 0.078, mpp, 0.002) == pytest.approx(0.01, abs=1e-4)
+    assert 0.014 - 0.010 - TIP_CLEARANCE < MIN_GRIP
+    pose = grasp_to_pose(g, depth_of(heights), CAM)
+    assert pose.position[2] == pytest.approx(FINGERTIP_BELOW_TCP + TIP_CLEARANCE, abs=1e-6)
+
+
+@pytest.mark.parametrize("radius", [0.028, 0.030, 0.032, 0.034])
+@pytest.mark.parametrize("offset", [0.0, 0.25, 0.5, 0.75])
+def test_a_round_object_is_no_layer_of_its_own(radius: float, offset: float) -> None:
+    """An apple-like sphere on the table, at sub-pixel offsets: its flank rises too fast
+    to read as a flat layer, so it is held at the table's depth rule."""
+    zc = radius + 0.002
+    mpp = CAM.config.metres_per_pixel(zc)
+    v, u = np.mgrid[0:CAM.config.height, 0:CAM.config.width]
+    cx, cy = 160.0 + offset, 150.0 - offset
+    rho2 = ((u + 0.5 - cx) ** 2 + (v + 0.5 - cy) ** 2) * mpp**2
+    heights = np.where(rho2 < radius**2, zc + np.sqrt(np.clip(radius**2 - rho2, 0, None)), 0.0)
+    for theta in (0.0, 30.0, 45.0, 80.0):
+        g = Grasp(cx, cy, theta, 2 * radius / mpp, 12.0)
+        pose = grasp_to_pose(g, depth_of(heights), CAM)
+        assert pose.position[2] == pytest.approx(pose.top - GRASP_DEPTH, abs=1e-6)
+        assert lower_layer(heights_at(heights), g, pose.opening, mpp,
+                           pose.position[2] - FINGERTIP_BELOW_TCP) is None
+
+
+def test_a_tall_neighbour_under_the_hand_makes_the_grasp_not_clear() -> None:
+    """A 3 cm bar with a 9 cm block along the closing direction, beyond the open fingers
+    but under the hand: the hand would come down on the block. Across the closing
+    direction, outside the hand's width, the same block is harmless."""
+    bar = block(flat(), 154, 166, 100, 200, 0.03)
+    g = Grasp(160.0, 150.0, 0.0, 20.0, 10.0)
+    free = grasp_to_pose(g, depth_of(bar), CAM)
+    assert free.clear
+    mpp = CAM.config.metres_per_pixel(free.position[2])
+    reach = HAND_LENGTH / 2 / mpp  # px from the centre along the closing direction
+    assert reach > 50 > 20 + 0.0075 / mpp  # beyond the finger footprints, under the hand
+    blocked = grasp_to_pose(g, depth_of(block(bar, 205, 215, 140, 160, 0.09)), CAM)
+    assert not blocked.clear and blocked.grip < 0  # the fingers stop above the bar
+    assert blocked.position[2] == pytest.approx(0.09 - PALM_ABOVE_TCP + PALM_CLEARANCE, abs=1e-4)
+    aside = 150 + int(HAND_WIDTH / 2 / mpp) + 3
+    assert grasp_to_pose(g, depth_of(block(bar, 150, 170, aside, aside + 10, 0.09)), CAM).clear
+
+
+def test_hand_footprint_covers_the_simulated_hand() -> None:
+    """``HAND_LENGTH`` x ``HAND_WIDTH`` around the TCP covers the panda_hand link's bounds
+    with the gripper pointing down (to 1 mm: they reach 0.108 m one way and 0.104 m the
+    other along the closing direction), and its underside is no lower than
+    ``PALM_ABOVE_TCP`` less ``PALM_CLEARANCE`` above the TCP."""
+    sim = Sim()
+    try:
+        panda = Panda(sim)
+        for yaw, along in ((0.0, 0), (np.pi / 2, 1)):
+            q = panda.ik((0.5, 0.0, 0.2), yaw)
+            sim.reset_joints(panda.name, panda.arm, q)
+            tcp = panda.tcp_pose()[:3, 3]
+            bounds = sim.client.getAABB(sim.body_id(panda.name), panda.hand_link)
+            lo, hi = (np.asarray(b) - tcp for b in bounds)
+            assert max(-lo[along], hi[along]) <= HAND_LENGTH / 2 + 0.001
+            assert max(-lo[1 - along], hi[1 - along]) <= HAND_WIDTH / 2
+            assert lo[2] >= PALM_ABOVE_TCP - PALM_CLEARANCE
+    finally:
+        sim.close()
 
 
 def test_receiver_zone_contains_its_inside_only() -> None:
