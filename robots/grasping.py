@@ -63,8 +63,9 @@ MIN_OPENING = 0.01  # [m]
 TABLE_Z = 0.0  # [m] the table top
 # The hand above the fingers: the panda_hand link's bounding box, pointing down, reaches
 # 0.108 and 0.104 m either way along the closing direction and 0.036 m either way across
-# it from the TCP (tests/test_grasping.py); whatever stands higher than its underside
-# under that footprint stops the descent before the fingers reach their depth.
+# it from the TCP (tests/test_grasping.py); whatever stands higher than the palm
+# (``PALM_ABOVE_TCP``) under that footprint stops the descent before the fingers reach
+# their depth (a few mm less is pushed aside: the bounds reach 4 mm lower than the palm).
 HAND_LENGTH = 0.215  # [m] along the closing direction
 HAND_WIDTH = 0.075  # [m] across it
 HAND_PERCENTILE = 99.0  # of heights under the hand: what it comes down on (not a stem)
@@ -73,8 +74,8 @@ HAND_PERCENTILE = 99.0  # of heights under the hand: what it comes down on (not 
 # least LAYER_RUN long) that ends in a rise of at least LAYER_STEP further in, it is the
 # top of what the object lies on (a box, a towel, a phone narrower than the opening),
 # and the fingers are raised above it, as above the table.
-LAYER_TOLERANCE = 0.002  # [m]
-LAYER_RUN = 0.003  # [m]
+LAYER_TOLERANCE = 0.001  # [m]
+LAYER_RUN = 0.005  # [m]
 LAYER_STEP = 0.003  # [m]
 
 
@@ -344,7 +345,7 @@ def _pose(grasp: ImageGrasp, heights: np.ndarray, camera: Camera, table_z: float
                                      HAND_WIDTH / mpp))
     hand_floor = float(np.percentile(hand, HAND_PERCENTILE)) if hand.size else table_z
     z = max(wanted, min(floor, top) + FINGERTIP_BELOW_TCP + TIP_CLEARANCE,
-            hand_floor - PALM_ABOVE_TCP + PALM_CLEARANCE)
+            hand_floor - PALM_ABOVE_TCP)
     x, y, _ = camera.pixel_to_plane(grasp.x, grasp.y, z)
     yaw = camera.image_theta_to_world_yaw(grasp.theta)
     return GraspPose((float(x), float(y), float(z)), yaw, opening, top, clear=bool(z <= wanted))

@@ -19,7 +19,6 @@ from robots.grasping import (
     NUDGES,
     OPENING_MARGIN,
     OUTCOMES,
-    PALM_CLEARANCE,
     TIP_CLEARANCE,
     GraspPose,
     HandoverPose,
@@ -217,21 +216,39 @@ def test_a_layer_that_leaves_too_little_grip_is_not_climbed() -> None:
     assert pose.position[2] == pytest.approx(FINGERTIP_BELOW_TCP + TIP_CLEARANCE, abs=1e-6)
 
 
-@pytest.mark.parametrize("radius", [0.028, 0.030, 0.032, 0.034])
-@pytest.mark.parametrize("offset", [0.0, 0.25, 0.5, 0.75])
-def test_a_round_object_is_no_layer_of_its_own(radius: float, offset: float) -> None:
-    """An apple-like sphere on the table, at sub-pixel offsets: its flank rises too fast
-    to read as a flat layer, so it is held at the table's depth rule."""
+def round_body(kind: str, radius: float, cx: float, cy: float, axis_deg: float) -> np.ndarray:
+    """Heights of a sphere, or a cylinder lying along ``axis_deg`` (image), on the table,
+    raised 2 mm on a foot: an apple, a banana's or a tube's cross-section."""
     zc = radius + 0.002
     mpp = CAM.config.metres_per_pixel(zc)
     v, u = np.mgrid[0:CAM.config.height, 0:CAM.config.width]
-    cx, cy = 160.0 + offset, 150.0 - offset
-    rho2 = ((u + 0.5 - cx) ** 2 + (v + 0.5 - cy) ** 2) * mpp**2
-    heights = np.where(rho2 < radius**2, zc + np.sqrt(np.clip(radius**2 - rho2, 0, None)), 0.0)
-    for theta in (0.0, 30.0, 45.0, 80.0):
-        g = Grasp(cx, cy, theta, 2 * radius / mpp, 12.0)
+    du, dv = (u + 0.5 - cx) * mpp, (v + 0.5 - cy) * mpp
+    if kind == "cylinder":
+        t = np.radians(axis_deg)
+        d2 = (-du * np.sin(t) + dv * np.cos(t)) ** 2  # squared distance from the axis
+    else:
+        d2 = du**2 + dv**2
+    return np.where(d2 < radius**2, zc + np.sqrt(np.clip(radius**2 - d2, 0, None)), 0.0)
+
+
+@pytest.mark.parametrize("kind", ["sphere", "cylinder"])
+def test_a_round_object_is_no_layer_of_its_own(kind: str) -> None:
+    """Round bodies on the table at random sub-pixel places, sizes and grasp angles (up to
+    30 deg off square): their flanks rise too fast to read as a flat layer, so they are
+    held at the table's depth rule. (Looser layer settings, a 3 mm run within 2 mm, took
+    a banana's flank for a layer in a `multi` batch.)"""
+    rng = np.random.default_rng(16)
+    for _ in range(60):
+        radius = rng.uniform(0.012, 0.035)
+        cx, cy = 160.0 + rng.uniform(-1, 1), 150.0 + rng.uniform(-1, 1)
+        axis = rng.uniform(-90, 90)
+        heights = round_body(kind, radius, cx, cy, axis)
+        mpp = CAM.config.metres_per_pixel(radius)
+        theta = axis + 90.0 + rng.uniform(-30, 30)
+        g = Grasp(cx, cy, theta, 2 * radius / mpp, rng.uniform(6, 14))
         pose = grasp_to_pose(g, depth_of(heights), CAM)
-        assert pose.position[2] == pytest.approx(pose.top - GRASP_DEPTH, abs=1e-6)
+        table = max(pose.top - min(GRASP_DEPTH, pose.top / 2), FINGERTIP_BELOW_TCP + TIP_CLEARANCE)
+        assert pose.position[2] == pytest.approx(table, abs=1e-6), (radius, axis, theta)
         assert lower_layer(heights_at(heights), g, pose.opening, mpp,
                            pose.position[2] - FINGERTIP_BELOW_TCP) is None
 
@@ -249,7 +266,7 @@ def test_a_tall_neighbour_under_the_hand_makes_the_grasp_not_clear() -> None:
     assert reach > 50 > 20 + 0.0075 / mpp  # beyond the finger footprints, under the hand
     blocked = grasp_to_pose(g, depth_of(block(bar, 205, 215, 140, 160, 0.09)), CAM)
     assert not blocked.clear and blocked.grip < 0  # the fingers stop above the bar
-    assert blocked.position[2] == pytest.approx(0.09 - PALM_ABOVE_TCP + PALM_CLEARANCE, abs=1e-4)
+    assert blocked.position[2] == pytest.approx(0.09 - PALM_ABOVE_TCP, abs=1e-4)
     aside = 150 + int(HAND_WIDTH / 2 / mpp) + 3
     assert grasp_to_pose(g, depth_of(block(bar, 150, 170, aside, aside + 10, 0.09)), CAM).clear
 
@@ -257,8 +274,9 @@ def test_a_tall_neighbour_under_the_hand_makes_the_grasp_not_clear() -> None:
 def test_hand_footprint_covers_the_simulated_hand() -> None:
     """``HAND_LENGTH`` x ``HAND_WIDTH`` around the TCP covers the panda_hand link's bounds
     with the gripper pointing down (to 1 mm: they reach 0.108 m one way and 0.104 m the
-    other along the closing direction), and its underside is no lower than
-    ``PALM_ABOVE_TCP`` less ``PALM_CLEARANCE`` above the TCP."""
+    other along the closing direction); its underside reaches at most 5 mm below the palm
+    (``PALM_ABOVE_TCP``), which the check takes as the hand's: a neighbour that high is
+    pushed aside, not stood on."""
     sim = Sim()
     try:
         panda = Panda(sim)
@@ -270,7 +288,7 @@ def test_hand_footprint_covers_the_simulated_hand() -> None:
             lo, hi = (np.asarray(b) - tcp for b in bounds)
             assert max(-lo[along], hi[along]) <= HAND_LENGTH / 2 + 0.001
             assert max(-lo[1 - along], hi[1 - along]) <= HAND_WIDTH / 2
-            assert lo[2] >= PALM_ABOVE_TCP - PALM_CLEARANCE
+            assert lo[2] >= PALM_ABOVE_TCP - 0.005
     finally:
         sim.close()
 
