@@ -19,6 +19,7 @@ from robots.grasping import (
     NUDGES,
     OPENING_MARGIN,
     OUTCOMES,
+    PALM_ABOVE_TCP,
     TIP_CLEARANCE,
     GraspPose,
     HandoverPose,
@@ -36,15 +37,7 @@ from robots.grasping import (
     sim_motion,
     sim_sense,
 )
-from robots.panda import (
-    FINGERTIP_BELOW_TCP,
-    HOME,
-    MAX_OPENING,
-    PALM_ABOVE_TCP,
-    Panda,
-    RobotError,
-    Unreachable,
-)
+from robots.panda import FINGERTIP_BELOW_TCP, HOME, MAX_OPENING, Panda, RobotError, Unreachable
 from robots.sim import Shape, Sim
 
 CAM = Camera()
