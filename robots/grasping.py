@@ -309,9 +309,12 @@ def grasp_to_pose(grasp: ImageGrasp, depth: np.ndarray, camera: Camera,
     object's top is the ``TOP_PERCENTILE`` of heights in the rectangle; the
     ``FINGER_PERCENTILE`` of heights under each open fingertip's footprint
     is what that finger comes down on. The TCP goes ``GRASP_DEPTH`` below the
-    top (at most half-way down to the table), but keeps the fingertips above
-    the table and above what lies under them, and the palm above the top;
-    ``clear`` says whether the fingers reach the intended depth. (x, y) is
+    top (at most half-way down to what the object rests on: the table, or a
+    ``lower_layer`` that the closing fingers would meet first), but keeps the
+    fingertips above that and above what lies under them, the palm above the
+    top, and the hand's footprint (``HAND_LENGTH`` x ``HAND_WIDTH``) above what
+    stands under it; ``clear`` says whether the fingers reach the intended
+    depth. (x, y) is
     where the ray through the grasp centre meets that height; yaw is the
     image angle in the world (mod pi); the opening is w at the intended grasp
     height plus ``OPENING_MARGIN``, within [0.01, 0.08] m.
@@ -337,6 +340,8 @@ def _pose(grasp: ImageGrasp, heights: np.ndarray, camera: Camera, table_z: float
         if layer is None or top - layer - TIP_CLEARANCE < MIN_GRIP:
             break
         support = layer
+    else:  # the third layer found: the depth over it
+        wanted, mpp, opening = _wanted(grasp, top, support, camera)
     under = [x for x in (_values_in(heights, f) for f in finger_footprints(grasp, opening, mpp))
              if x.size]
     # a footprint off the image counts as the table
@@ -391,7 +396,7 @@ def lower_layer(heights: np.ndarray, grasp: ImageGrasp, opening: float, mpp: flo
     half = len(profile) // 2
     found: list[float] = []
     for side in (profile[::-1][:half], profile[:half]):  # each from its finger inwards
-        hit = np.flatnonzero(side > tips + 0.001)
+        hit = np.flatnonzero(side > tips + 0.001)  # 1 mm above the fingertip: touched
         if not hit.size or hit[0] == 0:  # a layer under the open fingertip: ``floor``'s
             continue
         first = side[hit[0]:]
