@@ -242,10 +242,11 @@ STAGES = ("grasped", "lifted", "held", "at_handover", "released")
 
 
 # ---------------------------------------------------------------- grasp -> pose
-def _rect_window(shape: tuple[int, int], rect: ImageGrasp
-                 ) -> tuple[slice, slice, np.ndarray]:
+def _rect_coords(shape: tuple[int, int], rect: ImageGrasp
+                 ) -> tuple[slice, slice, np.ndarray, np.ndarray]:
     """The rows and columns of ``rect``'s bounding box in an image of ``shape`` and, over
-    them, which pixels' centres lie in the rotated rectangle."""
+    them, each pixel centre's coordinate [px] from the rectangle's centre along w (the
+    closing direction) and whether it lies in the rotated rectangle."""
     t = np.radians(rect.theta)
     c, s = abs(np.cos(t)), abs(np.sin(t))
     ex, ey = (rect.w * c + rect.h * s) / 2, (rect.w * s + rect.h * c) / 2
@@ -257,7 +258,15 @@ def _rect_window(shape: tuple[int, int], rect: ImageGrasp
     du, dv = u + 0.5 - rect.x, v + 0.5 - rect.y
     a = du * np.cos(t) + dv * np.sin(t)  # along w (closing)
     b = -du * np.sin(t) + dv * np.cos(t)  # along h (jaws)
-    return slice(v0, v1), slice(u0, u1), (np.abs(a) <= rect.w / 2) & (np.abs(b) <= rect.h / 2)
+    return slice(v0, v1), slice(u0, u1), a, (np.abs(a) <= rect.w / 2) & (np.abs(b) <= rect.h / 2)
+
+
+def _rect_window(shape: tuple[int, int], rect: ImageGrasp
+                 ) -> tuple[slice, slice, np.ndarray]:
+    """The rows and columns of ``rect``'s bounding box in an image of ``shape`` and, over
+    them, which pixels' centres lie in the rotated rectangle."""
+    rows, cols, _, inside = _rect_coords(shape, rect)
+    return rows, cols, inside
 
 
 def rectangle_mask(shape: tuple[int, int], rect: ImageGrasp) -> np.ndarray:
@@ -375,11 +384,8 @@ def closing_profile(heights: np.ndarray, grasp: ImageGrasp, opening: float, mpp:
     closing direction, from one open fingertip's inner face to the other's (``opening``
     [m] apart): what the closing fingers sweep. NaN where the strip leaves the image."""
     n = max(int(np.ceil(opening / mpp)), 1)
-    rows, cols, inside = _rect_window(heights.shape, _Rect(grasp.x, grasp.y, grasp.theta,
-                                                           n, FINGER_WIDTH / mpp))
-    v, u = np.mgrid[rows, cols]
-    t = np.radians(grasp.theta)
-    a = (u + 0.5 - grasp.x) * np.cos(t) + (v + 0.5 - grasp.y) * np.sin(t)
+    rows, cols, a, inside = _rect_coords(heights.shape, _Rect(grasp.x, grasp.y, grasp.theta,
+                                                              n, FINGER_WIDTH / mpp))
     k = np.clip(np.floor(a[inside] + n / 2).astype(int), 0, n - 1)
     profile = np.full(n, -np.inf)
     np.maximum.at(profile, k, heights[rows, cols][inside])

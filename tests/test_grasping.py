@@ -165,7 +165,6 @@ def test_no_nudge_when_the_object_is_blocked_all_round() -> None:
     assert NUDGE_TOP_TOLERANCE < 0.015
 
 
-
 def heights_at(heights: np.ndarray) -> np.ndarray:
     """The world heights ``grasp_to_pose`` reads back from ``depth_of(heights)``."""
     from robots.grasping import _heights
