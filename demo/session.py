@@ -316,7 +316,9 @@ def choose_grasp(grasps: Sequence[Grasp], depth: np.ndarray, camera: Camera,
     (``GraspPose.clear``); when none does and the first's fingertips would stop less
     than ``MIN_GRIP`` below its top (on a cover, or the object's own rim), the smallest
     nudge that clears one of the first ``nudge_top`` grasps
-    (``robots.grasping.nudge_to_clear``, tried in rank order); else the first as it is
+    (``robots.grasping.nudge_to_clear``, tried in rank order); when no nudge clears
+    any, the smallest nudge of the best-ranked that still reaches ``MIN_GRIP`` below
+    the top (the hand pressing on a low neighbour, say); else the first as it is
     (a grasp stopped by the support under the target still holds it when its fingertips
     reach ``MIN_GRIP`` below the top; nudged, they could close on the support)."""
     if not grasps:
@@ -330,13 +332,17 @@ def choose_grasp(grasps: Sequence[Grasp], depth: np.ndarray, camera: Camera,
             first = pose
     if first.grip >= MIN_GRIP:  # stopped on the support, yet low enough to hold it
         return Choice(0, first, grasps[0])
+    holding: Choice | None = None
     for i, g in enumerate(grasps[:nudge_top]):
-        found = nudge_to_clear(g, depth, camera)
+        found = nudge_to_clear(g, depth, camera, min_grip=MIN_GRIP)
         if found is not None:
             nudge, rect, pose = found
-            return Choice(i, pose, Grasp(rect.x, rect.y, rect.theta, rect.w, rect.h, g.score),
-                          nudge)
-    return Choice(0, first, grasps[0])
+            choice = Choice(i, pose, Grasp(rect.x, rect.y, rect.theta, rect.w, rect.h,
+                                           g.score), nudge)
+            if pose.clear:
+                return choice
+            holding = holding or choice
+    return holding or Choice(0, first, grasps[0])
 
 
 def robot_timings(result: ExecutionResult) -> dict[str, float]:

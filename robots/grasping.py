@@ -73,10 +73,12 @@ HAND_PERCENTILE = 99.0  # of heights under the hand: what it comes down on (not 
 # first whatever stands above it; when that is a flat run (within LAYER_TOLERANCE, at
 # least LAYER_RUN long) that ends in a rise of at least LAYER_STEP further in, it is the
 # top of what the object lies on (a box, a towel, a phone narrower than the opening),
-# and the fingers are raised above it, as above the table.
+# and the fingers are raised above it, as above the table. The run may start up to
+# LAYER_EDGE in from the first pixel met (the layer's rounded or bevelled edge).
 LAYER_TOLERANCE = 0.001  # [m]
 LAYER_RUN = 0.005  # [m]
 LAYER_STEP = 0.003  # [m]
+LAYER_EDGE = 0.004  # [m]
 
 
 class ImageGrasp(Protocol):
@@ -405,12 +407,16 @@ def lower_layer(heights: np.ndarray, grasp: ImageGrasp, opening: float, mpp: flo
         hit = np.flatnonzero(side > tips + 0.001)  # 1 mm above the fingertip: touched
         if not hit.size or hit[0] == 0:  # a layer under the open fingertip: ``floor``'s
             continue
-        first = side[hit[0]:]
-        flat = np.abs(first - first[0]) <= LAYER_TOLERANCE
-        run = int(np.argmin(flat)) if not flat.all() else len(first)
-        if (run < len(first) and run * mpp >= LAYER_RUN
-                and first[run] >= first[0] + LAYER_STEP):
-            found.append(float(np.median(first[:run])))  # its level, not an edge pixel
+        for start in range(hit[0], min(hit[0] + int(LAYER_EDGE / mpp), len(side) - 1) + 1):
+            first = side[start:]
+            if not first[0] > tips + 0.001:
+                break
+            flat = np.abs(first - first[0]) <= LAYER_TOLERANCE
+            run = int(np.argmin(flat)) if not flat.all() else len(first)
+            if (run < len(first) and run * mpp >= LAYER_RUN
+                    and first[run] >= first[0] + LAYER_STEP):
+                found.append(float(np.median(first[:run])))  # its level, not an edge pixel
+                break
     return max(found) if found else None
 
 
@@ -459,8 +465,8 @@ NUDGES = tuple(sorted((Nudge(a, b, c, d) for a in NUDGE_SHIFTS for b in NUDGE_SL
 
 
 def nudge_to_clear(grasp: ImageGrasp, depth: np.ndarray, camera: Camera,
-                   table_z: float = TABLE_Z, nudges: Sequence[Nudge] = NUDGES
-                   ) -> tuple[Nudge, _Rect, GraspPose] | None:
+                   table_z: float = TABLE_Z, nudges: Sequence[Nudge] = NUDGES,
+                   min_grip: float | None = None) -> tuple[Nudge, _Rect, GraspPose] | None:
     """The smallest nudge of ``grasp`` whose fingers come down clear, on the same top.
 
     For a grasp whose fingertips would land on what lies beside the object (a
@@ -469,12 +475,15 @@ def nudge_to_clear(grasp: ImageGrasp, depth: np.ndarray, camera: Camera,
     and the first whose pose is ``clear``, whose centre stays in the image
     and whose rectangle's top is within ``NUDGE_TOP_TOLERANCE`` of the
     grasp's (still on the same object, not on the cover) is returned with
-    its rectangle and pose; None when no nudge comes down clear.
+    its rectangle and pose; None when no nudge comes down clear. With ``min_grip``
+    [m], when none comes down clear, the smallest whose fingertips still stop at least
+    ``min_grip`` below the top (blocked, yet holding: its pose is not ``clear``) instead.
     """
     h, w = depth.shape
     heights = _heights(depth, camera)
     base = grasp_to_pose(grasp, depth, camera, table_z)
     mpp = camera.config.metres_per_pixel(base.top)
+    holding: tuple[Nudge, _Rect, GraspPose] | None = None
     for nudge in nudges:
         if nudge.widen and base.opening >= MAX_OPENING:
             continue  # no wider than the gripper opens
@@ -482,9 +491,13 @@ def nudge_to_clear(grasp: ImageGrasp, depth: np.ndarray, camera: Camera,
         if not (0 <= rect.x < w and 0 <= rect.y < h):
             continue
         pose = _pose(rect, heights, camera, table_z)
-        if pose.clear and abs(pose.top - base.top) <= NUDGE_TOP_TOLERANCE:
+        if abs(pose.top - base.top) > NUDGE_TOP_TOLERANCE:
+            continue
+        if pose.clear:
             return nudge, rect, pose
-    return None
+        if holding is None and min_grip is not None and pose.grip >= min_grip:
+            holding = nudge, rect, pose
+    return holding
 
 
 # ---------------------------------------------------------------- the primitive

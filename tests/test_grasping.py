@@ -14,6 +14,7 @@ from robots.grasping import (
     GRASP_DEPTH,
     HAND_LENGTH,
     HAND_WIDTH,
+    LAYER_EDGE,
     MIN_GRIP,
     NUDGE_TOP_TOLERANCE,
     NUDGES,
@@ -191,6 +192,23 @@ def test_fingers_are_raised_above_a_support_narrower_than_the_opening() -> None:
     # the depth the table alone would give puts the fingertips below the box's top
     assert 0.065 - GRASP_DEPTH - FINGERTIP_BELOW_TCP < 0.045
     mpp = CAM.config.metres_per_pixel(0.04)
+    assert lower_layer(heights_at(heights), g, pose.opening, mpp, 0.033) == pytest.approx(
+        0.045, abs=1e-4)
+
+
+def test_a_layer_with_a_bevelled_edge_is_still_a_layer() -> None:
+    """The box under the bar is 1.5 mm lower along its outer 2 px (a rounded edge, as a
+    remote controller's): the flat run starts inside the edge, and the fingers are raised
+    above the box as for a square one. (Read from the first pixel met, the run is 2 px
+    long: a pliers on a remote controller closed on the remote in a `multi` batch.)"""
+    heights, g = tube_on_a_box()
+    for cols in ((145, 147), (173, 175)):
+        heights[120:180, cols[0]:cols[1]] = 0.0435
+    pose = grasp_to_pose(g, depth_of(heights), CAM)
+    assert pose.position[2] == pytest.approx((0.065 + 0.045) / 2, abs=1e-4)
+    assert pose.clear and pose.grip >= MIN_GRIP
+    mpp = CAM.config.metres_per_pixel(0.04)
+    assert 2 * mpp <= LAYER_EDGE
     assert lower_layer(heights_at(heights), g, pose.opening, mpp, 0.033) == pytest.approx(
         0.045, abs=1e-4)
 
@@ -580,3 +598,24 @@ def test_choice_keeps_a_grasp_stopped_by_the_support_that_still_holds() -> None:
     assert pose.grip >= MIN_GRIP
     choice = choose_grasp([g], depth_of(heights), CAM, nudge_top=3)
     assert choice.index == 0 and choice.nudge is None and choice.executed == g
+
+
+def test_choice_takes_a_nudge_that_still_holds_when_none_comes_down_clear() -> None:
+    """A 3 cm block the grasp calls 14 px wide (it is 21: the fingers land on its top and
+    would close on nothing) in a 6 cm rim beyond the fingers, under the hand whatever the
+    nudge: the hand stops 6 mm above the intended depth, so no nudge is clear; the
+    smallest widened one still holds the block and runs, not the first as it is."""
+    from demo.session import choose_grasp
+
+    heights = block(flat(), 95, 226, 85, 216, 0.060)  # the rim ...
+    heights = block(heights, 125, 196, 115, 186, 0.0)  # ... around a hole
+    heights = block(heights, 150, 171, 140, 160, 0.03)  # the block in it
+    g = Grasp(160.5, 150.0, 0.0, 14.0, 10.0, 0.9)
+    first = grasp_to_pose(g, depth_of(heights), CAM)
+    assert not first.clear and first.grip < MIN_GRIP
+    assert nudge_to_clear(g, depth_of(heights), CAM) is None
+    choice = choose_grasp([g], depth_of(heights), CAM, nudge_top=3)
+    assert choice.nudge is not None and choice.nudge.widen > 0 and not choice.pose.clear
+    assert choice.pose.position[2] == pytest.approx(0.060 - PALM_ABOVE_TCP, abs=1e-4)
+    assert choice.pose.grip >= MIN_GRIP and choice.executed.score == g.score
+    assert choose_grasp([g], depth_of(heights), CAM, nudge_top=0).nudge is None
