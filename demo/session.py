@@ -17,7 +17,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -257,15 +257,7 @@ class DemoSession:
                 **record, stages=dict(stages, execution=result.execution,
                                       handover=result.handover),
                 outcome=result.outcome, chosen_grasp=chosen,
-                gripper_pose={"position": [round(v, 5) for v in pose.position],
-                              "yaw": round(result.yaw if result.yaw is not None else pose.yaw, 5),
-                              "opening": round(pose.opening, 5), "top": round(pose.top, 5),
-                              "clear": pose.clear,
-                              "nudge": None if choice.nudge is None else {
-                                  k: round(v, 4) for k, v in asdict(choice.nudge).items()},
-                              "executed": None if choice.nudge is None else {
-                                  k: round(float(v), 3) for k, v in asdict(choice.executed).items()
-                                  if k != "score"}},
+                gripper_pose=pose_record(choice, result.yaw),
                 robot_stages=dict(result.stages), detail=result.detail,
                 sim_time=round(self.sim.time, 4),
                 extra={"grasp_correct": correct, "grasped_object": self._category(body)})
@@ -343,6 +335,22 @@ def choose_grasp(grasps: Sequence[Grasp], depth: np.ndarray, camera: Camera,
                 return choice
             holding = holding or choice
     return holding or Choice(0, first, grasps[0])
+
+
+def pose_record(choice: Choice, yaw: float | None = None) -> dict[str, Any]:
+    """The trial record's ``gripper_pose`` of ``choice``: the TCP position, ``yaw`` as
+    executed (None: the pose's), opening, top, clear, and the nudge with the executed
+    rectangle (None when the ranked grasp ran as it was)."""
+    pose = choice.pose
+    return {"position": [round(v, 5) for v in pose.position],
+            "yaw": round(yaw if yaw is not None else pose.yaw, 5),
+            "opening": round(pose.opening, 5), "top": round(pose.top, 5),
+            "clear": pose.clear,
+            "nudge": None if choice.nudge is None else {
+                k: round(v, 4) for k, v in asdict(choice.nudge).items()},
+            "executed": None if choice.nudge is None else {
+                k: round(float(v), 3) for k, v in asdict(choice.executed).items()
+                if k != "score"}}
 
 
 def robot_timings(result: ExecutionResult) -> dict[str, float]:
