@@ -71,14 +71,16 @@ HAND_WIDTH = 0.075  # [m] across it
 HAND_PERCENTILE = 99.0  # of heights under the hand: what it comes down on (not a stem)
 # A lower layer in the fingers' way: closing from where they come down, a fingertip meets
 # first whatever stands above it; when that is a flat run (within LAYER_TOLERANCE, at
-# least LAYER_RUN long) that ends in a rise of at least LAYER_STEP further in, it is the
-# top of what the object lies on (a box, a towel, a phone narrower than the opening),
-# and the fingers are raised above it, as above the table. The run may start up to
-# LAYER_EDGE in from the first pixel met (the layer's rounded or bevelled edge).
+# least LAYER_RUN long) with a rise of at least LAYER_STEP above it further in (past
+# smaller steps: buttons on a remote), it is the top of what the object lies on (a box,
+# a towel, a phone narrower than the opening), and the fingers are raised above it, as
+# above the table. The run may start up to LAYER_EDGE in from the first pixel met (the
+# layer's rounded or bevelled edge), and that pixel may be right at the open fingertip's
+# inner face when the fingertip itself comes down beside the layer.
 LAYER_TOLERANCE = 0.001  # [m]
 LAYER_RUN = 0.005  # [m]
 LAYER_STEP = 0.003  # [m]
-LAYER_EDGE = 0.004  # [m]
+LAYER_EDGE = 0.005  # [m]
 
 
 class ImageGrasp(Protocol):
@@ -399,22 +401,28 @@ def lower_layer(heights: np.ndarray, grasp: ImageGrasp, opening: float, mpp: flo
     """The top [m] of a lower layer that a fingertip closing at height ``tips`` meets before
     the object (see ``LAYER_TOLERANCE``), the higher of the two sides'; None when each
     finger first meets something that rises on towards the grasp centre, or comes down on
-    it (what lies under an open fingertip is ``grasp_to_pose``'s ``floor``)."""
+    it (what lies under an open fingertip, ``FINGER_PERCENTILE`` of its footprint, is
+    ``grasp_to_pose``'s ``floor``)."""
     profile = closing_profile(heights, grasp, opening, mpp)
     half = len(profile) // 2
+    feet = [_values_in(heights, f) for f in finger_footprints(grasp, opening, mpp)]
     found: list[float] = []
-    for side in (profile[::-1][:half], profile[:half]):  # each from its finger inwards
+    # each side from its open finger inwards, beside what that fingertip comes down on
+    for side, foot in ((profile[::-1][:half], feet[1]), (profile[:half], feet[0])):
         hit = np.flatnonzero(side > tips + 0.001)  # 1 mm above the fingertip: touched
-        if not hit.size or hit[0] == 0:  # a layer under the open fingertip: ``floor``'s
+        if not hit.size:
             continue
-        for start in range(hit[0], min(hit[0] + int(LAYER_EDGE / mpp), len(side) - 1) + 1):
+        if hit[0] == 0 and foot.size and np.percentile(foot, FINGER_PERCENTILE) > tips + 0.001:
+            continue  # the open fingertip comes down on it: ``floor``'s
+        edge = round(LAYER_EDGE / mpp)  # [px]
+        for start in range(hit[0], min(hit[0] + edge, len(side) - 1) + 1):
             first = side[start:]
             if not first[0] > tips + 0.001:
                 break
             flat = np.abs(first - first[0]) <= LAYER_TOLERANCE
             run = int(np.argmin(flat)) if not flat.all() else len(first)
             if (run < len(first) and run * mpp >= LAYER_RUN
-                    and first[run] >= first[0] + LAYER_STEP):
+                    and np.nanmax(first[run:]) >= first[0] + LAYER_STEP):
                 found.append(float(np.median(first[:run])))  # its level, not an edge pixel
                 break
     return max(found) if found else None

@@ -197,20 +197,53 @@ def test_fingers_are_raised_above_a_support_narrower_than_the_opening() -> None:
 
 
 def test_a_layer_with_a_bevelled_edge_is_still_a_layer() -> None:
-    """The box under the bar is 1.5 mm lower along its outer 2 px (a rounded edge, as a
+    """The box under the bar is 1.5 mm lower along its outer 3 px (a rounded edge, as a
     remote controller's): the flat run starts inside the edge, and the fingers are raised
-    above the box as for a square one. (Read from the first pixel met, the run is 2 px
+    above the box as for a square one. (Read from the first pixel met, the run is 3 px
     long: a pliers on a remote controller closed on the remote in a `multi` batch.)"""
     heights, g = tube_on_a_box()
-    for cols in ((145, 147), (173, 175)):
+    for cols in ((145, 148), (172, 175)):
         heights[120:180, cols[0]:cols[1]] = 0.0435
     pose = grasp_to_pose(g, depth_of(heights), CAM)
     assert pose.position[2] == pytest.approx((0.065 + 0.045) / 2, abs=1e-4)
     assert pose.clear and pose.grip >= MIN_GRIP
     mpp = CAM.config.metres_per_pixel(0.04)
-    assert 2 * mpp <= LAYER_EDGE
+    assert round(LAYER_EDGE / mpp) >= 3
     assert lower_layer(heights_at(heights), g, pose.opening, mpp, 0.033) == pytest.approx(
         0.045, abs=1e-4)
+
+
+def test_a_layer_with_a_step_before_the_object_is_still_a_layer() -> None:
+    """The box under the bar has a 1.5 mm step on its top 4 px in from its edge (a remote
+    controller's buttons): the flat run ends in that step, and the rise to the bar comes
+    after it; still a layer (a toothpaste on a remote controller was handed over with
+    the remote, `multi` seed 23)."""
+    heights, g = tube_on_a_box()
+    heights[120:180, 149:154] = 0.0465
+    heights[120:180, 166:171] = 0.0465
+    mpp = CAM.config.metres_per_pixel(0.04)
+    assert 4 * mpp >= 0.005  # the run before the step is long enough
+    assert lower_layer(heights_at(heights), g, 0.078, mpp, 0.033) == pytest.approx(
+        0.045, abs=1e-4)
+    pose = grasp_to_pose(g, depth_of(heights), CAM)
+    assert pose.position[2] == pytest.approx((0.065 + 0.045) / 2, abs=1e-4)
+
+
+def test_a_layer_right_at_the_open_fingertip_is_the_fingers_layer() -> None:
+    """A support whose edge is right at an open fingertip's inner face: the fingertip comes
+    down on the table beside it, and closing meets the support before the bar, which is
+    a layer (a toothpaste on a towel, `multi` seed 23). When the fingertip comes down on
+    the support itself, that is ``floor``'s (no layer)."""
+    mpp = CAM.config.metres_per_pixel(0.04)
+    g = Grasp(160.0, 150.0, 0.0, 30.0, 10.0)
+    opening = 39.9 * mpp  # the profile spans columns 140-179 (40 px); the fingertips beyond
+    bar = block(flat(), 154, 166, 100, 200, 0.065)
+    at_face = block(block(flat(), 140, 180, 120, 180, 0.045), 154, 166, 100, 200, 0.065)
+    under_tip = block(block(flat(), 130, 190, 120, 180, 0.045), 154, 166, 100, 200, 0.065)
+    assert lower_layer(heights_at(at_face), g, opening, mpp, 0.033) == pytest.approx(
+        0.045, abs=1e-4)
+    assert lower_layer(heights_at(under_tip), g, opening, mpp, 0.033) is None
+    assert lower_layer(heights_at(bar), g, opening, mpp, 0.033) is None
 
 
 def test_a_layer_that_leaves_too_little_grip_is_not_climbed() -> None:
