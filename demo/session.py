@@ -309,10 +309,11 @@ def choose_grasp(grasps: Sequence[Grasp], depth: np.ndarray, camera: Camera,
     than ``MIN_GRIP`` below its top (on a cover, or the object's own rim), the smallest
     nudge that clears one of the first ``nudge_top`` grasps
     (``robots.grasping.nudge_to_clear``, tried in rank order); when no nudge clears
-    any, the smallest nudge of the best-ranked that still reaches ``MIN_GRIP`` below
-    the top (the hand pressing on a low neighbour, say); else the first as it is
-    (a grasp stopped by the support under the target still holds it when its fingertips
-    reach ``MIN_GRIP`` below the top; nudged, they could close on the support)."""
+    any, the smallest nudge that still reaches ``MIN_GRIP`` below the top, of the
+    best-ranked grasp that has one (the hand pressing on a low neighbour, say); else
+    the first as it is (a grasp stopped by the support under the target still holds it
+    when its fingertips reach ``MIN_GRIP`` below the top; nudged, they could close on
+    the support)."""
     if not grasps:
         raise ValueError("no grasp to choose from")
     first: GraspPose | None = None
