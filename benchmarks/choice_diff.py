@@ -31,6 +31,7 @@ from tqdm import tqdm
 
 from demo.experiments import parse_lines
 from demo.session import NUDGE_TOP, DemoSession, choose_grasp, pose_record
+from demo.summary import read_records
 from objects.grasps import Grasp
 
 COMPARED = ("position", "opening", "top", "clear", "nudge", "executed")  # not the yaw as run
@@ -48,15 +49,13 @@ def diff_batch(out: Path, ids: set[str] | None = None, progress: bool = True
     """The records of batch directory ``out`` compared with the current choice (see the
     module docstring); ``ids``: only those trials."""
     entries = {e.id: e for e in parse_lines((out / "spec.jsonl").read_text().splitlines())}
-    records = [json.loads(line) for line in (out / "trials.jsonl").read_text().splitlines()
-               if line.strip()]
-    records = [r for r in records if r.get("grasps") and r.get("chosen_grasp") is not None
+    records = [r for r in read_records(out / "trials.jsonl")
+               if r.get("grasps") and r.get("chosen_grasp") is not None
                and (ids is None or r["trial_id"] in ids)]
     changed = []
     for r in tqdm(records, desc=out.name, unit="trial", file=sys.stderr, disable=not progress):
         spec = entries[r["trial_id"]].spec
-        grasps = [Grasp(g["x"], g["y"], g["theta"], g["w"], g["h"], g.get("score"))
-                  for g in r["grasps"]]
+        grasps = [Grasp.from_dict(g) for g in r["grasps"]]
         with contextlib.redirect_stdout(io.StringIO()), \
                 DemoSession(spec.scene_config(), spec.seed) as session:
             frame = session.capture()

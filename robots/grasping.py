@@ -405,19 +405,22 @@ def lower_layer(heights: np.ndarray, grasp: ImageGrasp, opening: float, mpp: flo
     ``grasp_to_pose``'s ``floor``)."""
     profile = closing_profile(heights, grasp, opening, mpp)
     half = len(profile) // 2
-    feet = [_values_in(heights, f) for f in finger_footprints(grasp, opening, mpp)]
+    feet = finger_footprints(grasp, opening, mpp)
+    touched = tips + 0.001  # 1 mm above the fingertip
+    edge = round(LAYER_EDGE / mpp)  # [px]
     found: list[float] = []
     # each side from its open finger inwards, beside what that fingertip comes down on
     for side, foot in ((profile[::-1][:half], feet[1]), (profile[:half], feet[0])):
-        hit = np.flatnonzero(side > tips + 0.001)  # 1 mm above the fingertip: touched
+        hit = np.flatnonzero(side > touched)
         if not hit.size:
             continue
-        if hit[0] == 0 and foot.size and np.percentile(foot, FINGER_PERCENTILE) > tips + 0.001:
-            continue  # the open fingertip comes down on it: ``floor``'s
-        edge = round(LAYER_EDGE / mpp)  # [px]
+        if hit[0] == 0:  # right at the inner face: does the fingertip come down on it?
+            under = _values_in(heights, foot)
+            if under.size and np.percentile(under, FINGER_PERCENTILE) > touched:
+                continue  # ``floor``'s
         for start in range(hit[0], min(hit[0] + edge, len(side) - 1) + 1):
             first = side[start:]
-            if not first[0] > tips + 0.001:
+            if not first[0] > touched:
                 break
             flat = np.abs(first - first[0]) <= LAYER_TOLERANCE
             run = int(np.argmin(flat)) if not flat.all() else len(first)
