@@ -168,7 +168,24 @@ class DemoSession:
         best = max(counts, key=counts.get, default=None)
         return best if best is not None and counts[best] > 0 else None
 
-    def _target_body(self, target: str | None) -> str | None:
+    def judge_grasp(self, frame: Frame, grasp: Grasp, target_body: str | None,
+                    gts: dict[str, list[Grasp]] | None = None) -> tuple[str | None, bool, bool]:
+        """(the body under ``grasp``, whether it is on ``target_body``, whether it matches
+        one of the target's ground-truth grasps): the grasp-detection stage of a record.
+        ``gts``: ``ground_truth(frame)`` when the caller has it already."""
+        if target_body is None:
+            return self.body_under(frame, grasp), False, False
+        gts = self.ground_truth(frame) if gts is None else gts
+        body = self.body_under(frame, grasp)
+        correct = is_correct(grasp.as_array(), [g.as_array() for g in gts.get(target_body, [])])
+        if correct and body != target_body:
+            # the rectangle matches one of the target's grasps, though another object
+            # lies under its centre (across the open handles of pliers on a wallet)
+            body = target_body
+        return body, body == target_body, correct
+
+    def target_body(self, target: str | None) -> str | None:
+        """The body of category ``target`` still on the table (None: absent or None)."""
         if target is None:
             return None
         for o in self.scene.objects:
@@ -203,7 +220,7 @@ class DemoSession:
             frame = self.capture()
             grasps = detector.detect(frame, text, self)
             timings["grasp_detection"] = round(time.perf_counter() - t0, 4)
-            target_body = self._target_body(target)
+            target_body = self.target_body(target)
             gts = self.ground_truth(frame)
             record = dict(base, objects=objects, grasps=tuple(g.to_dict() for g in grasps),
                           timings=timings)
@@ -218,20 +235,13 @@ class DemoSession:
             choice = self._choose(grasps, frame)
             timings["grasp_choice"] = round(time.perf_counter() - t0, 4)
             chosen, pose, best = choice.index, choice.pose, grasps[choice.index]
-            body = self.body_under(frame, best)
-            on_target = target_body is not None and body == target_body
-            correct = target_body is not None and is_correct(
-                best.as_array(), [g.as_array() for g in gts.get(target_body, [])])
-            if correct and not on_target:
-                # the rectangle matches one of the target's grasps, though another object
-                # lies under its centre (across the open handles of pliers on a wallet)
-                body, on_target = target_body, True
+            body, on_target, correct = self.judge_grasp(frame, best, target_body, gts)
             stages["grasp_detection"] = on_target
             self.say(f"grasp detection: {len(grasps)} grasp(s) ({timings['grasp_detection']:.2f}"
                      f" s); executing #{chosen}: x={best.x:.1f} y={best.y:.1f} "
                      f"theta={best.theta:.1f} w={best.w:.1f} h={best.h:.1f}"
                      f" score={best.score if best.score is not None else float('nan'):.2f}"
-                     f" on {self._category(body) or 'nothing'}")
+                     f" on {self.category_of(body) or 'nothing'}")
             if choice.nudge is not None:
                 n, e = choice.nudge, choice.executed
                 self.say(f"no ranked grasp comes down clear; nudged #{chosen} by shift "
@@ -247,7 +257,7 @@ class DemoSession:
                     result, held = self._execute(pose, body)
                 self.say(f"video: {video} ({recorder.frames} frames)")
             if held != body:
-                self.say(f"the fingers came up with the {self._category(held)}")
+                self.say(f"the fingers came up with the {self.category_of(held)}")
                 body = held
             timings.update(robot_timings(result))
             say_result(self.say, result)
@@ -260,14 +270,15 @@ class DemoSession:
                 gripper_pose=pose_record(choice, result.yaw),
                 robot_stages=dict(result.stages), detail=result.detail,
                 sim_time=round(self.sim.time, 4),
-                extra={"grasp_correct": correct, "grasped_object": self._category(body)})
+                extra={"grasp_correct": correct, "grasped_object": self.category_of(body)})
         except Exception as e:  # noqa: BLE001 - a trial never takes a batch down
             self.say(f"error: {type(e).__name__}: {e}")
             return TrialRecord(**base, objects=objects, grasps=(), stages=stages,
                                outcome="error", error=f"{type(e).__name__}: {e}",
                                timings=timings)
 
-    def _category(self, body: str | None) -> str | None:
+    def category_of(self, body: str | None) -> str | None:
+        """The category of the scene body ``body`` (None for None)."""
         return None if body is None else self.scene.by_name(body).category
 
     def _choose(self, grasps: Sequence[Grasp], frame: Frame) -> Choice:

@@ -1,0 +1,120 @@
+"""The grasp-detection stage of a trial batch, without the robot: which trials CGNet
+finds its target in, refuses, or points at another object.
+
+    python -m benchmarks.detection --experiment multi|single [--seed S] [--checkpoint CKPT]
+                                   [--test-flips LIST] [--accept-mass M] [--limit K]
+                                   [--compare BATCH_DIR] [--json FILE]
+
+Each trial's scene is built as ``demo.trials`` builds it (``DemoSession`` from the
+spec's scene config and seed), CGNet runs once on its top-down frame with the
+spec's typed text, and the top-ranked grasp is judged as a record's
+``grasp_detection`` stage is (``DemoSession.judge_grasp``): on the target, on
+another object, or no grasp (``not_found``; right when the target is absent).
+No arm motion, so a network's end-target detection is measured in about 2 s a
+trial instead of about a minute (the ``voice`` experiment is left out: its
+detection depends on what the recogniser heard). ``--compare DIR`` checks the
+verdicts against a finished batch of the same specs (the records' stage): every
+trial should agree, which is what makes the figure stand for the batch's.
+Prints JSON: counts per object and arrangement, and each trial's verdict.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import json
+import sys
+from collections import Counter
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from tqdm import tqdm
+
+from cgnet.test_options import add_test_options
+from demo.detectors import CGNetDetector
+from demo.experiments import TrialSpec, experiment_specs
+from demo.session import DemoSession, Detector
+from demo.summary import read_records
+
+EXPERIMENTS = ("multi", "single")
+
+
+def verdict(spec: TrialSpec, detector: Detector) -> dict[str, Any]:
+    """One trial's detection: ``found`` (top grasp on the target), ``refused`` (no grasp,
+    target absent), ``not_found`` (no grasp, target present), ``wrong`` (top grasp on
+    another object or on nothing, ``on`` says which) or ``accepted`` (a grasp though the
+    target is absent)."""
+    with contextlib.redirect_stdout(io.StringIO()), \
+            DemoSession(spec.scene_config(), spec.seed) as session:
+        frame = session.capture()
+        grasps = detector.detect(frame, spec.text, session)
+        target_body = session.target_body(spec.target)
+        if not grasps:
+            kind = "refused" if target_body is None else "not_found"
+            return {"id": spec.id, "verdict": kind, "detected": target_body is None}
+        body, on_target, _ = session.judge_grasp(frame, grasps[0], target_body)
+        kind = "found" if on_target else ("wrong" if target_body is not None else "accepted")
+        return {"id": spec.id, "verdict": kind, "detected": on_target,
+                "on": session.category_of(body), "score": grasps[0].score}
+
+
+def compare(verdicts: Sequence[dict[str, Any]], batch: Path) -> dict[str, Any]:
+    """How many verdicts agree with the ``grasp_detection`` stage of ``batch``'s records."""
+    stages = {r.get("trial_id"): (r.get("stages") or {}).get("grasp_detection")
+              for r in read_records(batch / "trials.jsonl")}
+    common = [v for v in verdicts if v["id"] in stages]
+    differ = [v["id"] for v in common if bool(stages[v["id"]]) != v["detected"]]
+    return {"batch": str(batch), "trials": len(common), "agree": len(common) - len(differ),
+            "differ": differ}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--experiment", choices=EXPERIMENTS, default="multi")
+    p.add_argument("--seed", type=int, default=0, help="seed of the experiment's specs")
+    p.add_argument("--checkpoint", type=Path, default=None,
+                   help="CGNet weights (default: the shipped)")
+    p.add_argument("--limit", type=int, default=None, help="only the first K trials")
+    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--compare", type=Path, default=None,
+                   help="a finished batch dir of the same specs to check the verdicts against")
+    p.add_argument("--json", type=Path, default=None, help="also write the JSON here")
+    add_test_options(p)
+    args = p.parse_args(argv)
+    if args.compare is not None and not (args.compare / "trials.jsonl").is_file():
+        p.error(f"--compare {args.compare}: no trials.jsonl there (not a batch dir)")
+
+    specs = experiment_specs(args.experiment, args.seed)[:args.limit]
+    detector = CGNetDetector(args.checkpoint, threads=args.threads,
+                             test_flips=args.test_flips, accept_mass=args.accept_mass)
+    verdicts = [verdict(s, detector)
+                for s in tqdm(specs, desc=f"{args.experiment} seed {args.seed}", unit="trial",
+                              file=sys.stderr)]
+    per: dict[str, Counter] = {}
+    for s, v in zip(specs, verdicts, strict=True):
+        key = s.target if s.target is not None else "absent"
+        per.setdefault(f"{key}/{s.arrangement}", Counter())[v["verdict"]] += 1
+    out: dict[str, Any] = {
+        "experiment": args.experiment, "seed": args.seed,
+        "checkpoint": str(args.checkpoint or "shipped"), **detector.settings,
+        "trials": len(verdicts),
+        "detected": sum(v["detected"] for v in verdicts),
+        "verdicts": dict(Counter(v["verdict"] for v in verdicts)),
+        "per_target": {k: dict(c) for k, c in sorted(per.items())},
+        "trial_verdicts": verdicts,
+    }
+    if args.compare is not None:
+        out["compare"] = compare(verdicts, args.compare)
+    text = json.dumps(out, indent=2)
+    if args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(text + "\n")
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
