@@ -7,7 +7,8 @@ finds its target in, refuses, or points at another object.
 
 Each trial's scene is built as ``demo.trials`` builds it (``DemoSession`` from the
 spec's scene config and seed), CGNet runs once on its top-down frame with the
-spec's typed text, and the top-ranked grasp is judged as a record's
+spec's typed text, and the grasp the robot would run (``DemoSession.choose``: the
+top-ranked one unless it does not come down clear) is judged as a record's
 ``grasp_detection`` stage is (``DemoSession.judge_grasp``): on the target, on
 another object, or no grasp (``not_found``; right when the target is absent).
 No arm motion, so a network's end-target detection is measured in about 2 s a
@@ -42,10 +43,10 @@ EXPERIMENTS = ("multi", "single")
 
 
 def verdict(spec: TrialSpec, detector: Detector) -> dict[str, Any]:
-    """One trial's detection: ``found`` (top grasp on the target), ``refused`` (no grasp,
-    target absent), ``not_found`` (no grasp, target present), ``wrong`` (top grasp on
-    another object or on nothing, ``on`` says which) or ``accepted`` (a grasp though the
-    target is absent)."""
+    """One trial's detection: ``found`` (the chosen grasp on the target), ``refused`` (no
+    grasp, target absent), ``not_found`` (no grasp, target present), ``wrong`` (the chosen
+    grasp on another object or on nothing, ``on`` says which) or ``accepted`` (a grasp
+    though the target is absent)."""
     with contextlib.redirect_stdout(io.StringIO()), \
             DemoSession(spec.scene_config(), spec.seed) as session:
         frame = session.capture()
@@ -54,10 +55,11 @@ def verdict(spec: TrialSpec, detector: Detector) -> dict[str, Any]:
         if not grasps:
             kind = "refused" if target_body is None else "not_found"
             return {"id": spec.id, "verdict": kind, "detected": target_body is None}
-        body, on_target, _ = session.judge_grasp(frame, grasps[0], target_body)
+        chosen = session.choose(grasps, frame).index
+        body, on_target, _ = session.judge_grasp(frame, grasps[chosen], target_body)
         kind = "found" if on_target else ("wrong" if target_body is not None else "accepted")
-        return {"id": spec.id, "verdict": kind, "detected": on_target,
-                "on": session.category_of(body), "score": grasps[0].score}
+        return {"id": spec.id, "verdict": kind, "detected": on_target, "chosen": chosen,
+                "on": session.category_of(body), "score": grasps[chosen].score}
 
 
 def compare(verdicts: Sequence[dict[str, Any]], batch: Path) -> dict[str, Any]:

@@ -232,7 +232,7 @@ class DemoSession:
                                    sim_time=round(self.sim.time, 4),
                                    extra={"grasp_correct": target_body is None})
             t0 = time.perf_counter()
-            choice = self._choose(grasps, frame)
+            choice = self.choose(grasps, frame)
             timings["grasp_choice"] = round(time.perf_counter() - t0, 4)
             chosen, pose, best = choice.index, choice.pose, grasps[choice.index]
             body, on_target, correct = self.judge_grasp(frame, best, target_body, gts)
@@ -281,7 +281,8 @@ class DemoSession:
         """The category of the scene body ``body`` (None for None)."""
         return None if body is None else self.scene.by_name(body).category
 
-    def _choose(self, grasps: Sequence[Grasp], frame: Frame) -> Choice:
+    def choose(self, grasps: Sequence[Grasp], frame: Frame) -> Choice:
+        """The grasp the robot runs of the ranked ``grasps`` (``choose_grasp``)."""
         return choose_grasp(grasps, frame.depth, self.camera, self.nudge_top)
 
     def _execute(self, pose: GraspPose, body: str | None
