@@ -2,12 +2,15 @@
 
     python -m cgnet.ship --checkpoint runs/RUN/last.pt [--data data/cgnet]
                          [--out cgnet/weights/cgnet_small.pt]
+                         [--test-flips LIST] [--accept-mass M]
 
 Writes the weights as float16 with their config and vocabulary
 (``save_checkpoint(..., half=True)``), then evaluates *the written file* on the
 whole test split of ``--data`` and on the 20-sample fixture the tests use
 (``tests/data/cgnet_test20``: the first test scenes of the default dataset), and
 writes both sets of metrics next to the weights (``cgnet_small.json``).
+``--test-flips`` / ``--accept-mass`` write those test-time settings into the shipped
+config (``CGNetConfig.test_flips``, ``box_accept_mass``; default: the checkpoint's).
 ``tests/test_cgnet_shipped.py`` checks that the shipped file still scores its
 fixture figures, so weights and card cannot drift apart.
 """
@@ -24,6 +27,7 @@ from cgnet.checkpoint import DEFAULT_WEIGHTS, CheckpointError, load_checkpoint, 
 from cgnet.evaluate import DEFAULT_DATA_DIR, failure_breakdown, predict_scenes, record_metrics
 from cgnet.model import CGNet
 from cgnet.model.threads import torch_threads
+from cgnet.test_options import add_test_options, apply_test_options
 from cgnet.vocab import Vocabulary
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -44,9 +48,13 @@ def evaluate_dir(model: CGNet, vocab: Vocabulary, data: Path) -> dict:
     return {"metrics": record_metrics(records), "top1": failure_breakdown(records)}
 
 
-def ship(checkpoint: Path, data: Path, out: Path = DEFAULT_WEIGHTS, threads: int = 2) -> dict:
-    """Write ``checkpoint`` as float16 weights at ``out`` and its figures beside it."""
+def ship(checkpoint: Path, data: Path, out: Path = DEFAULT_WEIGHTS, threads: int = 2,
+         test_flips: str | None = None, accept_mass: str | None = None) -> dict:
+    """Write ``checkpoint`` as float16 weights at ``out`` and its figures beside it;
+    ``test_flips`` / ``accept_mass`` (text, as ``--test-flips``): settings written into
+    its config, None = the checkpoint's."""
     source = load_checkpoint(checkpoint)
+    apply_test_options(source.model, test_flips, accept_mass)
     save_checkpoint(out, source.model, source.vocab, half=True)
     shipped = load_checkpoint(out)  # measure what was written, float16 rounding included
     with torch_threads(threads):
@@ -65,12 +73,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--data", type=Path, default=DEFAULT_DATA_DIR, help="dataset directory")
     p.add_argument("--out", type=Path, default=DEFAULT_WEIGHTS, help="weights file to write")
     p.add_argument("--threads", type=int, default=2)
+    add_test_options(p)
     args = p.parse_args(argv)
     from cgnet.data.records import DataError
+    from cgnet.model.config import ConfigError
 
     try:
-        card = ship(args.checkpoint, args.data, args.out, args.threads)
-    except (CheckpointError, DataError) as e:
+        card = ship(args.checkpoint, args.data, args.out, args.threads, args.test_flips,
+                    args.accept_mass)
+    except (CheckpointError, DataError, ConfigError) as e:
         print(f"cgnet.ship: {e}", file=sys.stderr)
         return 2
     m = card["test"]["metrics"]

@@ -70,3 +70,20 @@ def test_committed_candidates_load_safely_and_still_detect(path):
     # and refuse 1 of the 3 absent ones); a candidate's quality is judged on the
     # validation set and the end targets (docs/cgnet_network.md); this checks a working file
     assert got["R@1"] >= 0.7 and got["no_target_success"] >= 1 / 3
+
+
+def test_ship_writes_the_test_time_settings_given(tmp_path):
+    """cgnet.ship --test-flips / --accept-mass: the shipped config carries them, the card
+    measures the file with them (session 18 shipped a run trained before the settings)."""
+    from cgnet.ship import ROOT, main
+
+    src = ROOT / "tests" / "data" / "cgnet_small_session6.pt"
+    out = tmp_path / "w.pt"
+    assert main(["--checkpoint", str(src), "--data", str(FIXTURE), "--out", str(out),
+                 "--threads", "1", "--test-flips", "hflip", "--accept-mass", "0.6"]) == 0
+    config = load_checkpoint(out).model.config
+    assert (config.test_flips, config.box_accept_mass) == (("hflip",), 0.6)
+    assert load_checkpoint(src).model.config.test_flips == ()
+    assert json.loads(card_path(out).read_text())["test"]["metrics"]["n_samples"] == 20
+    assert main(["--checkpoint", str(src), "--data", str(FIXTURE), "--out", str(out),
+                 "--test-flips", "sideways"]) == 2
