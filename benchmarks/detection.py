@@ -3,7 +3,7 @@ finds its target in, refuses, or points at another object.
 
     python -m benchmarks.detection --experiment multi|single [--seed S] [--checkpoint CKPT]
                                    [--test-flips LIST] [--accept-mass M] [--limit K]
-                                   [--compare BATCH_DIR] [--json FILE]
+                                   [--nudge-top K] [--compare BATCH_DIR] [--json FILE]
 
 Each trial's scene is built as ``demo.trials`` builds it (``DemoSession`` from the
 spec's scene config and seed), CGNet runs once on its top-down frame with the
@@ -36,19 +36,19 @@ from tqdm import tqdm
 from cgnet.test_options import add_test_options
 from demo.detectors import CGNetDetector
 from demo.experiments import TrialSpec, experiment_specs
-from demo.session import DemoSession, Detector
+from demo.session import NUDGE_TOP, DemoSession, Detector
 from demo.summary import read_records
 
 EXPERIMENTS = ("multi", "single")
 
 
-def verdict(spec: TrialSpec, detector: Detector) -> dict[str, Any]:
+def verdict(spec: TrialSpec, detector: Detector, nudge_top: int = NUDGE_TOP) -> dict[str, Any]:
     """One trial's detection: ``found`` (the chosen grasp on the target), ``refused`` (no
     grasp, target absent), ``not_found`` (no grasp, target present), ``wrong`` (the chosen
     grasp on another object or on nothing, ``on`` says which) or ``accepted`` (a grasp
-    though the target is absent)."""
+    though the target is absent). ``nudge_top``: as ``demo.trials --nudge-top``."""
     with contextlib.redirect_stdout(io.StringIO()), \
-            DemoSession(spec.scene_config(), spec.seed) as session:
+            DemoSession(spec.scene_config(), spec.seed, nudge_top=nudge_top) as session:
         frame = session.capture()
         grasps = detector.detect(frame, spec.text, session)
         target_body = session.target_body(spec.target)
@@ -81,6 +81,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                    help="CGNet weights (default: the shipped)")
     p.add_argument("--limit", type=int, default=None, help="only the first K trials")
     p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--nudge-top", type=int, default=NUDGE_TOP,
+                   help="as demo.trials --nudge-top (which grasp the robot would run)")
     p.add_argument("--compare", type=Path, default=None,
                    help="a finished batch dir of the same specs to check the verdicts against")
     p.add_argument("--json", type=Path, default=None, help="also write the JSON here")
@@ -92,7 +94,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     specs = experiment_specs(args.experiment, args.seed)[:args.limit]
     detector = CGNetDetector(args.checkpoint, threads=args.threads,
                              test_flips=args.test_flips, accept_mass=args.accept_mass)
-    verdicts = [verdict(s, detector)
+    verdicts = [verdict(s, detector, args.nudge_top)
                 for s in tqdm(specs, desc=f"{args.experiment} seed {args.seed}", unit="trial",
                               file=sys.stderr)]
     per: dict[str, Counter] = {}
@@ -102,6 +104,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     out: dict[str, Any] = {
         "experiment": args.experiment, "seed": args.seed,
         "checkpoint": str(args.checkpoint or "shipped"), **detector.settings,
+        "nudge_top": args.nudge_top,
         "trials": len(verdicts),
         "detected": sum(v["detected"] for v in verdicts),
         "verdicts": dict(Counter(v["verdict"] for v in verdicts)),
