@@ -11,8 +11,8 @@ spec's typed text, and the grasp the robot would run (``DemoSession.choose``: th
 top-ranked one unless it does not come down clear) is judged as a record's
 ``grasp_detection`` stage is (``DemoSession.judge_grasp``): on the target, on
 another object, or no grasp (``not_found``; right when the target is absent).
-No arm motion, so a network's end-target detection is measured in about 2 s a
-trial instead of about a minute (the ``voice`` experiment is left out: its
+No arm motion, so a network's end-target detection is measured in 3-4 s a
+trial instead of the 25-60 s a batch trial takes (the ``voice`` experiment is left out: its
 detection depends on what the recogniser heard). ``--compare DIR`` checks the
 verdicts against a finished batch of the same specs (the records' stage): every
 trial should agree, which is what makes the figure stand for the batch's.

@@ -168,16 +168,15 @@ class DemoSession:
         best = max(counts, key=counts.get, default=None)
         return best if best is not None and counts[best] > 0 else None
 
-    def judge_grasp(self, frame: Frame, grasp: Grasp, target_body: str | None,
-                    gts: dict[str, list[Grasp]] | None = None) -> tuple[str | None, bool, bool]:
+    def judge_grasp(self, frame: Frame, grasp: Grasp,
+                    target_body: str | None) -> tuple[str | None, bool, bool]:
         """(the body under ``grasp``, whether it is on ``target_body``, whether it matches
-        one of the target's ground-truth grasps): the grasp-detection stage of a record.
-        ``gts``: ``ground_truth(frame)`` when the caller has it already."""
-        if target_body is None:
-            return self.body_under(frame, grasp), False, False
-        gts = self.ground_truth(frame) if gts is None else gts
+        one of the target's ground-truth grasps): the grasp-detection stage of a record."""
         body = self.body_under(frame, grasp)
-        correct = is_correct(grasp.as_array(), [g.as_array() for g in gts.get(target_body, [])])
+        if target_body is None:
+            return body, False, False
+        gts = self.ground_truth(frame).get(target_body, [])
+        correct = is_correct(grasp.as_array(), [g.as_array() for g in gts])
         if correct and body != target_body:
             # the rectangle matches one of the target's grasps, though another object
             # lies under its centre (across the open handles of pliers on a wallet)
@@ -221,7 +220,6 @@ class DemoSession:
             grasps = detector.detect(frame, text, self)
             timings["grasp_detection"] = round(time.perf_counter() - t0, 4)
             target_body = self.target_body(target)
-            gts = self.ground_truth(frame)
             record = dict(base, objects=objects, grasps=tuple(g.to_dict() for g in grasps),
                           timings=timings)
             if not grasps:
@@ -235,7 +233,7 @@ class DemoSession:
             choice = self.choose(grasps, frame)
             timings["grasp_choice"] = round(time.perf_counter() - t0, 4)
             chosen, pose, best = choice.index, choice.pose, grasps[choice.index]
-            body, on_target, correct = self.judge_grasp(frame, best, target_body, gts)
+            body, on_target, correct = self.judge_grasp(frame, best, target_body)
             stages["grasp_detection"] = on_target
             self.say(f"grasp detection: {len(grasps)} grasp(s) ({timings['grasp_detection']:.2f}"
                      f" s); executing #{chosen}: x={best.x:.1f} y={best.y:.1f} "
