@@ -54,6 +54,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
+import numpy as np
 import torch
 from tqdm import tqdm
 
@@ -77,7 +78,9 @@ class TrainConfig:
 
     ``lr`` None = ``DEFAULT_LR`` of the network; ``warmup`` steps ramp the lr linearly
     from 0; ``clip_norm`` caps the gradient norm (0 = off); ``category_weight`` None =
-    ``DEFAULT_CATEGORY_WEIGHT`` of the network (0 = no auxiliary category loss)."""
+    ``DEFAULT_CATEGORY_WEIGHT`` of the network (0 = no auxiliary category loss);
+    ``negatives``: ``cgnet.mine`` files whose no-target samples join their scenes, at most
+    ``negatives_per_scene`` of them a scene each epoch (drawn anew every epoch)."""
 
     steps: int = 20000
     lr: float | None = None
@@ -100,6 +103,8 @@ class TrainConfig:
     scale: float = 0.0
     val_data: str | None = None
     stacked_repeat: int = 1
+    negatives: tuple[str, ...] = ()
+    negatives_per_scene: int = 2
 
     def learning_rate(self, config: CGNetConfig) -> float:
         return self.lr if self.lr is not None else DEFAULT_LR[config.backbone]
@@ -219,20 +224,62 @@ def open_data(data: Path | Sequence[Path] | None, tiny: bool, cfg: TrainConfig
     categories = (sorted({o["category"] for r in records for o in r["objects"]})
                   if with_categories else [])
     index = {c: k for k, c in enumerate(categories)}
+    mined = read_mined(cfg.negatives, roots)
+    epoch_now = [0]
 
     def get(k: int) -> dict:
         d, i = order[k]
         item = sets[d][i]
+        extra = mined.get((roots[d].name, sets[d].records[i]["scene_id"]), [])
+        if extra:
+            rng = np.random.default_rng([cfg.seed, epoch_now[0], k, 19])
+            pick = rng.permutation(len(extra))[:cfg.negatives_per_scene]
+            item = with_samples(item, [extra[j]["text"] for j in sorted(pick)], sets[d].vocab)
         if not with_categories:
             return item
         cats = [index[o["category"]] for o in sets[d].records[i]["objects"]]
         return {**item, "category": torch.tensor(cats, dtype=torch.int64)}
 
     def set_epoch(epoch: int) -> None:
+        epoch_now[0] = epoch
         for ds in sets:
             ds.set_epoch(epoch)
 
     return Scenes(get, len(order), set_epoch), test, sets[0].vocab, categories
+
+
+def read_mined(files: Sequence[str], roots: Sequence[Path]
+               ) -> dict[tuple[str, str], list[dict]]:
+    """(dataset dir name, scene_id) -> mined no-target samples of ``cgnet.mine`` files;
+    a line naming a dataset that is not trained on is a ``DataError`` (a mix-up)."""
+    from cgnet.mine import read_negatives
+
+    names = {r.name for r in roots}
+    out: dict[tuple[str, str], list[dict]] = {}
+    for f in files:
+        try:
+            for (data, scene), samples in read_negatives(f).items():
+                if data not in names:
+                    raise DataError(f"{f}: mined on dataset {data!r}, which is not among "
+                                    f"--data {sorted(names)}")
+                out.setdefault((data, scene), []).extend(samples)
+        except (OSError, ValueError) as e:
+            raise DataError(f"negatives {f}: {e}") from e
+    return out
+
+
+def with_samples(item: dict, texts: Sequence[str], vocab: Vocabulary) -> dict:
+    """``item`` with no-target commands ``texts`` added after its own samples."""
+    ids, lengths = vocab.encode_batch(list(texts))
+    old = item["commands"]
+    width = max(old.shape[1], ids.shape[1])
+    pad = torch.nn.functional.pad
+    commands = torch.cat([pad(old, (0, width - old.shape[1])),
+                          pad(torch.from_numpy(ids), (0, width - ids.shape[1]))])
+    return {**item, "commands": commands,
+            "lengths": torch.cat([item["lengths"], torch.from_numpy(lengths)]),
+            "target": torch.cat([item["target"], torch.full((len(texts),), -1)]),
+            "texts": [*item["texts"], *texts]}
 
 
 def read_log(path: Path) -> list[dict]:
@@ -463,6 +510,11 @@ def main(argv: list[str] | None = None) -> int:
                         "(default 1)")
     p.add_argument("--val-data", type=Path, default=None,
                    help="validate on this dataset's test split (default: --data's)")
+    p.add_argument("--negatives", action="append", default=[], metavar="FILE",
+                   help="cgnet.mine file of wrongly accepted absent commands, added to their "
+                        "scenes as no-target samples (repeatable)")
+    p.add_argument("--negatives-per-scene", type=int, default=2,
+                   help="mined samples a scene gets each epoch, drawn anew (default 2)")
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args(argv)
     if args.data is None and not args.tiny:
@@ -482,6 +534,8 @@ def main(argv: list[str] | None = None) -> int:
                       object_tone=args.object_tone, support=args.support,
                       val_data=None if args.val_data is None else str(args.val_data),
                       stacked_repeat=args.stacked_repeat,
+                      negatives=tuple(str(f) for f in args.negatives),
+                      negatives_per_scene=args.negatives_per_scene,
                       init=None if args.init is None else str(args.init), **chosen)
     overrides = {}
     if args.image_size or tiny:
