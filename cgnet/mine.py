@@ -62,12 +62,10 @@ def mine(data: str | Path, out: str | Path, checkpoint: str | Path | None = None
          seed: int = 0, limit: int | None = None, test_flips: str | None = None,
          accept_mass: str | None = None, progress: bool = True) -> dict:
     """Mine ``data``'s train split into ``out`` (resumable); returns a summary."""
-    import torch
     from tqdm import tqdm
 
     from cgnet.checkpoint import load_model
 
-    torch.set_num_threads(max(1, torch.get_num_threads()))
     model, vocab = load_model(checkpoint)
     apply_test_options(model, test_flips, accept_mass)
     root = Path(data)
