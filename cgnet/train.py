@@ -70,6 +70,7 @@ DEFAULT_LR = {"resnet50": 1e-4, "small": 1e-3}  # paper; the small net learns fr
 # collapse to a constant without it (see docs/cgnet_network.md).
 DEFAULT_CATEGORY_WEIGHT = {"resnet50": 0.0, "small": 1.0}
 LAST, FINAL, LOG, PLOT = "last.pt", "model.pt", "log.jsonl", "loss.png"
+NEGATIVE_STREAM = 19  # the mined negatives' random stream, apart from augmentation's
 
 
 @dataclass(frozen=True)
@@ -232,7 +233,7 @@ def open_data(data: Path | Sequence[Path] | None, tiny: bool, cfg: TrainConfig
         item = sets[d][i]
         extra = mined.get((roots[d].name, sets[d].records[i]["scene_id"]), [])
         if extra:
-            rng = np.random.default_rng([cfg.seed, epoch_now[0], k, 19])
+            rng = np.random.default_rng([cfg.seed, epoch_now[0], k, NEGATIVE_STREAM])
             pick = rng.permutation(len(extra))[:cfg.negatives_per_scene]
             item = with_samples(item, [extra[j]["text"] for j in sorted(pick)], sets[d].vocab)
         if not with_categories:
@@ -521,6 +522,8 @@ def main(argv: list[str] | None = None) -> int:
         p.error("--data DIR is needed (or --tiny)")
     if args.stacked_repeat < 1:
         p.error(f"--stacked-repeat must be >= 1, got {args.stacked_repeat}")
+    if args.negatives_per_scene < 1:
+        p.error(f"--negatives-per-scene must be >= 1, got {args.negatives_per_scene}")
     tiny = args.tiny
     defaults = ({"steps": 30, "warmup": 5, "log_every": 5, "ckpt_every": 10, "val_every": 10}
                 if tiny else {"steps": 20000, "warmup": 200, "log_every": 20,

@@ -118,3 +118,8 @@ def test_negatives_mined_on_another_dataset_are_refused(tmp_path: Path):
     neg = _mined(tmp_path / "n.jsonl", "cgnet_v3", "train_00001", ["give me the red bar"])
     with pytest.raises(DataError, match="cgnet_v3"):
         train.open_data(data, False, train.TrainConfig(negatives=(str(neg),)))
+    with pytest.raises(DataError, match="missing.jsonl"):
+        missing = str(tmp_path / "missing.jsonl")
+        train.open_data(data, False, train.TrainConfig(negatives=(missing,)))
+    with pytest.raises(SystemExit):
+        train.main(["--tiny", "--out", str(tmp_path / "r"), "--negatives-per-scene", "0"])
