@@ -9,11 +9,12 @@ false acceptance) as a no-target sample::
 
 One JSON line per acceptance: ``{"data" (the dataset dir's name), "scene_id",
 "category", "alias", "template_id", "text", "target": -1, "score"}``, score the top
-grasp's. ``cgnet.train --negatives
-FILE`` adds the lines to their scenes' samples, so the network is fine-tuned on the
-mistakes it makes rather than on one random absent category a scene. The file is
-appended scene by scene with a journal line per scene done, so a stopped run
-resumes where it stopped (same arguments).
+grasp's. ``cgnet.train --negatives FILE`` adds the lines to their scenes' samples, so
+the network is fine-tuned on the mistakes it makes rather than on one random absent
+category a scene. The file is appended scene by scene with a journal line per scene
+done, so a stopped run resumes where it stopped (same arguments; a scene cut off
+between its lines and its journal line is asked again, and ``read_negatives`` drops the
+repeated lines).
 
 Why hand-written: mining against a detector's own false positives is a loop over
 our dataset format and our model; no library covers it.
@@ -26,25 +27,31 @@ import json
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from cgnet.commands import registry_aliases, sample_command
+from cgnet.commands import Command, registry_aliases, sample_command
 from cgnet.data.dataset import read_image
 from cgnet.data.records import read_index
 from cgnet.test_options import add_test_options, apply_test_options
+
+if TYPE_CHECKING:
+    from cgnet.model import CGNet
+    from cgnet.vocab import Vocabulary
 
 TEMPLATE_SPLIT = "train"  # mining feeds training: never the test templates
 
 
 def absent_commands(rng: np.random.Generator, present: Sequence[str],
-                    aliases: dict[str, tuple[str, ...]]) -> list:
+                    aliases: dict[str, tuple[str, ...]]) -> list[Command]:
     """One train-template command for every category of ``aliases`` not in ``present``."""
     return [sample_command(rng, c, aliases, TEMPLATE_SPLIT) for c in sorted(aliases)
             if c not in set(present)]
 
 
-def mine_scene(model, vocab, image: np.ndarray, commands: list) -> list[dict]:
+def mine_scene(model: CGNet, vocab: Vocabulary, image: np.ndarray,
+               commands: Sequence[Command]) -> list[dict]:
     """The no-target samples among ``commands`` the model accepts on ``image``."""
     found = model.predict_many(image, [c.text for c in commands], vocab)
     return [{"category": c.category, "alias": c.alias, "template_id": c.template_id,
@@ -98,7 +105,9 @@ def read_negatives(path: str | Path) -> dict[tuple[str, str], list[dict]]:
         try:
             rec = json.loads(line)
             sample = {k: rec[k] for k in ("category", "alias", "template_id", "text")}
-            by_scene.setdefault((rec["data"], rec["scene_id"]), []).append({**sample, "target": -1})
+            samples = by_scene.setdefault((rec["data"], rec["scene_id"]), [])
+            if all(s["text"] != sample["text"] for s in samples):  # a resumed scene's repeat
+                samples.append({**sample, "target": -1})
         except (json.JSONDecodeError, KeyError, TypeError) as e:
             raise ValueError(f"{path}:{n}: not a mined negative ({e})") from e
     return by_scene

@@ -73,6 +73,13 @@ def test_the_shipped_weights_refuse_most_absent_commands(two_train_scenes: Path,
     assert summary["asked"] > 40 and summary["accepted"] < summary["asked"] / 2
 
 
+def test_read_negatives_drops_a_resumed_scenes_repeated_lines(tmp_path: Path):
+    mined = _mined(tmp_path / "m.jsonl", "syn", "train_00000", ["a red bar", "a red bar",
+                                                                 "a blue bar"])
+    texts = [s["text"] for s in mine.read_negatives(mined)[("syn", "train_00000")]]
+    assert texts == ["a red bar", "a blue bar"]
+
+
 def test_read_negatives_names_a_broken_line(tmp_path: Path):
     bad = tmp_path / "bad.jsonl"
     bad.write_text('{"data": "x", "scene_id": "train_00000"}\n')
