@@ -46,8 +46,9 @@ TEMPLATE_SPLIT = "train"  # mining feeds training: never the test templates
 def absent_commands(rng: np.random.Generator, present: Sequence[str],
                     aliases: dict[str, tuple[str, ...]]) -> list[Command]:
     """One train-template command for every category of ``aliases`` not in ``present``."""
+    here = set(present)
     return [sample_command(rng, c, aliases, TEMPLATE_SPLIT) for c in sorted(aliases)
-            if c not in set(present)]
+            if c not in here]
 
 
 def mine_scene(model: CGNet, vocab: Vocabulary, image: np.ndarray,

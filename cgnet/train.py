@@ -270,17 +270,13 @@ def read_mined(files: Sequence[str], roots: Sequence[Path]
 
 
 def with_samples(item: dict, texts: Sequence[str], vocab: Vocabulary) -> dict:
-    """``item`` with no-target commands ``texts`` added after its own samples."""
-    ids, lengths = vocab.encode_batch(list(texts))
-    old = item["commands"]
-    width = max(old.shape[1], ids.shape[1])
-    pad = torch.nn.functional.pad
-    commands = torch.cat([pad(old, (0, width - old.shape[1])),
-                          pad(torch.from_numpy(ids), (0, width - ids.shape[1]))])
-    return {**item, "commands": commands,
-            "lengths": torch.cat([item["lengths"], torch.from_numpy(lengths)]),
+    """``item`` with no-target commands ``texts`` added after its own samples (all its
+    commands encoded again together: ``encode_batch`` pads them to one width)."""
+    every = [*item["texts"], *texts]
+    ids, lengths = vocab.encode_batch(every)
+    return {**item, "commands": torch.from_numpy(ids), "lengths": torch.from_numpy(lengths),
             "target": torch.cat([item["target"], torch.full((len(texts),), -1)]),
-            "texts": [*item["texts"], *texts]}
+            "texts": every}
 
 
 def read_log(path: Path) -> list[dict]:
