@@ -153,7 +153,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         ckpt = load_checkpoint(args.checkpoint or DEFAULT_WEIGHTS)
         sets = [CommandGraspDataset(d, "test", vocab=ckpt.vocab, augment=False)
                 for d in args.data]
-        apply_test_options(ckpt.model, args.test_flips)
+        apply_test_options(ckpt.model, args.test_flips, category_agree=args.category_agree)
     except (CheckpointError, DataError, ConfigError) as e:
         print(f"benchmarks.acceptance: {e}", file=sys.stderr)
         return 2

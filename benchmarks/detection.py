@@ -93,7 +93,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     specs = experiment_specs(args.experiment, args.seed)[:args.limit]
     detector = CGNetDetector(args.checkpoint, threads=args.threads,
-                             test_flips=args.test_flips, accept_mass=args.accept_mass)
+                             test_flips=args.test_flips, accept_mass=args.accept_mass,
+                             category_agree=args.category_agree)
     verdicts = [verdict(s, detector, args.nudge_top)
                 for s in tqdm(specs, desc=f"{args.experiment} seed {args.seed}", unit="trial",
                               file=sys.stderr)]

@@ -283,7 +283,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.box_score is not None:
         model.set_box_score(args.box_score)
     try:
-        apply_test_options(model, args.test_flips, args.accept_mass)
+        apply_test_options(model, args.test_flips, args.accept_mass, args.category_agree)
     except ConfigError as e:
         print(f"cgnet.evaluate: {e}", file=sys.stderr)
         return 2

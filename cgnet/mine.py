@@ -68,14 +68,15 @@ def _done(journal: Path) -> set[str]:
 
 def mine(data: str | Path, out: str | Path, checkpoint: str | Path | None = None,
          seed: int = 0, limit: int | None = None, test_flips: str | None = None,
-         accept_mass: str | None = None, progress: bool = True) -> dict:
+         accept_mass: str | None = None, category_agree: str | None = None,
+         progress: bool = True) -> dict:
     """Mine ``data``'s train split into ``out`` (resumable); returns a summary."""
     from tqdm import tqdm
 
     from cgnet.checkpoint import load_model
 
     model, vocab = load_model(checkpoint)
-    apply_test_options(model, test_flips, accept_mass)
+    apply_test_options(model, test_flips, accept_mass, category_agree)
     root = Path(data)
     records = read_index(root, "train")[:limit]
     aliases = registry_aliases()
@@ -140,7 +141,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = p.parse_args(argv)
     try:
         summary = mine(args.data, args.out, args.checkpoint, args.seed, args.limit,
-                       args.test_flips, args.accept_mass, progress=not args.no_progress)
+                       args.test_flips, args.accept_mass, args.category_agree,
+                       progress=not args.no_progress)
     except (OSError, ValueError, RuntimeError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 1

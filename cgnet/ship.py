@@ -10,7 +10,8 @@ whole test split of ``--data`` and on the 20-sample fixture the tests use
 (``tests/data/cgnet_test20``: the first test scenes of the default dataset), and
 writes both sets of metrics next to the weights (``cgnet_small.json``).
 ``--test-flips`` / ``--accept-mass`` write those test-time settings into the shipped
-config (``CGNetConfig.test_flips``, ``box_accept_mass``; default: the checkpoint's).
+config (``--category-agree`` too; ``CGNetConfig.test_flips``, ``box_accept_mass``,
+``box_category_agree``; default: the checkpoint's).
 ``tests/test_cgnet_shipped.py`` checks that the shipped file still scores its
 fixture figures, so weights and card cannot drift apart.
 """
@@ -49,12 +50,13 @@ def evaluate_dir(model: CGNet, vocab: Vocabulary, data: Path) -> dict:
 
 
 def ship(checkpoint: Path, data: Path, out: Path = DEFAULT_WEIGHTS, threads: int = 2,
-         test_flips: str | None = None, accept_mass: str | None = None) -> dict:
+         test_flips: str | None = None, accept_mass: str | None = None,
+         category_agree: str | None = None) -> dict:
     """Write ``checkpoint`` as float16 weights at ``out`` and its figures beside it;
-    ``test_flips`` / ``accept_mass`` (text, as ``--test-flips``): settings written into
-    its config, None = the checkpoint's."""
+    ``test_flips`` / ``accept_mass`` / ``category_agree`` (text, as ``--test-flips``):
+    settings written into its config, None = the checkpoint's."""
     source = load_checkpoint(checkpoint)
-    apply_test_options(source.model, test_flips, accept_mass)
+    apply_test_options(source.model, test_flips, accept_mass, category_agree)
     save_checkpoint(out, source.model, source.vocab, half=True)
     shipped = load_checkpoint(out)  # measure what was written, float16 rounding included
     with torch_threads(threads):
@@ -80,7 +82,7 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         card = ship(args.checkpoint, args.data, args.out, args.threads, args.test_flips,
-                    args.accept_mass)
+                    args.accept_mass, args.category_agree)
     except (CheckpointError, DataError, ConfigError) as e:
         print(f"cgnet.ship: {e}", file=sys.stderr)
         return 2

@@ -1,6 +1,7 @@
-"""CGNet's test-time settings overridden from a command line: ``--test-flips`` and
-``--accept-mass`` (``CGNetConfig.test_flips``, ``box_accept_mass``), one definition for
-demo.run, demo.trials, cgnet.evaluate and benchmarks.acceptance.
+"""CGNet's test-time settings overridden from a command line: ``--test-flips``,
+``--accept-mass`` and ``--category-agree`` (``CGNetConfig.test_flips``, ``box_accept_mass``,
+``box_category_agree``), one definition for demo.run, demo.trials, cgnet.evaluate,
+cgnet.ship, cgnet.mine and the benchmarks.
 
 Importing this module does not import torch (demo.run parses its arguments first).
 """
@@ -15,7 +16,8 @@ if TYPE_CHECKING:
 
 
 def add_test_options(p: argparse.ArgumentParser, accept_mass: bool = True) -> None:
-    """``--test-flips`` (and ``--accept-mass``); ``apply_test_options`` sets what they say."""
+    """``--test-flips``, ``--category-agree`` (and ``--accept-mass``); ``apply_test_options``
+    sets what they say."""
     p.add_argument("--test-flips", default=None, metavar="LIST",
                    help="mirrored views whose class probabilities CGNet averages, of "
                         "hflip,vflip,rot180; 'none' = one view (default: the weights' "
@@ -25,15 +27,24 @@ def add_test_options(p: argparse.ArgumentParser, accept_mass: bool = True) -> No
                        help="also answer with ROIs whose on-target mass is above M (0-1; "
                             "'none' = the paper's rule alone; default: the weights' "
                             "setting, CGNetConfig.box_accept_mass)")
+    p.add_argument("--category-agree", default=None, metavar="A",
+                   help="drop grasps whose object the network finds of another category "
+                        "than the command names: agreement above A (0-1) kept; 'none' = "
+                        "no check; needs weights with the command-category layer "
+                        "(python -m cgnet.agree; default: the weights' setting, "
+                        "CGNetConfig.box_category_agree)")
 
 
 def apply_test_options(model: CGNet, test_flips: str | None = None,
-                       accept_mass: str | None = None) -> None:
-    """Set the test-time settings given as text ("hflip,rot180" / "0.6"; "none" = off; None
-    keeps the weights' own); a bad one is a ``ConfigError``."""
-    from cgnet.model.config import parse_accept_mass, parse_flips
+                       accept_mass: str | None = None, category_agree: str | None = None
+                       ) -> None:
+    """Set the test-time settings given as text ("hflip,rot180" / "0.6" / "0.3"; "none" =
+    off; None keeps the weights' own); a bad one is a ``ConfigError``."""
+    from cgnet.model.config import parse_accept_mass, parse_category_agree, parse_flips
 
     if test_flips is not None:
         model.set_test_flips(parse_flips(test_flips))
     if accept_mass is not None:
         model.set_accept_mass(parse_accept_mass(accept_mass))
+    if category_agree is not None:
+        model.set_category_agree(parse_category_agree(category_agree))

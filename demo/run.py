@@ -271,7 +271,8 @@ def _main(args: argparse.Namespace) -> int:
         detector = OracleDetector()
     else:
         detector = CGNetDetector(args.checkpoint, test_flips=args.test_flips,
-                                 accept_mass=args.accept_mass)
+                                 accept_mass=args.accept_mass,
+                                 category_agree=args.category_agree)
         if command is not None:
             detector.check(command)
     with DemoSession(config, args.seed, gui=args.gui, nudge_top=args.nudge_top) as session:

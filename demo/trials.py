@@ -70,6 +70,7 @@ class RunOptions:
     nudge_top: int = NUDGE_TOP
     test_flips: str | None = None
     accept_mass: str | None = None
+    category_agree: str | None = None
 
 
 def make_detector(options: RunOptions) -> Detector:
@@ -78,7 +79,8 @@ def make_detector(options: RunOptions) -> Detector:
         return OracleDetector()
     if options.detector == "cgnet":
         return CGNetDetector(options.checkpoint, threads=options.threads,
-                             test_flips=options.test_flips, accept_mass=options.accept_mass)
+                             test_flips=options.test_flips, accept_mass=options.accept_mass,
+                             category_agree=options.category_agree)
     raise SpecError(f"unknown detector {options.detector!r}; use one of {DETECTORS}")
 
 
@@ -353,7 +355,7 @@ def _main(args: argparse.Namespace) -> int:
                          stt=args.stt, vosk_model=args.vosk_model,
                          threads=max(1, (os.cpu_count() or 2) // args.workers),
                          nudge_top=args.nudge_top, test_flips=args.test_flips,
-                         accept_mass=args.accept_mass)
+                         accept_mass=args.accept_mass, category_agree=args.category_agree)
     records = run_batch(entries, options, args.workers, args.limit, args.retry_errors)
     summary = write_summary(args.out)
     errors = sum(r.outcome == "error" for r in records)

@@ -172,6 +172,11 @@ class CGNet(nn.Module):
         ``CGNetConfig.box_accept_mass``; None = the paper's rule alone): test-time only."""
         self._set_config(box_accept_mass=mass)
 
+    def set_category_agree(self, agree: float | None) -> None:
+        """Drop candidates whose ROI category agrees with the command's below ``agree`` (see
+        ``CGNetConfig.box_category_agree``; None = off): test-time only."""
+        self._set_config(box_category_agree=agree)
+
     def _set_config(self, **changes: object) -> None:
         """The config with test-time ``changes`` (validated), shared with the head."""
         self.config = dataclasses.replace(self.config, **changes)

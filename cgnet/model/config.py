@@ -46,15 +46,24 @@ def parse_flips(text: str) -> tuple[str, ...]:
 
 def parse_accept_mass(text: str) -> float | None:
     """``box_accept_mass`` from text: a number in (0, 1), or "none" (the paper's rule)."""
+    return _parse_fraction(text, "accept mass", "the paper's rule")
+
+
+def parse_category_agree(text: str) -> float | None:
+    """``box_category_agree`` from text: a number in (0, 1), or "none" (no check)."""
+    return _parse_fraction(text, "category agreement", "no check")
+
+
+def _parse_fraction(text: str, what: str, off: str) -> float | None:
     if text.strip().lower() == "none":
         return None
     try:
-        mass = float(text)
+        value = float(text)
     except ValueError:
-        mass = float("nan")
-    if not 0.0 < mass < 1.0:
-        raise ConfigError(f"accept mass {text!r}: a number in (0, 1), or 'none'")
-    return mass
+        value = float("nan")
+    if not 0.0 < value < 1.0:
+        raise ConfigError(f"{what} {text!r}: a number in (0, 1), or 'none' ({off})")
+    return value
 
 
 @dataclass(frozen=True)
@@ -118,6 +127,15 @@ class CGNetConfig:
     in the paper; None = off) keeps as well a candidate the paper's rule rejects when its
     on-target probability (the sum of the 19) is above it: a round target spreads its
     mass over several angles, so that no single one beats NT.
+
+    ``cmd_category`` (not in the paper) adds a command-category layer: the category a
+    command names, predicted from y_cmd over the ``box_category_classes`` categories of
+    the auxiliary ROI head (``python -m cgnet.agree`` fits it). ``box_category_agree``
+    (test only, not in the paper; None = off; needs ``cmd_category``) then drops a
+    candidate whose ROI is unlikely to be of the commanded category: the agreement
+    sum_c p_cmd(c) p_roi(c) (both heads' softmax, the ROI's mean over the test views) must
+    be above it. It catches grasps the fusion accepts on an object of another category
+    (docs/cgnet_network.md "Session 20").
     """
 
     image_size: int = 320
@@ -167,6 +185,8 @@ class CGNetConfig:
     box_score: str = "target"
     test_flips: tuple[str, ...] = ()
     box_accept_mass: float | None = None
+    cmd_category: bool = False
+    box_category_agree: float | None = None
 
     def __post_init__(self) -> None:
         if self.backbone not in BACKBONES:
@@ -197,6 +217,16 @@ class CGNetConfig:
         if self.box_accept_mass is not None and not 0.0 < self.box_accept_mass < 1.0:
             raise ConfigError(f"box_accept_mass must be in (0, 1) or None, "
                               f"got {self.box_accept_mass}")
+        if self.cmd_category and self.box_category_classes <= 0:
+            raise ConfigError("cmd_category needs the auxiliary ROI category head "
+                              "(box_category_classes > 0)")
+        if self.box_category_agree is not None:
+            if not 0.0 < self.box_category_agree < 1.0:
+                raise ConfigError(f"box_category_agree must be in (0, 1) or None, "
+                                  f"got {self.box_category_agree}")
+            if not self.cmd_category:
+                raise ConfigError("box_category_agree needs the command-category layer "
+                                  "(cmd_category; fit it with python -m cgnet.agree)")
         if self.box_target_weight <= 0:
             raise ConfigError(f"box_target_weight must be > 0, got {self.box_target_weight}")
         if self.roi_sampling_ratio < 1:

@@ -94,6 +94,8 @@ class GraspHead(nn.Module):
         self.cls = nn.Linear(d_m, N_CLASSES)
         self.category = (nn.Linear(d_i, config.box_category_classes)
                          if config.box_category_classes > 0 else None)
+        self.command_category = (nn.Linear(d_m, config.box_category_classes)
+                                 if config.cmd_category else None)
         nn.init.normal_(self.loc.weight, std=0.001)
         nn.init.zeros_(self.loc.bias)
         class_weight = torch.ones(N_CLASSES)
@@ -134,6 +136,7 @@ class GraspHead(nn.Module):
                 ) -> list[list[Tensor]]:
         y_img = self._roi_feats(features, proposals)
         y_views = [(self._roi_feats(f, p), mirrored) for f, p, mirrored in views]
+        check = self.config.box_category_agree is not None
         out, start = [], 0
         for props, y_cmd in zip(proposals, commands, strict=True):
             rows = slice(start, start + props.shape[0])
@@ -144,16 +147,37 @@ class GraspHead(nn.Module):
                 p = self._class_probs(y_v[rows], y_cmd)
                 probs = probs + (p[..., MIRRORED] if mirrored else p)
             probs = probs / (1 + len(y_views))
-            out.append([self._select(p, deltas, props) for p in probs])
+            agree = (self._agreement(y_img[rows], [y[rows] for y, _ in y_views], y_cmd)
+                     if check else [None] * len(probs))
+            out.append([self._select(p, deltas, props, a)
+                        for p, a in zip(probs, agree, strict=True)])
         return out
+
+    def command_categories(self, y_cmd: Tensor) -> Tensor:
+        """Logits [C, box_category_classes] of the category each command names, from y_cmd
+        [C, 512] (``cmd_category``)."""
+        if self.command_category is None:
+            raise ValueError("this network has no command-category layer (cmd_category)")
+        return self.command_category(y_cmd)
+
+    def _agreement(self, y: Tensor, y_views: Sequence[Tensor], y_cmd: Tensor) -> Tensor:
+        """[C, K]: the probability that ROI k is of the category command c names, the ROI
+        category softmax averaged over the image and its views ([K, D_I] each)."""
+        roi = functional.softmax(self.category(y), dim=-1)
+        for y_v in y_views:
+            roi = roi + functional.softmax(self.category(y_v), dim=-1)
+        roi = roi / (1 + len(y_views))
+        return functional.softmax(self.command_categories(y_cmd), dim=-1) @ roi.T
 
     def _class_probs(self, y: Tensor, y_cmd: Tensor) -> Tensor:
         """Class probabilities [C, K, 21] of ROI features y_img [K, D_I] under y_cmd [C, 512]."""
         fused = self.f_red(y)[None] * y_cmd[:, None]  # y_M [C, K, 512]
         return functional.softmax(self.cls(fused), dim=-1)
 
-    def _select(self, probs: Tensor, deltas: Tensor, props: Tensor) -> Tensor:
-        """Grasps [G, 6] of one command from class probabilities [K, 21]."""
+    def _select(self, probs: Tensor, deltas: Tensor, props: Tensor,
+                agree: Tensor | None = None) -> Tensor:
+        """Grasps [G, 6] of one command from class probabilities [K, 21] (and, with
+        ``box_category_agree``, the ROIs' category agreement [K] with the command)."""
         orient = probs[:, :N_ORIENT]
         best, k = orient.max(dim=1)
         mass = orient.sum(dim=1)
@@ -161,6 +185,8 @@ class GraspHead(nn.Module):
         accept = ~reject(probs)
         if self.config.box_accept_mass is not None:
             accept |= mass > self.config.box_accept_mass
+        if agree is not None:
+            accept &= agree > self.config.box_category_agree
         keep = torch.where(accept & (score > self.config.box_score_thresh))[0]
         d = deltas[keep, k[keep]]
         grasps = self.coder.decode(d, props[keep], class_theta(k[keep]))
