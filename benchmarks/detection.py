@@ -2,8 +2,10 @@
 finds its target in, refuses, or points at another object.
 
     python -m benchmarks.detection --experiment multi|single [--seed S] [--checkpoint CKPT]
-                                   [--test-flips LIST] [--accept-mass M] [--limit K]
-                                   [--nudge-top K] [--compare BATCH_DIR] [--json FILE]
+                                   [--test-flips LIST] [--accept-mass M] [--category-agree A]
+                                   [--limit K] [--nudge-top K] [--compare BATCH_DIR]
+                                   [--json FILE]
+    python -m benchmarks.detection --experiment voice --transcripts BATCH_DIR [...]
 
 Each trial's scene is built as ``demo.trials`` builds it (``DemoSession`` from the
 spec's scene config and seed), CGNet runs once on its top-down frame with the
@@ -12,10 +14,13 @@ top-ranked one unless it does not come down clear) is judged as a record's
 ``grasp_detection`` stage is (``DemoSession.judge_grasp``): on the target, on
 another object, or no grasp (``not_found``; right when the target is absent).
 No arm motion, so a network's end-target detection is measured in 3-4 s a
-trial instead of the 25-60 s a batch trial takes (the ``voice`` experiment is left out: its
-detection depends on what the recogniser heard). ``--compare DIR`` checks the
-verdicts against a finished batch of the same specs (the records' stage): every
-trial should agree, which is what makes the figure stand for the batch's.
+trial instead of the 25-60 s a batch trial takes. The ``voice`` experiment's detection
+depends on what the recogniser heard: ``--transcripts DIR`` takes each trial's text from
+the transcript in a finished voice batch's records (a trial without one is left out), so
+a network or setting is judged on the words that batch's recogniser heard.
+``--compare DIR`` checks the verdicts against a finished batch of the same specs (the
+records' stage): every trial should agree, which is what makes the figure stand for the
+batch's.
 Prints JSON: counts per object and arrangement, and each trial's verdict.
 """
 
@@ -23,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import io
 import json
 import sys
@@ -39,7 +45,7 @@ from demo.experiments import TrialSpec, experiment_specs
 from demo.session import NUDGE_TOP, DemoSession, Detector
 from demo.summary import read_records
 
-EXPERIMENTS = ("multi", "single")
+EXPERIMENTS = ("multi", "single", "voice")
 
 
 def verdict(spec: TrialSpec, detector: Detector, nudge_top: int = NUDGE_TOP) -> dict[str, Any]:
@@ -72,6 +78,13 @@ def compare(verdicts: Sequence[dict[str, Any]], batch: Path) -> dict[str, Any]:
             "differ": differ}
 
 
+def heard(specs: Sequence[TrialSpec], batch: Path) -> list[TrialSpec]:
+    """``specs`` with the text each trial's recogniser heard in ``batch`` (its records'
+    ``transcript``); trials the batch has no transcript for are left out."""
+    said = {r.get("trial_id"): r.get("transcript") for r in read_records(batch / "trials.jsonl")}
+    return [dataclasses.replace(s, text=said[s.id]) for s in specs if said.get(s.id)]
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -86,12 +99,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--compare", type=Path, default=None,
                    help="a finished batch dir of the same specs to check the verdicts against")
     p.add_argument("--json", type=Path, default=None, help="also write the JSON here")
+    p.add_argument("--transcripts", type=Path, default=None, metavar="BATCH_DIR",
+                   help="voice only (and needed there): a finished voice batch whose "
+                        "records' transcripts are the trials' texts")
     add_test_options(p)
     args = p.parse_args(argv)
-    if args.compare is not None and not (args.compare / "trials.jsonl").is_file():
-        p.error(f"--compare {args.compare}: no trials.jsonl there (not a batch dir)")
+    for batch in (args.compare, args.transcripts):
+        if batch is not None and not (batch / "trials.jsonl").is_file():
+            p.error(f"{batch}: no trials.jsonl there (not a batch dir)")
+    if (args.experiment == "voice") != (args.transcripts is not None):
+        p.error("--transcripts BATCH_DIR goes with --experiment voice, and voice needs it")
 
-    specs = experiment_specs(args.experiment, args.seed)[:args.limit]
+    specs = experiment_specs(args.experiment, args.seed)
+    if args.transcripts is not None:
+        specs = heard(specs, args.transcripts)
+    specs = specs[:args.limit]
     detector = CGNetDetector(args.checkpoint, threads=args.threads,
                              test_flips=args.test_flips, accept_mass=args.accept_mass,
                              category_agree=args.category_agree)

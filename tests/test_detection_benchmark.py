@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from benchmarks.detection import compare, main, verdict
+from benchmarks.detection import compare, heard, main, verdict
 from demo.detectors import FixedDetector, OracleDetector
 from demo.experiments import TrialSpec
 from objects.grasps import Grasp
@@ -46,3 +46,18 @@ def test_compare_needs_a_batch_dir(tmp_path: Path, capsys) -> None:
     with pytest.raises(SystemExit):
         main(["--compare", str(tmp_path), "--limit", "1"])
     assert "not a batch dir" in capsys.readouterr().err
+
+
+def test_voice_reads_what_a_batch_heard(tmp_path: Path, capsys) -> None:
+    records = [{"trial_id": "pliers", "transcript": "Pass me the players."},
+               {"trial_id": "absent", "transcript": None}]  # an error trial: no transcript
+    (tmp_path / "trials.jsonl").write_text("".join(json.dumps(r) + "\n" for r in records))
+    specs = heard([PLIERS, ABSENT], tmp_path)
+    assert [(s.id, s.text, s.target) for s in specs] == [
+        ("pliers", "Pass me the players.", "pliers")]
+    with pytest.raises(SystemExit):
+        main(["--experiment", "voice"])
+    assert "voice needs it" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["--experiment", "multi", "--transcripts", str(tmp_path)])
+    assert "goes with --experiment voice" in capsys.readouterr().err
