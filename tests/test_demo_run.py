@@ -16,6 +16,8 @@ from demo.session import DemoSession
 from objects.scene import SceneConfig
 from robots.video import read_frames
 
+SHIPPED_AGREE = None  # the shipped weights' category agreement (docs/results.md, session 20)
+
 
 def installed(*modules: str) -> bool:
     return all(importlib.util.find_spec(m) is not None for m in modules)
@@ -58,12 +60,15 @@ def test_detection_settings_reach_the_network():
     from demo.detectors import CGNetDetector
 
     shipped = CGNetDetector()  # the weights' own settings (docs/cgnet_network.md, "Session 15")
-    assert shipped.settings == {"test_flips": ["hflip", "vflip", "rot180"], "accept_mass": 0.6}
-    paper = CGNetDetector(test_flips="none", accept_mass="none")
-    assert paper.settings == {"test_flips": [], "accept_mass": None}
+    assert shipped.settings == {"test_flips": ["hflip", "vflip", "rot180"], "accept_mass": 0.6,
+                                "category_agree": SHIPPED_AGREE}
+    paper = CGNetDetector(test_flips="none", accept_mass="none", category_agree="none")
+    assert paper.settings == {"test_flips": [], "accept_mass": None, "category_agree": None}
     assert paper.model.grasp_head.config.box_accept_mass is None  # what the head reads
+    assert paper.model.grasp_head.config.box_category_agree is None
     tuned = CGNetDetector(test_flips="rot180", accept_mass="0.7")
-    assert tuned.settings == {"test_flips": ["rot180"], "accept_mass": 0.7}
+    assert tuned.settings == {"test_flips": ["rot180"], "accept_mass": 0.7,
+                              "category_agree": SHIPPED_AGREE}
     assert tuned.model.grasp_head.config.test_flips == ("rot180",)
 
 
