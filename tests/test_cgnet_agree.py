@@ -5,10 +5,12 @@ and that fitting keeps every other weight."""
 
 from __future__ import annotations
 
+import json
+
 import pytest
 import torch
 
-from cgnet.agree import category_commands, fit, main, with_layer
+from cgnet.agree import category_commands, main
 from cgnet.checkpoint import load_checkpoint, load_model
 from cgnet.commands import mentions, registry_aliases
 from cgnet.model import CGNet, CGNetConfig, ConfigError
@@ -100,18 +102,6 @@ def test_every_command_names_its_category():
         assert mentions(text, aliases) == [names[k]]
 
 
-def test_fit_keeps_the_other_weights_and_reads_held_out_templates(tmp_path):
-    source = load_checkpoint(_without_layer(tmp_path))
-    model = with_layer(source.model, 0.3)
-    figures = fit(model, source.vocab, steps=150)
-    assert figures["test_accuracy"] > 0.98 and figures["train_commands"] > 10_000
-    before = source.model.state_dict()
-    for name, value in model.state_dict().items():
-        if not name.startswith("grasp_head.command_category."):
-            assert torch.equal(value, before[name]), name
-    assert model.config.box_category_agree == 0.3 and model.config.cmd_category
-
-
 def _without_layer(tmp_path) -> str:
     """The shipped weights without the command-category layer (as before cgnet.agree)."""
     from cgnet.checkpoint import DEFAULT_WEIGHTS, read_checkpoint
@@ -126,13 +116,22 @@ def _without_layer(tmp_path) -> str:
     return str(path)
 
 
-def test_cli_writes_weights_with_the_check_and_refuses_bad_input(tmp_path, capsys):
+def test_cli_fits_the_layer_keeps_the_other_weights_and_refuses_bad_input(tmp_path, capsys):
+    """One fit (the command encoder reads ~17,000 commands): the held-out templates are
+    named right, every other weight is the input's, and the check is on at --agree."""
     plain = _without_layer(tmp_path)
-    out = tmp_path / "agree.pt"
+    out, figures = tmp_path / "agree.pt", tmp_path / "fit.json"
     assert main(["--checkpoint", plain, "--out", str(out), "--agree", "0.4",
-                 "--steps", "100"]) == 0
+                 "--steps", "150", "--json", str(figures)]) == 0
+    fitted = json.loads(figures.read_text())
+    assert fitted["test_accuracy"] > 0.98 and fitted["train_commands"] > 10_000
     model, _ = load_model(out)
     assert model.config.box_category_agree == 0.4 and model.config.cmd_category
+    before = load_checkpoint(plain).model.state_dict()
+    for name, value in model.state_dict().items():
+        if not name.startswith("grasp_head.command_category."):
+            assert torch.equal(value, before[name]), name
+    capsys.readouterr()
     assert main(["--checkpoint", plain, "--out", str(tmp_path / "x.pt"),
                  "--agree", "2"]) == 2
     assert "category agreement '2'" in capsys.readouterr().err

@@ -48,7 +48,9 @@ def test_typed_command_on_the_shipped_weights(tmp_path: Path, capsys):
 
 
 @pytest.mark.parametrize(("option", "value", "message"), [
-    ("--test-flips", "hflip,turn", "test flips"), ("--accept-mass", "1.5", "accept mass")])
+    ("--test-flips", "hflip,turn", "test flips"), ("--accept-mass", "1.5", "accept mass"),
+    ("--category-agree", "2", "category agreement"),
+    ("--category-agree", "0.3", "python -m cgnet.agree")])  # no layer in the shipped weights
 def test_bad_detection_setting_is_a_clear_error(option: str, value: str, message: str,
                                                 capsys):
     assert run.main(["--text", "pass me the apple", option, value]) == 2
