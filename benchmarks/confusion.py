@@ -1,0 +1,183 @@
+"""Which categories CGNet takes an object alone on the table for: every category's
+instances alone, asked for every category, as JSON and a matrix picture.
+
+    python -m benchmarks.confusion [--split unseen|train] [--scenes K] [--seed S]
+                                   [--categories all|test|NAME,NAME] [--checkpoint CKPT]
+                                   [--test-flips LIST] [--accept-mass M] [--category-agree A]
+                                   [--json FILE] [--png FILE] [--threads T]
+
+The ``single`` experiment asks 5 absent categories of each of its 8 test objects: 40
+commands a batch, too few to tell a 1% false acceptance from none. Here each category's
+object stands alone on the table (``DemoSession`` with the ``single`` scene, as the
+experiment builds it; ``--split unseen`` = the experiments' unseen instances) in ``--scenes``
+scenes, and CGNet is asked, in one pass a scene (``predict_many``), one test-template
+command for each of the 31 categories: the own one is judged as a trial's detection stage
+(the grasp the robot would run on the object), every other one must get no grasp. Prints
+per category the found count and the commands accepted, the pairs most confused, and the
+totals; ``--png`` draws the rate matrix (rows: the object on the table, columns: the
+category asked for; the diagonal is the found rate).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+from tqdm import tqdm
+
+from cgnet.commands import registry_aliases, sample_command
+from cgnet.test_options import add_test_options
+from demo.detectors import CGNetDetector
+from demo.experiments import TEST_OBJECTS, TrialSpec
+from demo.session import DemoSession
+
+
+def object_scene(category: str, split: str, seed: int, detector: CGNetDetector,
+                 asked: Sequence[str], rng: np.random.Generator) -> dict[str, Any]:
+    """One scene: ``category`` alone (instances of ``split``), asked for each of ``asked``
+    (a random test-template command each); {"found": bool, "accepted": [categories],
+    "texts": {category: text}}."""
+    aliases = registry_aliases()
+    texts = {c: sample_command(rng, c, aliases, split="test").text for c in asked}
+    spec = TrialSpec(text=texts.get(category, category), objects=(category,),
+                     target=category, scene="single", unseen=split == "unseen", seed=seed)
+    with contextlib.redirect_stdout(io.StringIO()), \
+            DemoSession(spec.scene_config(), spec.seed) as session:
+        frame = session.capture()
+        answers = dict(zip(texts, detector.model.predict_many(frame.rgb, list(texts.values()),
+                                                              detector.vocab), strict=True))
+        found = False
+        if answers.get(category):
+            grasps = answers[category]
+            chosen = session.choose(grasps, frame).index
+            _, found, _ = session.judge_grasp(frame, grasps[chosen],
+                                              session.target_body(category))
+    return {"found": bool(found), "texts": texts,
+            "accepted": sorted(c for c, g in answers.items() if c != category and g)}
+
+
+def confusion(categories: Sequence[str], split: str, scenes: int, seed: int,
+              detector: CGNetDetector, progress: bool = True) -> dict[str, Any]:
+    """Every category of ``categories`` alone in ``scenes`` scenes, asked for every registry
+    category; the counts (see the module docstring)."""
+    asked = sorted(registry_aliases())
+    per: dict[str, dict[str, Any]] = {}
+    jobs = [(c, k) for c in categories for k in range(scenes)]
+    for c, k in tqdm(jobs, desc=f"confusion ({split})", unit="scene", file=sys.stderr,
+                     disable=not progress):
+        rng = np.random.default_rng((seed, 7, asked.index(c), k))
+        row = per.setdefault(c, {"scenes": 0, "found": 0, "accepted": {}, "examples": []})
+        out = object_scene(c, split, int(rng.integers(1_000_000)), detector, asked, rng)
+        row["scenes"] += 1
+        row["found"] += out["found"]
+        for other in out["accepted"]:
+            row["accepted"][other] = row["accepted"].get(other, 0) + 1
+            if len(row["examples"]) < 5:
+                row["examples"].append({"scene": k, "asked": other,
+                                        "text": out["texts"][other]})
+    pairs = sorted(((n, c, o) for c, r in per.items() for o, n in r["accepted"].items()),
+                   reverse=True)
+    absent = sum(r["scenes"] for r in per.values()) * (len(asked) - 1)
+    return {"split": split, "scenes_per_category": scenes, "seed": seed,
+            **detector.settings, "categories_asked": len(asked),
+            "found": sum(r["found"] for r in per.values()),
+            "own_asked": sum(r["scenes"] for r in per.values()),
+            "absent_asked": absent,
+            "absent_accepted": sum(n for n, _, _ in pairs),
+            "most_confused": [{"object": c, "asked": o, "accepted": n}
+                              for n, c, o in pairs[:15]],
+            "per_category": per}
+
+
+def draw_matrix(result: dict[str, Any], path: Path) -> None:
+    """The rate matrix as a PNG: rows the object on the table, columns the category asked
+    for, white 0 to red 1 (the diagonal: the found rate, in green)."""
+    rows = list(result["per_category"])
+    cols = sorted(registry_aliases())
+    cell, left, top = 22, 150, 150
+    img = np.full((top + cell * len(rows) + 10, left + cell * len(cols) + 10, 3), 255,
+                  np.uint8)
+    for i, r in enumerate(rows):
+        row = result["per_category"][r]
+        cv2.putText(img, r[:20], (4, top + cell * i + 15), cv2.FONT_HERSHEY_SIMPLEX, 0.38,
+                    (0, 0, 0), 1, cv2.LINE_AA)
+        for j, c in enumerate(cols):
+            n = row["found"] if c == r else row["accepted"].get(c, 0)
+            rate = n / max(1, row["scenes"])
+            fade = int(255 * (1 - rate))
+            colour = (fade, 255, fade) if c == r else (fade, fade, 255)  # BGR
+            x, y = left + cell * j, top + cell * i
+            cv2.rectangle(img, (x, y), (x + cell - 1, y + cell - 1), colour, -1)
+            cv2.rectangle(img, (x, y), (x + cell - 1, y + cell - 1), (200, 200, 200), 1)
+            if n and c != r:
+                cv2.putText(img, str(n), (x + 5, y + 15), cv2.FONT_HERSHEY_SIMPLEX, 0.38,
+                            (0, 0, 0), 1, cv2.LINE_AA)
+    img[:top, left:left + cell * len(cols)] = _column_labels(cols, cell, top)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    cv2.imwrite(str(path), img)
+
+
+def _column_labels(cols: Sequence[str], cell: int, top: int) -> np.ndarray:
+    """The header strip: each column's name written upwards above it."""
+    strip = np.full((cell * len(cols), top, 3), 255, np.uint8)  # one text row a column
+    for j, c in enumerate(cols):
+        cv2.putText(strip, c[:20], (4, cell * j + 15), cv2.FONT_HERSHEY_SIMPLEX, 0.38,
+                    (0, 0, 0), 1, cv2.LINE_AA)
+    return cv2.rotate(strip, cv2.ROTATE_90_COUNTERCLOCKWISE)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--split", choices=("unseen", "train"), default="unseen",
+                   help="the instances on the table (unseen = the experiments')")
+    p.add_argument("--scenes", type=int, default=5, help="scenes per category")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--categories", default="all",
+                   help="'all' (31), 'test' (the experiments' 8) or a comma list")
+    p.add_argument("--checkpoint", type=Path, default=None,
+                   help="CGNet weights (default: the shipped)")
+    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--json", type=Path, default=None, help="also write the JSON here")
+    p.add_argument("--png", type=Path, default=None, help="draw the rate matrix here")
+    p.add_argument("--no-progress", action="store_true")
+    add_test_options(p)
+    args = p.parse_args(argv)
+    known = sorted(registry_aliases())
+    if args.categories == "all":
+        cats = known
+    elif args.categories == "test":
+        cats = list(TEST_OBJECTS)
+    else:
+        cats = [c.strip() for c in args.categories.split(",") if c.strip()]
+        unknown = [c for c in cats if c not in known]
+        if unknown or not cats:
+            p.error(f"--categories: unknown {unknown or '(none given)'}; "
+                    f"known: {', '.join(known)}")
+    if args.scenes < 1:
+        p.error(f"--scenes must be >= 1, got {args.scenes}")
+    detector = CGNetDetector(args.checkpoint, threads=args.threads, test_flips=args.test_flips,
+                             accept_mass=args.accept_mass, category_agree=args.category_agree)
+    result = {"checkpoint": str(args.checkpoint or "shipped"),
+              **confusion(cats, args.split, args.scenes, args.seed, detector,
+                          progress=not args.no_progress)}
+    if args.png is not None:
+        draw_matrix(result, args.png)
+    text = json.dumps(result, indent=1)
+    if args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(text + "\n")
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
