@@ -23,7 +23,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import io
-import json
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -33,6 +32,7 @@ import cv2
 import numpy as np
 from tqdm import tqdm
 
+from benchmarks.report import emit
 from cgnet.commands import registry_aliases, sample_command
 from cgnet.test_options import add_test_options
 from demo.detectors import CGNetDetector
@@ -171,11 +171,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                           progress=not args.no_progress)}
     if args.png is not None:
         draw_matrix(result, args.png)
-    text = json.dumps(result, indent=1)
-    if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(text + "\n")
-    print(text)
+    emit(result, args.json, indent=1)
     return 0
 
 

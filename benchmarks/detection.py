@@ -30,7 +30,6 @@ import argparse
 import contextlib
 import dataclasses
 import io
-import json
 import sys
 from collections import Counter
 from collections.abc import Sequence
@@ -39,6 +38,7 @@ from typing import Any
 
 from tqdm import tqdm
 
+from benchmarks.report import emit
 from cgnet.test_options import add_test_options
 from demo.detectors import CGNetDetector
 from demo.experiments import TrialSpec, experiment_specs
@@ -136,11 +136,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     }
     if args.compare is not None:
         out["compare"] = compare(verdicts, args.compare)
-    text = json.dumps(out, indent=2)
-    if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(text + "\n")
-    print(text)
+    emit(out, args.json)
     return 0
 
 

@@ -15,17 +15,13 @@ from cgnet.checkpoint import load_checkpoint, load_model
 from cgnet.commands import mentions, registry_aliases
 from cgnet.model import CGNet, CGNetConfig, ConfigError
 from cgnet.model.config import parse_category_agree
-from cgnet.model.threads import torch_threads
 from cgnet.synthetic import synthetic_scenes, synthetic_vocabulary
 from cgnet.test_options import apply_test_options
 
 SIZE = 64
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    with torch_threads(1):
-        yield
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def test_config_rules():

@@ -12,16 +12,12 @@ import pytest
 from cgnet import mine, train
 from cgnet.commands import registry_aliases, templates
 from cgnet.data.records import DataError, read_index, write_index
-from cgnet.model.threads import torch_threads
 from cgnet.synthetic import write_synthetic_dataset
 
 DATA = Path(__file__).parent / "data" / "cgnet_test20"
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    with torch_threads(1):
-        yield
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 @pytest.fixture

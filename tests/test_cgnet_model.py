@@ -9,18 +9,13 @@ import torch
 from cgnet.model import CGNet, CGNetConfig, ConfigError, scene_inputs
 from cgnet.model.backbone import ResNet50Encoder, ResNet50RoiHead, load_resnet50_weights
 from cgnet.model.command_encoder import CommandEncoder
-from cgnet.model.threads import torch_threads
 from cgnet.synthetic import synthetic_scenes, synthetic_vocabulary
 from objects.grasps import Grasp
 
 SIZE = 64
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    """One torch thread: on a busy 2-core machine two threads wait on each other."""
-    with torch_threads(1):
-        yield
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 @pytest.fixture

@@ -7,7 +7,6 @@ import torch
 
 from cgnet.evaluate import evaluate_scenes, predict_scenes
 from cgnet.model import CGNet, CGNetConfig
-from cgnet.model.threads import torch_threads
 from cgnet.synthetic import synthetic_scenes, synthetic_vocabulary
 
 SIZE = 96  # grasps of 18 x 8 px: large enough for IoU > 0.25 after a short training
@@ -15,11 +14,7 @@ STEPS = 150
 LR = 3e-3
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    """One torch thread: on a busy 2-core machine two threads wait on each other."""
-    with torch_threads(1):
-        yield
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 @pytest.mark.slow

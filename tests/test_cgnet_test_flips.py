@@ -10,16 +10,12 @@ import torch
 from cgnet.model import CGNet, CGNetConfig, ConfigError
 from cgnet.model.config import FLIPS, parse_accept_mass, parse_flips
 from cgnet.model.grasp_head import MIRRORED, class_theta
-from cgnet.model.threads import torch_threads
 from cgnet.synthetic import synthetic_scenes, synthetic_vocabulary
 
 SIZE = 64
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    with torch_threads(1):
-        yield
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def test_parse_and_validate():

@@ -11,17 +11,13 @@ import torch
 from cgnet import evaluate, train
 from cgnet.checkpoint import load_checkpoint
 from cgnet.data.records import DataError
-from cgnet.model.threads import torch_threads
 from cgnet.synthetic import write_synthetic_dataset
 
 TINY = ["--tiny", "--threads", "1", "--no-progress", "--log-every", "2", "--ckpt-every", "2",
         "--val-every", "2"]
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    with torch_threads(1):
-        yield
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def _log(run: Path) -> list[dict]:
