@@ -34,7 +34,7 @@ from cgnet.checkpoint import DEFAULT_WEIGHTS, CheckpointError, load_checkpoint
 from cgnet.model import CGNet
 from cgnet.model.config import BG_CLASS, N_ORIENT, NT_CLASS, ConfigError
 from cgnet.model.grasp_head import class_theta, reject
-from cgnet.test_options import add_test_options, apply_test_options
+from cgnet.test_options import add_test_options, apply_test_options, test_settings
 from objects.grasps import is_correct
 
 if TYPE_CHECKING:
@@ -153,7 +153,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         ckpt = load_checkpoint(args.checkpoint or DEFAULT_WEIGHTS)
         sets = [CommandGraspDataset(d, "test", vocab=ckpt.vocab, augment=False)
                 for d in args.data]
-        apply_test_options(ckpt.model, args.test_flips, category_agree=args.category_agree)
+        apply_test_options(ckpt.model, **test_settings(args))
     except (CheckpointError, DataError, ConfigError) as e:
         print(f"benchmarks.acceptance: {e}", file=sys.stderr)
         return 2

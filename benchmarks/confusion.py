@@ -24,7 +24,7 @@ import argparse
 import contextlib
 import io
 import sys
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -34,19 +34,19 @@ from tqdm import tqdm
 
 from benchmarks.report import emit
 from cgnet.commands import registry_aliases, sample_command
-from cgnet.test_options import add_test_options
+from cgnet.test_options import add_test_options, test_settings
 from demo.detectors import CGNetDetector
 from demo.experiments import TEST_OBJECTS, TrialSpec
 from demo.session import DemoSession
 
 
 def object_scene(category: str, split: str, seed: int, detector: CGNetDetector,
-                 asked: Sequence[str], rng: np.random.Generator) -> dict[str, Any]:
-    """One scene: ``category`` alone (instances of ``split``), asked for each of ``asked``
-    (a random test-template command each); {"found": bool, "accepted": [categories],
-    "texts": {category: text}}."""
-    aliases = registry_aliases()
-    texts = {c: sample_command(rng, c, aliases, split="test").text for c in asked}
+                 aliases: Mapping[str, Sequence[str]], rng: np.random.Generator
+                 ) -> dict[str, Any]:
+    """One scene: ``category`` alone (instances of ``split``), asked for each category of
+    ``aliases`` (a random test-template command each); {"found": bool, "accepted":
+    [categories], "texts": {category: text}}."""
+    texts = {c: sample_command(rng, c, aliases, split="test").text for c in sorted(aliases)}
     spec = TrialSpec(text=texts.get(category, category), objects=(category,),
                      target=category, scene="single", unseen=split == "unseen", seed=seed)
     with contextlib.redirect_stdout(io.StringIO()), \
@@ -68,14 +68,15 @@ def confusion(categories: Sequence[str], split: str, scenes: int, seed: int,
               detector: CGNetDetector, progress: bool = True) -> dict[str, Any]:
     """Every category of ``categories`` alone in ``scenes`` scenes, asked for every registry
     category; the counts (see the module docstring)."""
-    asked = sorted(registry_aliases())
+    aliases = registry_aliases()
+    asked = sorted(aliases)
     per: dict[str, dict[str, Any]] = {}
     jobs = [(c, k) for c in categories for k in range(scenes)]
     for c, k in tqdm(jobs, desc=f"confusion ({split})", unit="scene", file=sys.stderr,
                      disable=not progress):
         rng = np.random.default_rng((seed, 7, asked.index(c), k))
         row = per.setdefault(c, {"scenes": 0, "found": 0, "accepted": {}, "examples": []})
-        out = object_scene(c, split, int(rng.integers(1_000_000)), detector, asked, rng)
+        out = object_scene(c, split, int(rng.integers(1_000_000)), detector, aliases, rng)
         row["scenes"] += 1
         row["found"] += out["found"]
         for other in out["accepted"]:
@@ -164,8 +165,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                     f"known: {', '.join(known)}")
     if args.scenes < 1:
         p.error(f"--scenes must be >= 1, got {args.scenes}")
-    detector = CGNetDetector(args.checkpoint, threads=args.threads, test_flips=args.test_flips,
-                             accept_mass=args.accept_mass, category_agree=args.category_agree)
+    detector = CGNetDetector(args.checkpoint, threads=args.threads, **test_settings(args))
     result = {"checkpoint": str(args.checkpoint or "shipped"),
               **confusion(cats, args.split, args.scenes, args.seed, detector,
                           progress=not args.no_progress)}

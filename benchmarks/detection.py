@@ -39,7 +39,7 @@ from typing import Any
 from tqdm import tqdm
 
 from benchmarks.report import emit
-from cgnet.test_options import add_test_options
+from cgnet.test_options import add_test_options, test_settings
 from demo.detectors import CGNetDetector
 from demo.experiments import TrialSpec, experiment_specs
 from demo.session import NUDGE_TOP, DemoSession, Detector
@@ -114,9 +114,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.transcripts is not None:
         specs = heard(specs, args.transcripts)
     specs = specs[:args.limit]
-    detector = CGNetDetector(args.checkpoint, threads=args.threads,
-                             test_flips=args.test_flips, accept_mass=args.accept_mass,
-                             category_agree=args.category_agree)
+    detector = CGNetDetector(args.checkpoint, threads=args.threads, **test_settings(args))
     verdicts = [verdict(s, detector, args.nudge_top)
                 for s in tqdm(specs, desc=f"{args.experiment} seed {args.seed}", unit="trial",
                               file=sys.stderr)]

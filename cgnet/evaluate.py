@@ -35,7 +35,7 @@ from cgnet.metrics import KS, grasp_metrics
 from cgnet.model import CGNet
 from cgnet.model.config import SCORES, ConfigError
 from cgnet.model.threads import torch_threads
-from cgnet.test_options import add_test_options, apply_test_options
+from cgnet.test_options import add_test_options, apply_test_options, test_settings
 from cgnet.vocab import Vocabulary
 from objects.grasps import angle_diff, draw_grasps, is_correct
 
@@ -283,7 +283,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.box_score is not None:
         model.set_box_score(args.box_score)
     try:
-        apply_test_options(model, args.test_flips, args.accept_mass, args.category_agree)
+        apply_test_options(model, **test_settings(args))
     except ConfigError as e:
         print(f"cgnet.evaluate: {e}", file=sys.stderr)
         return 2

@@ -34,7 +34,7 @@ import numpy as np
 from cgnet.commands import Command, registry_aliases, sample_command
 from cgnet.data.dataset import read_image
 from cgnet.data.records import read_index
-from cgnet.test_options import add_test_options, apply_test_options
+from cgnet.test_options import add_test_options, apply_test_options, test_settings
 
 if TYPE_CHECKING:
     from cgnet.model import CGNet
@@ -141,8 +141,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = p.parse_args(argv)
     try:
         summary = mine(args.data, args.out, args.checkpoint, args.seed, args.limit,
-                       args.test_flips, args.accept_mass, args.category_agree,
-                       progress=not args.no_progress)
+                       progress=not args.no_progress, **test_settings(args))
     except (OSError, ValueError, RuntimeError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 1

@@ -28,7 +28,7 @@ from cgnet.checkpoint import DEFAULT_WEIGHTS, CheckpointError, load_checkpoint, 
 from cgnet.evaluate import DEFAULT_DATA_DIR, failure_breakdown, predict_scenes, record_metrics
 from cgnet.model import CGNet
 from cgnet.model.threads import torch_threads
-from cgnet.test_options import add_test_options, apply_test_options
+from cgnet.test_options import add_test_options, apply_test_options, test_settings
 from cgnet.vocab import Vocabulary
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -81,8 +81,8 @@ def main(argv: list[str] | None = None) -> int:
     from cgnet.model.config import ConfigError
 
     try:
-        card = ship(args.checkpoint, args.data, args.out, args.threads, args.test_flips,
-                    args.accept_mass, args.category_agree)
+        card = ship(args.checkpoint, args.data, args.out, args.threads,
+                    **test_settings(args))
     except (CheckpointError, DataError, ConfigError) as e:
         print(f"cgnet.ship: {e}", file=sys.stderr)
         return 2

@@ -35,6 +35,15 @@ def add_test_options(p: argparse.ArgumentParser, accept_mass: bool = True) -> No
                         "CGNetConfig.box_category_agree)")
 
 
+SETTINGS = ("test_flips", "accept_mass", "category_agree")
+
+
+def test_settings(args: argparse.Namespace) -> dict[str, str | None]:
+    """The test-time options ``add_test_options`` put on ``args``, by their keyword in
+    ``apply_test_options`` / ``CGNetDetector`` (one place that lists them)."""
+    return {k: getattr(args, k) for k in SETTINGS if hasattr(args, k)}
+
+
 def apply_test_options(model: CGNet, test_flips: str | None = None,
                        accept_mass: str | None = None, category_agree: str | None = None
                        ) -> None:

@@ -26,7 +26,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from cgnet.test_options import add_test_options
+from cgnet.test_options import add_test_options, test_settings
 from demo.detectors import CGNetDetector, CommandError, OracleDetector
 from demo.hearing import hear
 from demo.record import TrialRecord
@@ -270,9 +270,7 @@ def _main(args: argparse.Namespace) -> int:
     if args.oracle:
         detector = OracleDetector()
     else:
-        detector = CGNetDetector(args.checkpoint, test_flips=args.test_flips,
-                                 accept_mass=args.accept_mass,
-                                 category_agree=args.category_agree)
+        detector = CGNetDetector(args.checkpoint, **test_settings(args))
         if command is not None:
             detector.check(command)
     with DemoSession(config, args.seed, gui=args.gui, nudge_top=args.nudge_top) as session:

@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from cgnet.test_options import add_test_options
+from cgnet.test_options import add_test_options, test_settings
 from demo.detectors import CGNetDetector, OracleDetector
 from demo.experiments import EXPERIMENTS, SpecEntry, SpecError, parse_lines, spec_lines
 from demo.hearing import hear, transcriber
@@ -354,8 +354,7 @@ def _main(args: argparse.Namespace) -> int:
     options = RunOptions(out=args.out, detector=args.detector, checkpoint=args.checkpoint,
                          stt=args.stt, vosk_model=args.vosk_model,
                          threads=max(1, (os.cpu_count() or 2) // args.workers),
-                         nudge_top=args.nudge_top, test_flips=args.test_flips,
-                         accept_mass=args.accept_mass, category_agree=args.category_agree)
+                         nudge_top=args.nudge_top, **test_settings(args))
     records = run_batch(entries, options, args.workers, args.limit, args.retry_errors)
     summary = write_summary(args.out)
     errors = sum(r.outcome == "error" for r in records)
