@@ -20,6 +20,7 @@ from pathlib import Path
 
 import torch
 
+from cgnet.commands import probe_commands
 from cgnet.model import CGNet, CGNetConfig, ConfigError
 from cgnet.vocab import Vocabulary, VocabularyError
 
@@ -104,6 +105,8 @@ def load_checkpoint(path: str | Path, device: str | torch.device = "cpu") -> Che
         raise CheckpointError(f"checkpoint {path}: {e}") from e
     model = CGNet(config, len(vocab))
     load_weights(model, payload, f"checkpoint {path} does not fit its config")
+    ids, lengths = vocab.encode_batch(probe_commands())
+    model.set_probes(torch.from_numpy(ids), torch.from_numpy(lengths))
     return Checkpoint(model.to(device).eval(), vocab, payload.get("train", {}))
 
 

@@ -130,6 +130,17 @@ def registry_aliases() -> dict[str, tuple[str, ...]]:
     return {name: tuple(cat.aliases) for name, cat in sorted(categories().items())}
 
 
+PROBE_TEMPLATE = "vo00"  # "Pass me the {obj}.": the probes of CGNetConfig.box_probe_margin
+
+
+def probe_commands(aliases: Aliases | None = None) -> list[str]:
+    """One plain command per alias of every category ("Pass me the pliers."): the probes
+    ``CGNetConfig.box_probe_margin`` weighs a command's grasps against."""
+    aliases = registry_aliases() if aliases is None else aliases
+    template = template_by_id(PROBE_TEMPLATE)
+    return [template.fill(a) for cat in sorted(aliases) for a in aliases[cat]]
+
+
 def sample_command(rng: np.random.Generator, category: str, aliases: Aliases,
                    split: str = "train") -> Command:
     """A command naming ``category``: a random template of ``split`` and a random alias."""

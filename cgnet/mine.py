@@ -67,16 +67,16 @@ def _done(journal: Path) -> set[str]:
 
 
 def mine(data: str | Path, out: str | Path, checkpoint: str | Path | None = None,
-         seed: int = 0, limit: int | None = None, test_flips: str | None = None,
-         accept_mass: str | None = None, category_agree: str | None = None,
-         progress: bool = True) -> dict:
-    """Mine ``data``'s train split into ``out`` (resumable); returns a summary."""
+         seed: int = 0, limit: int | None = None, progress: bool = True,
+         **settings: str | None) -> dict:
+    """Mine ``data``'s train split into ``out`` (resumable); returns a summary.
+    ``settings``: the test-time settings of ``apply_test_options``."""
     from tqdm import tqdm
 
     from cgnet.checkpoint import load_model
 
     model, vocab = load_model(checkpoint)
-    apply_test_options(model, test_flips, accept_mass, category_agree)
+    apply_test_options(model, **settings)
     root = Path(data)
     records = read_index(root, "train")[:limit]
     aliases = registry_aliases()

@@ -50,13 +50,12 @@ def evaluate_dir(model: CGNet, vocab: Vocabulary, data: Path) -> dict:
 
 
 def ship(checkpoint: Path, data: Path, out: Path = DEFAULT_WEIGHTS, threads: int = 2,
-         test_flips: str | None = None, accept_mass: str | None = None,
-         category_agree: str | None = None) -> dict:
+         **settings: str | None) -> dict:
     """Write ``checkpoint`` as float16 weights at ``out`` and its figures beside it;
-    ``test_flips`` / ``accept_mass`` / ``category_agree`` (text, as ``--test-flips``):
-    settings written into its config, None = the checkpoint's."""
+    ``settings``: the test-time settings of ``apply_test_options`` (text, as
+    ``--test-flips``), written into its config; None or absent = the checkpoint's."""
     source = load_checkpoint(checkpoint)
-    apply_test_options(source.model, test_flips, accept_mass, category_agree)
+    apply_test_options(source.model, **settings)
     save_checkpoint(out, source.model, source.vocab, half=True)
     shipped = load_checkpoint(out)  # measure what was written, float16 rounding included
     with torch_threads(threads):

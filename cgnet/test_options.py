@@ -1,7 +1,7 @@
 """CGNet's test-time settings overridden from a command line: ``--test-flips``,
-``--accept-mass`` and ``--category-agree`` (``CGNetConfig.test_flips``, ``box_accept_mass``,
-``box_category_agree``), one definition for demo.run, demo.trials, cgnet.evaluate,
-cgnet.ship, cgnet.mine and the benchmarks.
+``--accept-mass``, ``--category-agree`` and ``--probe-margin`` (``CGNetConfig.test_flips``,
+``box_accept_mass``, ``box_category_agree``, ``box_probe_margin``), one definition for
+demo.run, demo.trials, cgnet.evaluate, cgnet.ship, cgnet.mine and the benchmarks.
 
 Importing this module does not import torch (demo.run parses its arguments first).
 """
@@ -33,9 +33,14 @@ def add_test_options(p: argparse.ArgumentParser, accept_mass: bool = True) -> No
                         "no check; needs weights with the command-category layer "
                         "(python -m cgnet.agree; default: the weights' setting, "
                         "CGNetConfig.box_category_agree)")
+    p.add_argument("--probe-margin", default=None, metavar="D",
+                   help="drop grasps that a plain command naming another object ('Pass me "
+                        "the X.', every alias) explains better than the command by more "
+                        "than D (0-1); 'none' = no check (default: the weights' setting, "
+                        "CGNetConfig.box_probe_margin)")
 
 
-SETTINGS = ("test_flips", "accept_mass", "category_agree")
+SETTINGS = ("test_flips", "accept_mass", "category_agree", "probe_margin")
 
 
 def test_settings(args: argparse.Namespace) -> dict[str, str | None]:
@@ -45,11 +50,16 @@ def test_settings(args: argparse.Namespace) -> dict[str, str | None]:
 
 
 def apply_test_options(model: CGNet, test_flips: str | None = None,
-                       accept_mass: str | None = None, category_agree: str | None = None
-                       ) -> None:
-    """Set the test-time settings given as text ("hflip,rot180" / "0.6" / "0.3"; "none" =
-    off; None keeps the weights' own); a bad one is a ``ConfigError``."""
-    from cgnet.model.config import parse_accept_mass, parse_category_agree, parse_flips
+                       accept_mass: str | None = None, category_agree: str | None = None,
+                       probe_margin: str | None = None) -> None:
+    """Set the test-time settings given as text ("hflip,rot180" / "0.6" / "0.3" / "0.2";
+    "none" = off; None keeps the weights' own); a bad one is a ``ConfigError``."""
+    from cgnet.model.config import (
+        parse_accept_mass,
+        parse_category_agree,
+        parse_flips,
+        parse_probe_margin,
+    )
 
     if test_flips is not None:
         model.set_test_flips(parse_flips(test_flips))
@@ -57,3 +67,5 @@ def apply_test_options(model: CGNet, test_flips: str | None = None,
         model.set_accept_mass(parse_accept_mass(accept_mass))
     if category_agree is not None:
         model.set_category_agree(parse_category_agree(category_agree))
+    if probe_margin is not None:
+        model.set_probe_margin(parse_probe_margin(probe_margin))

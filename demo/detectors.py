@@ -29,12 +29,11 @@ class CGNetDetector:
     name = "cgnet"
 
     def __init__(self, checkpoint: str | Path | None = None, threads: int = 2,
-                 test_flips: str | None = None, accept_mass: str | None = None,
-                 category_agree: str | None = None) -> None:
-        """``test_flips`` / ``accept_mass`` / ``category_agree``: the test-time settings as
-        text ("hflip,rot180", "none"; "0.6", "none"; "0.3", "none"), None = the checkpoint's
-        (``CGNetConfig.test_flips``, ``box_accept_mass``, ``box_category_agree``); a bad one
-        is a ``ConfigError``."""
+                 **settings: str | None) -> None:
+        """``settings``: the test-time settings of ``cgnet.test_options.apply_test_options``
+        (``test_flips``, ``accept_mass``, ``category_agree``, ``probe_margin``) as text
+        ("hflip,rot180", "none"; "0.6", "none"; ...), None or absent = the checkpoint's; a
+        bad one is a ``ConfigError``."""
         import torch
 
         from cgnet.checkpoint import load_model
@@ -43,14 +42,14 @@ class CGNetDetector:
         torch.set_num_threads(threads)
         self.model, self.vocab = load_model(checkpoint)
         self.checkpoint = checkpoint
-        apply_test_options(self.model, test_flips, accept_mass, category_agree)
+        apply_test_options(self.model, **settings)
 
     @property
     def settings(self) -> dict[str, object]:
         """The test-time settings detections are made with (for trial records)."""
         c = self.model.config
         return {"test_flips": list(c.test_flips), "accept_mass": c.box_accept_mass,
-                "category_agree": c.box_category_agree}
+                "category_agree": c.box_category_agree, "probe_margin": c.box_probe_margin}
 
     def check(self, text: str) -> None:
         """Raise ``CommandError`` for a command the network cannot read: empty, or made

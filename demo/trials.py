@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from cgnet.test_options import add_test_options, test_settings
+from cgnet.test_options import SETTINGS, add_test_options, test_settings
 from demo.detectors import CGNetDetector, OracleDetector
 from demo.experiments import EXPERIMENTS, SpecEntry, SpecError, parse_lines, spec_lines
 from demo.hearing import hear, transcriber
@@ -71,6 +71,7 @@ class RunOptions:
     test_flips: str | None = None
     accept_mass: str | None = None
     category_agree: str | None = None
+    probe_margin: str | None = None
 
 
 def make_detector(options: RunOptions) -> Detector:
@@ -79,8 +80,7 @@ def make_detector(options: RunOptions) -> Detector:
         return OracleDetector()
     if options.detector == "cgnet":
         return CGNetDetector(options.checkpoint, threads=options.threads,
-                             test_flips=options.test_flips, accept_mass=options.accept_mass,
-                             category_agree=options.category_agree)
+                             **{k: getattr(options, k) for k in SETTINGS})
     raise SpecError(f"unknown detector {options.detector!r}; use one of {DETECTORS}")
 
 

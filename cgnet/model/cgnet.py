@@ -72,6 +72,7 @@ class CGNet(nn.Module):
         self.command_encoder = command_encoder
         self.rpn = GraspRPN(backbone.out_channels, config) if rpn is None else rpn
         self.grasp_head = grasp_head
+        self._probes: tuple[Tensor, Tensor] | None = None  # set_probes: (ids, lengths)
 
     def forward(self, images: list[Tensor], tokens: list[Tensor], lengths: list[Tensor],
                 targets: list[dict[str, Tensor]] | None = None
@@ -97,8 +98,14 @@ class CGNet(nn.Module):
             head_targets = [{**t, "grasps": g} for g, t in zip(gt, targets, strict=True)]
         views = [] if targets is not None else [
             self._view(images, proposals, batch.sizes, flip) for flip in self.config.test_flips]
+        probes = None
+        if targets is None and self.config.box_probe_margin is not None:
+            if self._probes is None:
+                raise ValueError("box_probe_margin needs the probe commands: CGNet.set_probes "
+                                 "(cgnet.checkpoint.load_checkpoint sets them)")
+            probes = self.command_encoder(*self._probes)
         detections, head_losses = self.grasp_head(features, proposals, y_cmd, head_targets,
-                                                  views)
+                                                  views, probes)
         detections = [[scale_grasps(d, 1.0 / s) for d in per_image]
                       for per_image, s in zip(detections, batch.scales, strict=False)]
         return detections, {**rpn_losses, **head_losses}
@@ -176,6 +183,19 @@ class CGNet(nn.Module):
         """Drop candidates whose ROI category agrees with the command's below ``agree`` (see
         ``CGNetConfig.box_category_agree``; None = off): test-time only."""
         self._set_config(box_category_agree=agree)
+
+    def set_probe_margin(self, margin: float | None) -> None:
+        """Drop candidates that a probe command explains better than the command by more
+        than ``margin`` (see ``CGNetConfig.box_probe_margin``; None = off): test-time only."""
+        self._set_config(box_probe_margin=margin)
+
+    def set_probes(self, ids: Tensor, lengths: Tensor) -> None:
+        """The probe commands of ``box_probe_margin``: token ids [P, L] and lengths [P]
+        (``cgnet.commands.probe_commands`` encoded by the model's vocabulary)."""
+        if ids.ndim != 2 or lengths.shape != (ids.shape[0],) or ids.shape[0] == 0:
+            raise ValueError(f"probe ids [P, L] and lengths [P], got {tuple(ids.shape)} and "
+                             f"{tuple(lengths.shape)}")
+        self._probes = (ids.long(), lengths.long())
 
     def _set_config(self, **changes: object) -> None:
         """The config with test-time ``changes`` (validated), shared with the head."""

@@ -54,6 +54,11 @@ def parse_category_agree(text: str) -> float | None:
     return _parse_fraction(text, "category agreement", "no check")
 
 
+def parse_probe_margin(text: str) -> float | None:
+    """``box_probe_margin`` from text: a number in (0, 1), or "none" (no check)."""
+    return _parse_fraction(text, "probe margin", "no check")
+
+
 def _parse_fraction(text: str, what: str, off: str) -> float | None:
     if text.strip().lower() == "none":
         return None
@@ -136,6 +141,15 @@ class CGNetConfig:
     sum_c p_cmd(c) p_roi(c) (both heads' softmax, the ROI's mean over the test views) must
     be above it. It catches grasps the fusion accepts on an object of another category
     (docs/cgnet_network.md "Session 20").
+
+    ``box_probe_margin`` D (test only, not in the paper; None = off) asks the fusion the
+    other way round: each candidate ROI's on-target mass is also computed under a plain
+    probe command for every alias of every category ("Pass me the {alias}.", set by
+    ``CGNet.set_probes``; ``load_checkpoint`` sets them from the vocabulary), and the
+    candidate is dropped when some probe's mass exceeds the command's by more than D: an
+    object that another category's name explains far better than the command is that
+    other object (docs/cgnet_network.md "Session 21"). Mass as for the score: the mean
+    over the test views.
     """
 
     image_size: int = 320
@@ -187,6 +201,7 @@ class CGNetConfig:
     box_accept_mass: float | None = None
     cmd_category: bool = False
     box_category_agree: float | None = None
+    box_probe_margin: float | None = None
 
     def __post_init__(self) -> None:
         if self.backbone not in BACKBONES:
@@ -227,6 +242,9 @@ class CGNetConfig:
             if not self.cmd_category:
                 raise ConfigError("box_category_agree needs the command-category layer "
                                   "(cmd_category; fit it with python -m cgnet.agree)")
+        if self.box_probe_margin is not None and not 0.0 < self.box_probe_margin < 1.0:
+            raise ConfigError(f"box_probe_margin must be in (0, 1) or None, "
+                              f"got {self.box_probe_margin}")
         if self.box_target_weight <= 0:
             raise ConfigError(f"box_target_weight must be > 0, got {self.box_target_weight}")
         if self.roi_sampling_ratio < 1:

@@ -108,7 +108,8 @@ class GraspHead(nn.Module):
 
     def forward(self, features: Tensor, proposals: list[Tensor], commands: list[Tensor],
                 targets: list[dict[str, Tensor]] | None = None,
-                views: Sequence[tuple[Tensor, list[Tensor], bool]] = ()
+                views: Sequence[tuple[Tensor, list[Tensor], bool]] = (),
+                probes: Tensor | None = None
                 ) -> tuple[list[list[Tensor]], dict[str, Tensor]]:
         """``features`` [B, C_f, h, w]; ``proposals`` [K_i, 4] per image; ``commands`` y_cmd
         [C_i, 512] per image; ``targets`` per image {"grasps": [N, 5] (network px), "owner":
@@ -121,9 +122,10 @@ class GraspHead(nn.Module):
         views of the same images as (features, the same proposals in that view's px,
         mirrored): each ROI's class probabilities are averaged over the image and its
         views (a mirror's orientation classes mapped back) before selection; the deltas
-        come from ``features``."""
+        come from ``features``. ``probes`` (test only, with ``box_probe_margin``): y_cmd
+        [P, 512] of the probe commands."""
         if targets is None:
-            return self._detect(features, proposals, commands, views), {}
+            return self._detect(features, proposals, commands, views, probes), {}
         return [], self._losses(features, proposals, commands, targets)
 
     def _roi_feats(self, features: Tensor, boxes: list[Tensor]) -> Tensor:
@@ -132,26 +134,39 @@ class GraspHead(nn.Module):
         return self.roi_features(features, rois)
 
     def _detect(self, features: Tensor, proposals: list[Tensor], commands: list[Tensor],
-                views: Sequence[tuple[Tensor, list[Tensor], bool]] = ()
-                ) -> list[list[Tensor]]:
+                views: Sequence[tuple[Tensor, list[Tensor], bool]] = (),
+                probes: Tensor | None = None) -> list[list[Tensor]]:
         y_img = self._roi_feats(features, proposals)
         y_views = [(self._roi_feats(f, p), mirrored) for f, p, mirrored in views]
         check = self.config.box_category_agree is not None
+        if self.config.box_probe_margin is not None and probes is None:
+            raise ValueError("box_probe_margin needs the probe commands (CGNet.set_probes)")
         out, start = [], 0
         for props, y_cmd in zip(proposals, commands, strict=True):
             rows = slice(start, start + props.shape[0])
             start += props.shape[0]
             deltas = self.loc(y_img[rows]).view(-1, N_ORIENT, 4)
-            probs = self._class_probs(y_img[rows], y_cmd)  # [C, K, 21]
-            for y_v, mirrored in y_views:
-                p = self._class_probs(y_v[rows], y_cmd)
-                probs = probs + (p[..., MIRRORED] if mirrored else p)
-            probs = probs / (1 + len(y_views))
-            agree = (self._agreement(y_img[rows], [y[rows] for y, _ in y_views], y_cmd)
+            views_k = [(y[rows], mirrored) for y, mirrored in y_views]
+            probs = self._mean_probs(y_img[rows], views_k, y_cmd)  # [C, K, 21]
+            agree = (self._agreement(y_img[rows], [y for y, _ in views_k], y_cmd)
                      if check else [None] * len(probs))
-            out.append([self._select(p, deltas, props, a)
+            probe = None
+            if self.config.box_probe_margin is not None:  # the best probe's mass per ROI [K]
+                probe = self._mean_probs(y_img[rows], views_k, probes)[..., :N_ORIENT] \
+                    .sum(dim=-1).max(dim=0).values
+            out.append([self._select(p, deltas, props, a, probe)
                         for p, a in zip(probs, agree, strict=True)])
         return out
+
+    def _mean_probs(self, y: Tensor, views: Sequence[tuple[Tensor, bool]], y_cmd: Tensor
+                    ) -> Tensor:
+        """Class probabilities [C, K, 21] of ROI features y [K, D_I] under y_cmd [C, 512],
+        averaged with the same ROIs in ``views`` (a mirror's orientations mapped back)."""
+        probs = self._class_probs(y, y_cmd)
+        for y_v, mirrored in views:
+            p = self._class_probs(y_v, y_cmd)
+            probs = probs + (p[..., MIRRORED] if mirrored else p)
+        return probs / (1 + len(views))
 
     def command_categories(self, y_cmd: Tensor) -> Tensor:
         """Logits [C, box_category_classes] of the category each command names, from y_cmd
@@ -175,9 +190,10 @@ class GraspHead(nn.Module):
         return functional.softmax(self.cls(fused), dim=-1)
 
     def _select(self, probs: Tensor, deltas: Tensor, props: Tensor,
-                agree: Tensor | None = None) -> Tensor:
+                agree: Tensor | None = None, probe: Tensor | None = None) -> Tensor:
         """Grasps [G, 6] of one command from class probabilities [K, 21] (and, with
-        ``box_category_agree``, the ROIs' category agreement [K] with the command)."""
+        ``box_category_agree``, the ROIs' category agreement [K] with the command; with
+        ``box_probe_margin``, the ROIs' best probe mass [K])."""
         orient = probs[:, :N_ORIENT]
         best, k = orient.max(dim=1)
         mass = orient.sum(dim=1)
@@ -187,6 +203,8 @@ class GraspHead(nn.Module):
             accept |= mass > self.config.box_accept_mass
         if agree is not None:
             accept &= agree > self.config.box_category_agree
+        if probe is not None:
+            accept &= mass >= probe - self.config.box_probe_margin
         keep = torch.where(accept & (score > self.config.box_score_thresh))[0]
         d = deltas[keep, k[keep]]
         grasps = self.coder.decode(d, props[keep], class_theta(k[keep]))
