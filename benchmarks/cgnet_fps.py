@@ -1,7 +1,8 @@
 """CGNet inference speed on this machine: FPS of the small and the ResNet-50 configs, as JSON.
 
     python -m benchmarks.cgnet_fps [--configs small,resnet50] [--threads 2] [--iters 20]
-        [--resnet50-iters 2] [--checkpoint PATH]
+        [--resnet50-iters 2] [--checkpoint PATH [--test-flips LIST] [--accept-mass M]
+        [--category-agree A] [--probe-margin D]]
 
 FPS = 1 / median time of the whole ``model.predict`` (tokenising, resizing,
 normalising, backbone, command encoder, RPN, the head on the test ROIs
@@ -11,7 +12,8 @@ the ``Grasp`` list) on a 320 x 320 synthetic image with one command, batch
 ``--checkpoint`` for the small one): an untrained RPN still sends the full
 300 ROIs to the head, so the timing is the trained network's. Also printed:
 parameter counts, the ROIs the head saw and the load average (other
-processes on a 2-core machine slow two threads down a lot: read FPS with it).
+processes on a 2-core machine slow two threads down a lot: read FPS with it). The
+test-time options set the checkpoint's settings (default: its own).
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from cgnet.model import CGNet, CGNetConfig
 from cgnet.model.backbone import rpn_features
 from cgnet.model.threads import torch_threads
 from cgnet.synthetic import draw_scene, synthetic_vocabulary
+from cgnet.test_options import add_test_options, apply_test_options, test_settings
 
 
 def rois_seen(model: CGNet, image: np.ndarray) -> int:
@@ -48,7 +51,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--iters", type=int, default=20, help="timed runs of the small config")
     p.add_argument("--resnet50-iters", type=int, default=2, help="timed runs of resnet50")
     p.add_argument("--checkpoint", default=None, help="weights for the small config")
+    add_test_options(p)
     args = p.parse_args(argv)
+    settings = {k: v for k, v in test_settings(args).items() if v is not None}
+    if settings and not args.checkpoint:
+        p.error("the test-time options set a checkpoint's settings: give --checkpoint")
     torch.manual_seed(0)
     scene = draw_scene(np.random.default_rng(0), size=320, n_objects=3)
     text = scene.texts[0]
@@ -57,6 +64,7 @@ def main(argv: list[str] | None = None) -> int:
         if name == "small" and args.checkpoint:
             ckpt = load_checkpoint(args.checkpoint)
             model, vocab = ckpt.model, ckpt.vocab
+            apply_test_options(model, **settings)
         else:
             vocab = synthetic_vocabulary()
             model = CGNet(CGNetConfig.named(name), len(vocab)).eval()
@@ -71,7 +79,8 @@ def main(argv: list[str] | None = None) -> int:
                                                 model.grasp_head.roi_features.parameters()),
                          "rois": n_rois, "image": [320, 320],
                          "weights": args.checkpoint if name == "small" and args.checkpoint
-                         else "random init"}
+                         else "random init",
+                         **({"settings": settings} if name == "small" and settings else {})}
     print(json.dumps({"torch": torch.__version__, "cpu_count": os.cpu_count(),
                       "machine": platform.processor() or platform.machine(),
                       "loadavg_1min": os.getloadavg()[0], "configs": results}, indent=2))

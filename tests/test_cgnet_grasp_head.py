@@ -174,3 +174,32 @@ def test_accept_by_mass_keeps_a_spread_target_the_paper_rejects():
     for bad in (0.0, 1.0, -0.2):
         with pytest.raises(ConfigError, match="box_accept_mass"):
             CGNetConfig.small(box_accept_mass=bad)
+
+
+def test_probe_margin_drops_what_a_probe_explains_better_than_the_command():
+    """Three candidates, masses 0.9 / 0.7 / 0.5; the best probe's mass on each 0.95 / 0.99 /
+    0.5: with D = 0.2 the second is dropped (0.7 < 0.99 - 0.2), the others kept."""
+    props = torch.tensor([[4.0, 4, 20, 14], [40.0, 40, 56, 50], [4.0, 40, 20, 50]])
+    probs = torch.zeros(3, N_CLASSES)
+    for i, mass in enumerate((0.9, 0.7, 0.5)):
+        probs[i, 3], probs[i, BG] = mass, 1.0 - mass
+    probe = torch.tensor([0.95, 0.99, 0.5])
+    deltas = torch.zeros(3, N_ORIENT, 4)
+    for margin, kept in ((None, [0.9, 0.7, 0.5]), (0.2, [0.9, 0.5]), (0.04, [0.5]),
+                         (0.3, [0.9, 0.7, 0.5])):
+        config = CGNetConfig.small(image_size=64, box_probe_margin=margin)
+        _, roi_features = build_backbone(config)
+        head = GraspHead(roi_features, config).eval()
+        g = head._select(probs, deltas, props, probe=probe if margin else None)
+        assert g[:, 5].tolist() == pytest.approx(kept), margin
+    from cgnet.model.config import ConfigError, parse_probe_margin
+
+    assert parse_probe_margin("0.2") == 0.2 and parse_probe_margin("none") is None
+    for bad in ("0", "1", "-0.1", "wide"):
+        with pytest.raises(ConfigError, match="probe margin"):
+            parse_probe_margin(bad)
+    with pytest.raises(ConfigError, match="box_probe_margin"):
+        CGNetConfig.small(box_probe_margin=1.5)
+    old = CGNetConfig.small().to_dict()
+    del old["box_probe_margin"]  # a checkpoint written before the field existed
+    assert CGNetConfig.from_dict(old).box_probe_margin is None

@@ -17,6 +17,7 @@ from objects.scene import SceneConfig
 from robots.video import read_frames
 
 SHIPPED_AGREE = None  # the shipped weights' category agreement (docs/results.md, session 20)
+SHIPPED_MARGIN = None  # the shipped weights' probe margin (docs/results.md, session 21)
 
 
 def installed(*modules: str) -> bool:
@@ -50,7 +51,8 @@ def test_typed_command_on_the_shipped_weights(tmp_path: Path, capsys):
 @pytest.mark.parametrize(("option", "value", "message"), [
     ("--test-flips", "hflip,turn", "test flips"), ("--accept-mass", "1.5", "accept mass"),
     ("--category-agree", "2", "category agreement"),
-    ("--category-agree", "0.3", "python -m cgnet.agree")])  # no layer in the shipped weights
+    ("--category-agree", "0.3", "python -m cgnet.agree"),  # no layer in the shipped weights
+    ("--probe-margin", "1", "probe margin")])
 def test_bad_detection_setting_is_a_clear_error(option: str, value: str, message: str,
                                                 capsys):
     assert run.main(["--text", "pass me the apple", option, value]) == 2
@@ -63,15 +65,18 @@ def test_detection_settings_reach_the_network():
 
     shipped = CGNetDetector()  # the weights' own settings (docs/cgnet_network.md, "Session 15")
     assert shipped.settings == {"test_flips": ["hflip", "vflip", "rot180"], "accept_mass": 0.6,
-                                "category_agree": SHIPPED_AGREE}
-    paper = CGNetDetector(test_flips="none", accept_mass="none", category_agree="none")
-    assert paper.settings == {"test_flips": [], "accept_mass": None, "category_agree": None}
+                                "category_agree": SHIPPED_AGREE, "probe_margin": SHIPPED_MARGIN}
+    paper = CGNetDetector(test_flips="none", accept_mass="none", category_agree="none",
+                          probe_margin="none")
+    assert paper.settings == {"test_flips": [], "accept_mass": None, "category_agree": None,
+                              "probe_margin": None}
     assert paper.model.grasp_head.config.box_accept_mass is None  # what the head reads
     assert paper.model.grasp_head.config.box_category_agree is None
-    tuned = CGNetDetector(test_flips="rot180", accept_mass="0.7")
+    tuned = CGNetDetector(test_flips="rot180", accept_mass="0.7", probe_margin="0.25")
     assert tuned.settings == {"test_flips": ["rot180"], "accept_mass": 0.7,
-                              "category_agree": SHIPPED_AGREE}
+                              "category_agree": SHIPPED_AGREE, "probe_margin": 0.25}
     assert tuned.model.grasp_head.config.test_flips == ("rot180",)
+    assert tuned.model.grasp_head.config.box_probe_margin == 0.25
 
 
 def test_oracle_run_writes_an_mp4_of_the_execution(tmp_path: Path):
