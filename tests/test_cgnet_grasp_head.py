@@ -203,3 +203,19 @@ def test_probe_margin_drops_what_a_probe_explains_better_than_the_command():
     old = CGNetConfig.small().to_dict()
     del old["box_probe_margin"]  # a checkpoint written before the field existed
     assert CGNetConfig.from_dict(old).box_probe_margin is None
+
+
+def test_probe_mass_is_the_mean_mass_of_the_best_probe():
+    """The one-product form of the probes' masses equals the fusion's own probabilities,
+    averaged over mirrored views and summed over the orientations."""
+    torch.manual_seed(0)
+    config = CGNetConfig.small(image_size=64)
+    _, roi_features = build_backbone(config)
+    head = GraspHead(roi_features, config).eval()
+    d_i = head.f_red.in_features
+    y, views = torch.randn(7, d_i), [(torch.randn(7, d_i), True), (torch.randn(7, d_i), False)]
+    probes = torch.randn(5, head.f_red.out_features)
+    with torch.no_grad():
+        want = head._mean_probs(y, views, probes)[..., :N_ORIENT].sum(-1).max(dim=0).values
+        got = head._probe_mass(y, [v for v, _ in views], probes)
+    assert torch.allclose(got, want, atol=1e-5)

@@ -151,12 +151,24 @@ class GraspHead(nn.Module):
             agree = (self._agreement(y_img[rows], [y for y, _ in views_k], y_cmd)
                      if check else [None] * len(probs))
             probe = None
-            if self.config.box_probe_margin is not None:  # the best probe's mass per ROI [K]
-                probe = self._mean_probs(y_img[rows], views_k, probes)[..., :N_ORIENT] \
-                    .sum(dim=-1).max(dim=0).values
+            if self.config.box_probe_margin is not None:
+                probe = self._probe_mass(y_img[rows], [y for y, _ in views_k], probes)
             out.append([self._select(p, deltas, props, a, probe)
                         for p, a in zip(probs, agree, strict=True)])
         return out
+
+    def _probe_mass(self, y: Tensor, views: Sequence[Tensor], probes: Tensor) -> Tensor:
+        """The best probe's on-target mass [K] of ROI features y [K, D_I] under probe y_cmd
+        [P, 512], each probe's mass the mean over y and ``views``. The same numbers as
+        ``_mean_probs`` (the mass sums over orientations, so a mirror needs no mapping),
+        in one matrix product per view: cls(f (.) c) = f @ (W (.) c)^T + b."""
+        w = (probes[:, None, :] * self.cls.weight[None]).reshape(-1, probes.shape[1])
+        b = self.cls.bias.repeat(probes.shape[0])
+        mass = y.new_zeros(y.shape[0], probes.shape[0])
+        for f in (y, *views):
+            logits = (self.f_red(f) @ w.T + b).view(f.shape[0], probes.shape[0], N_CLASSES)
+            mass = mass + functional.softmax(logits, dim=-1)[..., :N_ORIENT].sum(dim=-1)
+        return (mass / (1 + len(views))).max(dim=1).values
 
     def _mean_probs(self, y: Tensor, views: Sequence[tuple[Tensor, bool]], y_cmd: Tensor
                     ) -> Tensor:
