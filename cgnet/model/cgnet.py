@@ -72,7 +72,9 @@ class CGNet(nn.Module):
         self.command_encoder = command_encoder
         self.rpn = GraspRPN(backbone.out_channels, config) if rpn is None else rpn
         self.grasp_head = grasp_head
-        self._probes: tuple[Tensor, Tensor] | None = None  # set_probes: (ids, lengths)
+        # set_probes: the ids move with the model (not saved); the lengths stay on the CPU
+        self.register_buffer("probe_ids", None, persistent=False)
+        self.probe_lengths: Tensor | None = None
 
     def forward(self, images: list[Tensor], tokens: list[Tensor], lengths: list[Tensor],
                 targets: list[dict[str, Tensor]] | None = None
@@ -100,10 +102,10 @@ class CGNet(nn.Module):
             self._view(images, proposals, batch.sizes, flip) for flip in self.config.test_flips]
         probes = None
         if targets is None and self.config.box_probe_margin is not None:
-            if self._probes is None:
+            if self.probe_ids is None:
                 raise ValueError("box_probe_margin needs the probe commands: CGNet.set_probes "
                                  "(cgnet.checkpoint.load_checkpoint sets them)")
-            probes = self.command_encoder(*self._probes)
+            probes = self.command_encoder(self.probe_ids, self.probe_lengths)
         detections, head_losses = self.grasp_head(features, proposals, y_cmd, head_targets,
                                                   views, probes)
         detections = [[scale_grasps(d, 1.0 / s) for d in per_image]
@@ -195,7 +197,8 @@ class CGNet(nn.Module):
         if ids.ndim != 2 or lengths.shape != (ids.shape[0],) or ids.shape[0] == 0:
             raise ValueError(f"probe ids [P, L] and lengths [P], got {tuple(ids.shape)} and "
                              f"{tuple(lengths.shape)}")
-        self._probes = (ids.long(), lengths.long())
+        self.probe_ids = ids.long().to(next(self.parameters()).device)
+        self.probe_lengths = lengths.long().cpu()
 
     def _set_config(self, **changes: object) -> None:
         """The config with test-time ``changes`` (validated), shared with the head."""
