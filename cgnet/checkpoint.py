@@ -105,8 +105,8 @@ def load_checkpoint(path: str | Path, device: str | torch.device = "cpu") -> Che
         raise CheckpointError(f"checkpoint {path}: {e}") from e
     model = CGNet(config, len(vocab))
     load_weights(model, payload, f"checkpoint {path} does not fit its config")
-    ids, lengths = vocab.encode_batch(probe_commands())
-    model.set_probes(torch.from_numpy(ids), torch.from_numpy(lengths))
+    # the probes of box_probe_margin, tokenised only when the check is first used
+    model.set_probe_source(lambda: vocab.encode_batch(probe_commands()))
     return Checkpoint(model.to(device).eval(), vocab, payload.get("train", {}))
 
 

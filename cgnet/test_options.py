@@ -40,13 +40,23 @@ def add_test_options(p: argparse.ArgumentParser, accept_mass: bool = True) -> No
                         "CGNetConfig.box_probe_margin)")
 
 
-SETTINGS = ("test_flips", "accept_mass", "category_agree", "probe_margin")
+# option keyword (``apply_test_options``, ``CGNetDetector``) -> the CGNetConfig field it sets
+CONFIG_FIELDS = {"test_flips": "test_flips", "accept_mass": "box_accept_mass",
+                 "category_agree": "box_category_agree", "probe_margin": "box_probe_margin"}
+SETTINGS = tuple(CONFIG_FIELDS)
 
 
 def test_settings(args: argparse.Namespace) -> dict[str, str | None]:
     """The test-time options ``add_test_options`` put on ``args``, by their keyword in
     ``apply_test_options`` / ``CGNetDetector`` (one place that lists them)."""
     return {k: getattr(args, k) for k in SETTINGS if hasattr(args, k)}
+
+
+def current_settings(config: object) -> dict[str, object]:
+    """The test-time settings a ``CGNetConfig`` holds, by option keyword (flips as a list):
+    what trial records and benchmark reports carry."""
+    values = {k: getattr(config, f) for k, f in CONFIG_FIELDS.items()}
+    return {k: list(v) if isinstance(v, tuple) else v for k, v in values.items()}
 
 
 def apply_test_options(model: CGNet, test_flips: str | None = None,

@@ -47,9 +47,9 @@ class CGNetDetector:
     @property
     def settings(self) -> dict[str, object]:
         """The test-time settings detections are made with (for trial records)."""
-        c = self.model.config
-        return {"test_flips": list(c.test_flips), "accept_mass": c.box_accept_mass,
-                "category_agree": c.box_category_agree, "probe_margin": c.box_probe_margin}
+        from cgnet.test_options import current_settings
+
+        return current_settings(self.model.config)
 
     def check(self, text: str) -> None:
         """Raise ``CommandError`` for a command the network cannot read: empty, or made

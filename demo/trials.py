@@ -32,15 +32,15 @@ import os
 import sys
 import time
 from collections import Counter
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from tqdm import tqdm
 
-from cgnet.test_options import SETTINGS, add_test_options, test_settings
+from cgnet.test_options import add_test_options, test_settings
 from demo.detectors import CGNetDetector, OracleDetector
 from demo.experiments import EXPERIMENTS, SpecEntry, SpecError, parse_lines, spec_lines
 from demo.hearing import hear, transcriber
@@ -59,7 +59,8 @@ class RunOptions:
     """How a batch's trials run: where to write, the detector, the speech recogniser.
 
     threads: torch threads of the CGNet detector (per process); nudge_top: ranked grasps
-    the robot may nudge when none comes down clear (``demo.session.choose_grasp``)."""
+    the robot may nudge when none comes down clear (``demo.session.choose_grasp``);
+    settings: CGNet's test-time settings by option keyword (``cgnet.test_options``)."""
 
     out: Path
     detector: str = "cgnet"
@@ -68,10 +69,7 @@ class RunOptions:
     vosk_model: str | None = None
     threads: int = 2
     nudge_top: int = NUDGE_TOP
-    test_flips: str | None = None
-    accept_mass: str | None = None
-    category_agree: str | None = None
-    probe_margin: str | None = None
+    settings: Mapping[str, str | None] = field(default_factory=dict)
 
 
 def make_detector(options: RunOptions) -> Detector:
@@ -80,7 +78,7 @@ def make_detector(options: RunOptions) -> Detector:
         return OracleDetector()
     if options.detector == "cgnet":
         return CGNetDetector(options.checkpoint, threads=options.threads,
-                             **{k: getattr(options, k) for k in SETTINGS})
+                             **options.settings)
     raise SpecError(f"unknown detector {options.detector!r}; use one of {DETECTORS}")
 
 
@@ -354,7 +352,7 @@ def _main(args: argparse.Namespace) -> int:
     options = RunOptions(out=args.out, detector=args.detector, checkpoint=args.checkpoint,
                          stt=args.stt, vosk_model=args.vosk_model,
                          threads=max(1, (os.cpu_count() or 2) // args.workers),
-                         nudge_top=args.nudge_top, **test_settings(args))
+                         nudge_top=args.nudge_top, settings=test_settings(args))
     records = run_batch(entries, options, args.workers, args.limit, args.retry_errors)
     summary = write_summary(args.out)
     errors = sum(r.outcome == "error" for r in records)

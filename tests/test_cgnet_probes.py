@@ -28,7 +28,7 @@ def test_one_probe_per_alias_each_naming_its_category_in_known_words():
     assert len(probes) == sum(len(a) for a in aliases.values())
     assert all(len(mentions(p, aliases)) >= 1 for p in probes)
     model, vocab = load_model()
-    ids, lengths = model.probe_ids, model.probe_lengths
+    ids, lengths = model.probe_tokens()
     assert "probe_ids" not in model.state_dict()  # set at load, never saved
     assert ids.shape[0] == len(probes) and (lengths > 0).all()
     assert not (ids == UNK_ID).any()  # every probe word is one the network was trained on

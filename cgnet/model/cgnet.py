@@ -14,7 +14,7 @@ them the ranked grasps per image per command (and no losses).
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import torch
@@ -75,6 +75,7 @@ class CGNet(nn.Module):
         # set_probes: the ids move with the model (not saved); the lengths stay on the CPU
         self.register_buffer("probe_ids", None, persistent=False)
         self.probe_lengths: Tensor | None = None
+        self._probe_source: Callable[[], tuple[np.ndarray, np.ndarray]] | None = None
 
     def forward(self, images: list[Tensor], tokens: list[Tensor], lengths: list[Tensor],
                 targets: list[dict[str, Tensor]] | None = None
@@ -100,11 +101,9 @@ class CGNet(nn.Module):
             head_targets = [{**t, "grasps": g} for g, t in zip(gt, targets, strict=True)]
         views = [] if targets is not None else [
             self._view(images, proposals, batch.sizes, flip) for flip in self.config.test_flips]
-        probes = None
-        if targets is None and self.config.box_probe_margin is not None:
-            if self.probe_ids is None:
-                raise ValueError("box_probe_margin needs the probe commands: CGNet.set_probes "
-                                 "(cgnet.checkpoint.load_checkpoint sets them)")
+        probes = None  # without them the head refuses the check
+        if targets is None and self.config.box_probe_margin is not None \
+                and self.probe_tokens() is not None:
             probes = self.command_encoder(self.probe_ids, self.probe_lengths)
         detections, head_losses = self.grasp_head(features, proposals, y_cmd, head_targets,
                                                   views, probes)
@@ -199,6 +198,18 @@ class CGNet(nn.Module):
                              f"{tuple(lengths.shape)}")
         self.probe_ids = ids.long().to(next(self.parameters()).device)
         self.probe_lengths = lengths.long().cpu()
+
+    def set_probe_source(self, source: Callable[[], tuple[np.ndarray, np.ndarray]]) -> None:
+        """Where the probes come from when first needed: (ids [P, L], lengths [P]) arrays
+        (``load_checkpoint``: ``probe_commands`` through the checkpoint's vocabulary)."""
+        self._probe_source = source
+
+    def probe_tokens(self) -> tuple[Tensor, Tensor] | None:
+        """The probe commands' (ids, lengths), from the source on first use; None: none."""
+        if self.probe_ids is None and self._probe_source is not None:
+            ids, lengths = self._probe_source()
+            self.set_probes(torch.from_numpy(ids), torch.from_numpy(lengths))
+        return None if self.probe_ids is None else (self.probe_ids, self.probe_lengths)
 
     def _set_config(self, **changes: object) -> None:
         """The config with test-time ``changes`` (validated), shared with the head."""

@@ -140,7 +140,8 @@ class GraspHead(nn.Module):
         y_views = [(self._roi_feats(f, p), mirrored) for f, p, mirrored in views]
         check = self.config.box_category_agree is not None
         if self.config.box_probe_margin is not None and probes is None:
-            raise ValueError("box_probe_margin needs the probe commands (CGNet.set_probes)")
+            raise ValueError("box_probe_margin needs the probe commands: CGNet.set_probes "
+                             "(cgnet.checkpoint.load_checkpoint provides them)")
         out, start = [], 0
         for props, y_cmd in zip(proposals, commands, strict=True):
             rows = slice(start, start + props.shape[0])
