@@ -22,7 +22,8 @@ was for, or, when after the lift neither finger touches it, the one both touch
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -198,6 +199,9 @@ class Motion:
     wait: Callable[[float], None]  # simulated seconds, holding still
     best_yaw: Callable[[Sequence[float], float], float]  # the same grasp, the wrist's choice
     go_home: Callable[[], None]
+    # frictionless fingers (True) while letting go, their own friction back (False);
+    # None: the hand has no such switch
+    slip_fingers: Callable[[bool], None] | None = None
 
 
 @dataclass(frozen=True)
@@ -582,7 +586,6 @@ def pick_and_handover(pose: GraspPose, motion: Motion, sense: Sense,
         _retreat(motion)
         return result("dropped", "lost on the way to the handover pose", yaw)
     _release(handover, hand_yaw, pose.opening, motion, sense, config)
-    motion.wait(config.release_wait_s)
     stages["released"] = bool(sense.in_receiver())
     stuck = any(sense.finger_contacts())
     clock.lap("release")
@@ -615,26 +618,43 @@ def _centre(sense: Sense) -> np.ndarray:
     return (np.asarray(lo) + np.asarray(hi)) / 2.0
 
 
+@contextmanager
+def _slipping(motion: Motion) -> Iterator[None]:
+    """Frictionless fingers inside, their own friction back after (also on an error)."""
+    if motion.slip_fingers is None:
+        yield
+        return
+    motion.slip_fingers(True)
+    try:
+        yield
+    finally:
+        motion.slip_fingers(False)
+
+
 def _release(handover: HandoverPose, yaw: float, opening: float, motion: Motion, sense: Sense,
              config: PickConfig) -> None:
-    """Lower the object onto the receiver, let go and back off straight up.
+    """Lower the object onto the receiver, let go, back off straight up and wait for it
+    to land (``config.release_wait_s``).
 
     Letting go opens to the ``opening`` [m] the fingers came down with (so they
     push nothing aside); while the object stays on a finger, wide open, then
-    regrip and open wide again (``config.release_attempts`` in all)."""
+    regrip and open wide again (``config.release_attempts`` in all). From the first
+    opening until the wait is over the fingers slip (``Motion.slip_fingers``)."""
     at = np.asarray(handover.position, float)
     low = at.copy()
     if handover.release_z is not None:
         low[2] -= max(float(sense.object_bounds()[0][2]) - handover.release_z, 0.0)
     lowered = low[2] < at[2] - 1e-3 and _try_line(motion, low, yaw, config.place_speed)
-    for attempt in range(config.release_attempts):
-        if attempt > 1:
-            motion.close_gripper()  # still stuck on a finger: regrip, then let go again
-        motion.open_gripper(opening if attempt == 0 else MAX_OPENING)
-        if not any(sense.finger_contacts()):
-            break
-    if lowered:
-        _try_line(motion, low + [0.0, 0.0, config.back_off], yaw, config.place_speed)
+    with _slipping(motion):
+        for attempt in range(config.release_attempts):
+            if attempt > 1:
+                motion.close_gripper()  # still stuck on a finger: regrip, then let go again
+            motion.open_gripper(opening if attempt == 0 else MAX_OPENING)
+            if not any(sense.finger_contacts()):
+                break
+        if lowered:
+            _try_line(motion, low + [0.0, 0.0, config.back_off], yaw, config.place_speed)
+        motion.wait(config.release_wait_s)
 
 
 def _try_line(motion: Motion, to: np.ndarray, yaw: float, speed: float) -> bool:
@@ -736,7 +756,8 @@ def sim_motion(sim: Sim, panda: Panda, speed_scale: float = 0.5,
     def go_home() -> None:
         play(point_to_point(panda.q(), HOME, free, bounds))
 
-    return Motion(move_to, move_line, open_gripper, close_gripper, wait, panda.best_yaw, go_home)
+    return Motion(move_to, move_line, open_gripper, close_gripper, wait, panda.best_yaw, go_home,
+                  panda.slip_fingers)
 
 
 class SimSense:

@@ -317,6 +317,16 @@ class Panda:
         self.sim.set_joint_targets(self.name, self.fingers, [half, half], [force, force],
                                    position_gain=0.2, velocity_gain=1.0)
 
+    def slip_fingers(self, slip: bool) -> None:
+        """Frictionless fingers (``slip``) or their own friction back. For letting go
+        only: opening needs no friction, and pybullet's contacts at the seams of objects
+        built from primitives otherwise hold open fingers shut or keep an object hanging
+        on one (docs/results.md, "Session 22")."""
+        lateral, spinning = (0.0, 0.0) if slip else (self.FINGER_FRICTION,
+                                                     self.FINGER_SPINNING_FRICTION)
+        for link in self.finger_links:
+            self.sim.set_friction(self.name, link, lateral, spinning)
+
     def finger_contacts(self, body: str) -> tuple[bool, bool]:
         """Whether the left and the right finger touch body ``body``."""
         touching = {c.link_a for c in self.sim.contacts(self.name, body)}

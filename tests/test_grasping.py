@@ -356,6 +356,7 @@ class FakeWorld:
     unreachable: bool = False
     sticky: int = 0  # releases after which the object stays on a finger
     line_fails_above: float = np.inf  # straight lines ending higher than this are Unreachable
+    slips: bool = False  # the hand has the frictionless-fingers switch (Motion.slip_fingers)
 
     def __post_init__(self) -> None:
         self.stuck = False
@@ -416,7 +417,11 @@ class FakeWorld:
             self.calls.append("home")
             self.advance(1.0, np.array([0.3, 0.0, 0.4]))
 
-        return Motion(move_to, move_line, open_gripper, close_gripper, wait, best_yaw, go_home)
+        def slip_fingers(on: bool) -> None:
+            self.calls.append(f"slip {'on' if on else 'off'}")
+
+        return Motion(move_to, move_line, open_gripper, close_gripper, wait, best_yaw, go_home,
+                      slip_fingers if self.slips else None)
 
     def sense(self) -> Sense:
         return Sense(lambda: (self.holding() or self.stuck, self.holding()),
@@ -499,6 +504,22 @@ def test_object_stuck_on_a_finger_is_let_go_wide_then_regripped() -> None:
     assert run(world).outcome == "handed_over"
     release = world.calls[world.calls.index("wait 1"):]
     assert release[:6] == ["wait 1", "line", "open 0.05", "open 0.08", "close", "open 0.08"]
+
+
+def test_fingers_slip_only_while_letting_go() -> None:
+    # lowered with the grip's friction, frictionless from the first opening until the
+    # object has landed, friction back before the trial is judged and the arm goes home
+    world = FakeWorld(sticky=1, slips=True)
+    assert run(world).outcome == "handed_over"
+    release = world.calls[world.calls.index("wait 1"):]
+    assert release[:8] == ["wait 1", "line", "slip on", "open 0.05", "open 0.08", "line",
+                           "wait 2", "slip off"]
+    assert world.calls.count("slip on") == world.calls.count("slip off") == 1
+    world = FakeWorld(sticky=10, slips=True)  # never lets go: friction back all the same
+    assert run(world).outcome == "dropped"
+    assert world.calls.count("slip on") == world.calls.count("slip off") == 1
+    world = FakeWorld(lose_at=8.0, slips=True)  # lost before the handover: no release
+    assert run(world).outcome == "dropped" and "slip on" not in world.calls
 
 
 def test_object_that_never_lets_go_is_not_handed_over() -> None:

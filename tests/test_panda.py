@@ -152,3 +152,20 @@ def test_gripper_opens_to_a_width_and_closes_on_a_box(world: tuple[Sim, Panda]) 
     assert pos[0] == pytest.approx(pos[1], abs=1e-3)  # the fingers move as one
     sim.remove("cube")
     panda.reset(HOME, MAX_OPENING)
+
+
+def test_fingers_slip_and_get_their_friction_back(world: tuple[Sim, Panda]) -> None:
+    sim, panda = world
+    bid = sim.body_id(panda.name)
+
+    def dynamics() -> list[tuple[float, float, float]]:  # lateral, spinning, stiffness
+        return [(info[1], info[7], info[9]) for info in
+                (sim.client.getDynamicsInfo(bid, link) for link in panda.finger_links)]
+
+    grip = dynamics()
+    assert all(lat == pytest.approx(Panda.FINGER_FRICTION) for lat, _, _ in grip)
+    panda.slip_fingers(True)
+    assert [(lat, spin) for lat, spin, _ in dynamics()] == [(0.0, 0.0)] * 2
+    assert [k for _, _, k in dynamics()] == [k for _, _, k in grip]  # the stiff pads stay
+    panda.slip_fingers(False)
+    assert np.allclose(dynamics(), grip)
