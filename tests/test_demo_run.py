@@ -199,3 +199,14 @@ def test_recogniser_phrases_are_varied_from_the_start():
     assert named == set(aliases)  # every category in the first stretch
     assert any(p.startswith("Could you") and p.endswith("please?") for p in first)
     assert any(p.endswith("on the table.") for p in first)
+
+
+def test_whisper_prompt_names_every_category():
+    from cgnet.commands import mentions, registry_aliases
+    from demo.speech.stt import whisper_prompt
+
+    aliases = registry_aliases()
+    prompt = whisper_prompt(run.command_phrases())
+    sentences = [s for s in prompt.replace("?", ".").split(".") if s.strip()]
+    assert len(sentences) == len(aliases)  # the first round: one sentence each
+    assert {c for s in sentences for c in mentions(s, aliases)} == set(aliases)
