@@ -103,7 +103,7 @@ def command_phrases() -> list[str]:
     table") for the verb-object templates.
 
     Ordered so that any first stretch is varied (whisper's prompt reads only the first
-    150 words): the first aliases of all categories, then the second ones, and so on,
+    190 words): the first aliases of all categories, then the second ones, and so on,
     with the template and the form turning over at each phrase."""
     from cgnet.commands import registry_aliases, templates
 

@@ -321,7 +321,7 @@ class Panda:
         """Frictionless fingers (``slip``) or their own friction back. For letting go
         only: opening needs no friction, and pybullet's contacts at the seams of objects
         built from primitives otherwise hold open fingers shut or keep an object hanging
-        on one (docs/results.md, "Session 22")."""
+        on one (docs/results.md, "Sessions 22-23")."""
         lateral, spinning = (0.0, 0.0) if slip else (self.FINGER_FRICTION,
                                                      self.FINGER_SPINNING_FRICTION)
         for link in self.finger_links:
