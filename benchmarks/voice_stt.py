@@ -3,7 +3,7 @@
     python -m benchmarks.voice_stt --seeds 4,5,6,7 [--max-words 150,190] [--jsonl FILE]
 
 For every spec of ``demo.experiments.voice_specs(seed)`` the audio the voice trial
-would hear (the same TTS voice, the same seeded noise as ``demo.trials``) goes through
+would hear (``demo.trials.spoken_audio``: the same TTS voice and seeded noise) goes through
 whisper (the bundled tiny.en, 1 thread) once per prompt: ``whisper_prompt`` over the
 demo's ``command_phrases()`` cut at each ``--max-words``. No scene, no robot. Prints
 JSON: per prompt, exact transcripts (``same_words``) and "object heard" (an alias of
@@ -14,20 +14,21 @@ one line per utterance with every transcript.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import sys
 from collections import Counter
 from collections.abc import Sequence
 from pathlib import Path
 
-import numpy as np
 from tqdm import tqdm
 
-from cgnet.commands import registry_aliases
+from cgnet.commands import mentions, registry_aliases
 from demo.experiments import voice_specs
 from demo.run import command_phrases
-from demo.speech import normalize_text, same_words, synthesize
+from demo.speech import same_words
 from demo.speech.stt import WhisperTranscriber, whisper_prompt
+from demo.trials import spoken_audio
 
 
 def _ints(text: str) -> list[int]:
@@ -48,10 +49,15 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     return p.parse_args(argv)
 
 
+@functools.lru_cache(maxsize=1)
+def _aliases() -> dict[str, tuple[str, ...]]:
+    return registry_aliases()
+
+
 def heard_target(transcript: str, target: str) -> bool:
-    """Whether an alias of ``target`` occurs in the normalised transcript."""
-    text = f" {normalize_text(transcript)} "
-    return any(f" {normalize_text(a)} " in text for a in registry_aliases()[target])
+    """Whether the transcript names ``target`` (``cgnet.commands.mentions``, as the
+    demo reads commands)."""
+    return target in mentions(transcript, _aliases())
 
 
 def run(args: argparse.Namespace) -> dict:
@@ -64,8 +70,7 @@ def run(args: argparse.Namespace) -> dict:
     out = args.jsonl.open("w") if args.jsonl else None
     try:
         for seed, spec in tqdm(specs, desc="utterances", file=sys.stderr):
-            rng = np.random.default_rng((spec.seed, 1)) if spec.snr_db is not None else None
-            audio, rate = synthesize(spec.text, spec.voice, snr_db=spec.snr_db, rng=rng)
+            audio, rate = spoken_audio(spec)
             row = {"seed": seed, "id": spec.id, "voice": spec.voice, "said": spec.text}
             for key, prompt in prompts.items():
                 transcriber.prompt = prompt

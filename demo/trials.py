@@ -42,7 +42,14 @@ from tqdm import tqdm
 
 from cgnet.test_options import add_test_options, test_settings
 from demo.detectors import CGNetDetector, OracleDetector
-from demo.experiments import EXPERIMENTS, SpecEntry, SpecError, parse_lines, spec_lines
+from demo.experiments import (
+    EXPERIMENTS,
+    SpecEntry,
+    SpecError,
+    TrialSpec,
+    parse_lines,
+    spec_lines,
+)
 from demo.hearing import hear, transcriber
 from demo.record import OUTCOMES, TrialRecord
 from demo.run import STT_ENGINES, command_phrases, save_frame
@@ -106,6 +113,17 @@ def error_record(entry: SpecEntry, message: str, heard: Heard | None = None,
         unseen=spec.unseen if spec else None)
 
 
+def spoken_audio(spec: TrialSpec) -> tuple[np.ndarray, int]:
+    """What a spoken trial hears: ``spec.text`` in ``spec.voice``, with white noise at
+    ``spec.snr_db`` seeded by the trial's seed (float32 mono, its rate [Hz])."""
+    from demo.speech import synthesize
+
+    if spec.voice is None:
+        raise SpecError(f"trial {spec.id!r} is typed, not spoken: it has no 'voice'")
+    rng = np.random.default_rng((spec.seed, 1)) if spec.snr_db is not None else None
+    return synthesize(spec.text, spec.voice, snr_db=spec.snr_db, rng=rng)
+
+
 def run_trial(entry: SpecEntry, options: RunOptions, detector: Detector) -> TrialRecord:
     """Run one batch entry; never raises (a failure is an ``error`` record)."""
     t0 = time.perf_counter()
@@ -118,11 +136,8 @@ def run_trial(entry: SpecEntry, options: RunOptions, detector: Detector) -> Tria
             raise SpecError(entry.error)
         spec = entry.spec
         if spec.voice is not None:
-            from demo.speech import synthesize
-
             t = time.perf_counter()
-            rng = np.random.default_rng((spec.seed, 1)) if spec.snr_db is not None else None
-            audio, rate = synthesize(spec.text, spec.voice, snr_db=spec.snr_db, rng=rng)
+            audio, rate = spoken_audio(spec)
             timings["tts"] = round(time.perf_counter() - t, 4)
             lines.append(f"voice {spec.voice}: {spec.text!r}"
                          + (f" at {spec.snr_db:g} dB SNR" if spec.snr_db is not None else ""))

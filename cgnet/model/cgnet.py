@@ -102,9 +102,10 @@ class CGNet(nn.Module):
         views = [] if targets is not None else [
             self._view(images, proposals, batch.sizes, flip) for flip in self.config.test_flips]
         probes = None  # without them the head refuses the check
-        if targets is None and self.config.box_probe_margin is not None \
-                and self.probe_tokens() is not None:
-            probes = self.command_encoder(self.probe_ids, self.probe_lengths)
+        if targets is None and self.config.box_probe_margin is not None:
+            tokens = self.probe_tokens()
+            if tokens is not None:
+                probes = self.command_encoder(*tokens)
         detections, head_losses = self.grasp_head(features, proposals, y_cmd, head_targets,
                                                   views, probes)
         detections = [[scale_grasps(d, 1.0 / s) for d in per_image]
