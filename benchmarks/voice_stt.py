@@ -1,14 +1,22 @@
 """Whisper on the voice experiment's own utterances, for prompts of several sizes.
 
-    python -m benchmarks.voice_stt --seeds 4,5,6,7 [--max-words 150,190] [--jsonl FILE]
+    python -m benchmarks.voice_stt --seeds 4,5,6,7 [--max-words 150,190] [--margin 0.2]
+                                   [--jsonl FILE]
 
 For every spec of ``demo.experiments.voice_specs(seed)`` the audio the voice trial
 would hear (``demo.trials.spoken_audio``: the same TTS voice and seeded noise) goes through
 whisper (the bundled tiny.en, 1 thread) once per prompt: ``whisper_prompt`` over the
-demo's ``command_phrases()`` cut at each ``--max-words``. No scene, no robot. Prints
-JSON: per prompt, exact transcripts (``same_words``) and "object heard" (an alias of
-the target in the transcript), in all, per seed and per target; ``--jsonl`` also writes
-one line per utterance with every transcript.
+demo's ``command_phrases()`` cut at each ``--max-words``. Two transcripts are scored
+from one decoding (``beam_hypotheses``: the beam's final hypotheses, the first of which
+is what ``WhisperTranscriber`` returns): ``"<words>"``, the beam's best (the
+transcriber's), and ``"<words>/vocab"``, what a vocabulary rescoring would take
+(``fewest_unknown``: of those within ``--margin`` of the best, the first with the
+fewest words outside ``command_phrases()``; a study of session 24, not shipped: it
+turns unknown words into the wrong known object, "spanner" heard as "stapler"). No
+scene, no robot. Prints JSON: per prompt and decoder, exact transcripts
+(``same_words``) and "object heard" (an alias of the target in the transcript), in
+all, per seed and per target; ``--jsonl`` also writes one line per utterance with
+every transcript.
 """
 
 from __future__ import annotations
@@ -21,13 +29,16 @@ from collections import Counter
 from collections.abc import Sequence
 from pathlib import Path
 
+import numpy as np
 from tqdm import tqdm
 
 from cgnet.commands import mentions, registry_aliases
-from demo.experiments import voice_specs
+from demo.experiments import TrialSpec, voice_specs
 from demo.run import command_phrases
 from demo.speech import same_words
+from demo.speech.audio import ENGINE_RATE, as_mono, resample
 from demo.speech.stt import WhisperTranscriber, whisper_prompt
+from demo.speech.text import normalize_text, vocabulary
 from demo.trials import spoken_audio
 
 
@@ -45,6 +56,8 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     p.add_argument("--seeds", type=_ints, default=[0], help="voice experiment seeds, e.g. 4,5")
     p.add_argument("--max-words", type=_ints, default=[150, 190],
                    help="prompt sizes to compare [words of command_phrases()]")
+    p.add_argument("--margin", type=float, default=0.2,
+                   help="how far below the best a rescored hypothesis may score [log-prob/token]")
     p.add_argument("--jsonl", type=Path, default=None, help="one line per utterance")
     return p.parse_args(argv)
 
@@ -60,35 +73,88 @@ def heard_target(transcript: str, target: str) -> bool:
     return target in mentions(transcript, _aliases())
 
 
+def beam_hypotheses(transcriber: WhisperTranscriber, audio: np.ndarray
+                    ) -> list[tuple[str, float]]:
+    """The beam's final hypotheses for one utterance of 16 kHz audio (at most 30 s),
+    best first: (text, CTranslate2's score, the mean log-probability per token). The
+    decoding of ``transcriber``'s ``transcribe`` (its prompt, beam, suppressed tokens and
+    features; the first hypothesis is its transcript, ``test_voice_stt_benchmark``), with
+    all ``beam_size`` hypotheses returned; [] when whisper hears no speech (its test:
+    p(no speech) > 0.6 and a mean log-probability < -1)."""
+    from faster_whisper.audio import pad_or_trim
+    from faster_whisper.tokenizer import Tokenizer
+    from faster_whisper.transcribe import get_suppressed_tokens
+
+    model = transcriber._model
+    tokenizer = Tokenizer(model.hf_tokenizer, model.model.is_multilingual,
+                          task="transcribe", language="en")
+    previous = tokenizer.encode(" " + transcriber.prompt.strip()) if transcriber.prompt else []
+    prompt = model.get_prompt(tokenizer, previous, without_timestamps=True)
+    # as faster-whisper's transcribe: the feature extractor's last frame is not content
+    encoded = model.encode(pad_or_trim(model.feature_extractor(audio)[..., :-1]))
+    result = model.model.generate(
+        encoded, [prompt], beam_size=transcriber.beam_size,
+        num_hypotheses=transcriber.beam_size, return_scores=True, return_no_speech_prob=True,
+        suppress_blank=True, suppress_tokens=get_suppressed_tokens(tokenizer, [-1]),
+        max_length=model.max_length)[0]
+    hyps = [(tokenizer.decode(ids).strip(), float(score))
+            for ids, score in zip(result.sequences_ids, result.scores, strict=True)]
+    first = result.sequences_ids[0] if hyps else []
+    if not hyps or (result.no_speech_prob > 0.6
+                    and hyps[0][1] * len(first) / (len(first) + 1) < -1.0):
+        return []
+    return hyps
+
+
+def fewest_unknown(hyps: Sequence[tuple[str, float]], words: frozenset[str],
+                   margin: float) -> str:
+    """Of ``hyps`` (best first) within ``margin`` of the best score, the first with the
+    fewest words outside ``words``; "" for none."""
+    if not hyps:
+        return ""
+    close = [h for h in hyps if h[1] >= hyps[0][1] - margin]
+    return min(close, key=lambda h: sum(w not in words
+                                        for w in normalize_text(h[0]).split()))[0]
+
+
+def _count(c: dict, row: dict, key: str, seed: int, spec: TrialSpec, text: str) -> None:
+    exact, heard = same_words(text, spec.text), heard_target(text, spec.target)
+    c["exact"] += exact
+    c["heard"] += heard
+    c["exact_per_seed"][str(seed)] += exact
+    c["heard_per_target"][spec.target] += heard
+    row[key] = {"heard": text, "exact": exact, "object_heard": heard}
+
+
 def run(args: argparse.Namespace) -> dict:
     phrases = command_phrases()
     transcriber = WhisperTranscriber(phrases=phrases, cpu_threads=1)
     prompts = {str(w): whisper_prompt(phrases, w) for w in args.max_words}
     specs = [(seed, s) for seed in args.seeds for s in voice_specs(seed)]
+    keys = [f"{k}{d}" for k in prompts for d in ("", "/vocab")]
+    words = frozenset(vocabulary(phrases))
     counts = {k: {"exact": 0, "heard": 0, "exact_per_seed": Counter(),
-                  "heard_per_target": Counter()} for k in prompts}
+                  "heard_per_target": Counter()} for k in keys}
     out = args.jsonl.open("w") if args.jsonl else None
     try:
         for seed, spec in tqdm(specs, desc="utterances", file=sys.stderr):
             audio, rate = spoken_audio(spec)
             row = {"seed": seed, "id": spec.id, "voice": spec.voice, "said": spec.text}
-            for key, prompt in prompts.items():
+            samples = resample(as_mono(audio), rate, ENGINE_RATE)  # as transcribe does
+            for size, prompt in prompts.items():
                 transcriber.prompt = prompt
-                text = transcriber.transcribe(audio, rate).text
-                exact, heard = same_words(text, spec.text), heard_target(text, spec.target)
-                c = counts[key]
-                c["exact"] += exact
-                c["heard"] += heard
-                c["exact_per_seed"][str(seed)] += exact
-                c["heard_per_target"][spec.target] += heard
-                row[key] = {"heard": text, "exact": exact, "object_heard": heard}
+                hyps = beam_hypotheses(transcriber, samples)
+                texts = {size: hyps[0][0] if hyps else "",
+                         f"{size}/vocab": fewest_unknown(hyps, words, args.margin)}
+                for key, text in texts.items():
+                    _count(counts[key], row, key, seed, spec, text)
             if out:
                 out.write(json.dumps(row) + "\n")
                 out.flush()
     finally:
         if out:
             out.close()
-    return {"seeds": args.seeds, "utterances": len(specs),
+    return {"seeds": args.seeds, "utterances": len(specs), "margin": args.margin,
             "prompt_words": {k: len(p.split()) if p else 0 for k, p in prompts.items()},
             "results": {k: {**v, "exact_per_seed": dict(v["exact_per_seed"]),
                             "heard_per_target": dict(v["heard_per_target"])}

@@ -100,16 +100,19 @@ SPOKEN_FORMS = ("{}.", "Could you {} please?", "{} on the table.", "Please {}.")
 def command_phrases() -> list[str]:
     """Phrases for the recognisers' vocabulary: the first 20 train templates over every
     alias, each pair once, in the words people add ("could you", "please", "on the
-    table") for the verb-object templates.
+    table") for the verb-object templates; then every other train template once (its
+    alias turning over), so that every word of the train commands, which are the words
+    the network knows, is in some phrase ("bring me the ...", "would you mind ...").
 
     Ordered so that any first stretch is varied (whisper's prompt reads only the first
     190 words): the first aliases of all categories, then the second ones, and so on,
     with the template and the form turning over at each phrase."""
-    from cgnet.commands import registry_aliases, templates
+    from cgnet.commands import is_plural, registry_aliases, templates
 
     names = list(registry_aliases().values())
     aliases = [n[j] for j in range(max(map(len, names))) for n in names if j < len(n)]
-    chosen = templates("train")[:20]
+    train = templates("train")
+    chosen = train[:20]
     out: list[str] = []
     for r in range(len(chosen)):
         for i, alias in enumerate(aliases):
@@ -117,6 +120,14 @@ def command_phrases() -> list[str]:
             text = t.fill(alias).rstrip(".?!")
             if t.structure == "verb_object":
                 text = SPOKEN_FORMS[(i + r) % len(SPOKEN_FORMS)].format(text[0].lower() + text[1:])
+            out.append(text[0].upper() + text[1:])
+    plural = [a for a in aliases if is_plural(a)]
+    for k, t in enumerate(train[len(chosen):]):
+        fills = [aliases[k % len(aliases)]]
+        if "{be}" in t.text or "{it}" in t.text:  # both numbers: "is"/"are", "it"/"them"
+            fills += [a for a in (plural[k % len(plural)],) if is_plural(a) != is_plural(fills[0])]
+        for alias in fills:
+            text = t.fill(alias).rstrip(".?!")
             out.append(text[0].upper() + text[1:])
     return list(dict.fromkeys(out))
 

@@ -201,6 +201,14 @@ def test_recogniser_phrases_are_varied_from_the_start():
     assert any(p.endswith("on the table.") for p in first)
 
 
+def test_recogniser_phrases_hold_every_word_the_network_knows():
+    from cgnet.checkpoint import DEFAULT_WEIGHTS, load_model
+    from demo.speech.text import vocabulary
+
+    _, vocab = load_model(DEFAULT_WEIGHTS)
+    assert set(vocab.words) <= set(vocabulary(run.command_phrases()))  # "bring", "would", "are"
+
+
 def test_whisper_prompt_names_every_category():
     from cgnet.commands import mentions, registry_aliases
     from demo.speech.stt import whisper_prompt
