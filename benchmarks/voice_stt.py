@@ -76,7 +76,7 @@ def heard_target(transcript: str, target: str) -> bool:
 def beam_hypotheses(transcriber: WhisperTranscriber, audio: np.ndarray
                     ) -> list[tuple[str, float]]:
     """The beam's final hypotheses for one utterance of 16 kHz audio (at most 30 s),
-    best first: (text, CTranslate2's score, the mean log-probability per token). The
+    best first: (text, CTranslate2's score: the mean log-probability per token). The
     decoding of ``transcriber``'s ``transcribe`` (its prompt, beam, suppressed tokens and
     features; the first hypothesis is its transcript, ``test_voice_stt_benchmark``), with
     all ``beam_size`` hypotheses returned; [] when whisper hears no speech (its test:

@@ -124,8 +124,8 @@ def command_phrases() -> list[str]:
     plural = [a for a in aliases if is_plural(a)]
     for k, t in enumerate(train[len(chosen):]):
         fills = [aliases[k % len(aliases)]]
-        if "{be}" in t.text or "{it}" in t.text:  # both numbers: "is"/"are", "it"/"them"
-            fills += [a for a in (plural[k % len(plural)],) if is_plural(a) != is_plural(fills[0])]
+        if ("{be}" in t.text or "{it}" in t.text) and not is_plural(fills[0]):
+            fills.append(plural[k % len(plural)])  # the plural forms too: "are", "them"
         for alias in fills:
             text = t.fill(alias).rstrip(".?!")
             out.append(text[0].upper() + text[1:])
