@@ -57,9 +57,7 @@ FINGER_PERCENTILE = 95.0  # of heights under a fingertip's footprint: what it co
 FINGER_THICKNESS = 0.015  # [m] a Panda fingertip along the closing direction...
 FINGER_WIDTH = 0.018  # [m] ... and along the jaws
 GRASP_DEPTH = 0.025  # [m] TCP below the object's top (fingers centred on its upper part)
-TIP_CLEARANCE = 0.001  # [m] fingertips above the table / whatever is under the jaws: 2 mm
-# until session 24 left the pads 2-3.5 mm of a wrench's 4-5.5 mm shaft to close on, and
-# partly covered wrenches slipped out (docs/demo.md, "How deep the fingers go")
+TIP_CLEARANCE = 0.002  # [m] fingertips above the table / whatever is under the jaws
 PALM_CLEARANCE = 0.005  # [m] palm above the object's top
 OPENING_MARGIN = 0.01  # [m] added to the image opening (which holds finger room already)
 MIN_OPENING = 0.01  # [m]
