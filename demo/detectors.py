@@ -8,10 +8,12 @@
 
 from __future__ import annotations
 
+import difflib
+from collections.abc import Iterable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from cgnet.vocab import UNK_ID
+from cgnet.vocab import UNK_ID, Vocabulary, tokenize
 from objects.grasps import Grasp
 from robots.camera import Frame
 
@@ -21,6 +23,33 @@ if TYPE_CHECKING:
 
 class CommandError(ValueError):
     """A command the detector cannot act on (empty, or no word it knows)."""
+
+
+HINT_CUTOFF = 0.75  # difflib ratio an object word needs to be offered for an unknown word
+HINT_MIN_LETTERS = 4  # shorter unknown words get no hint ("in" is not "tin")
+
+
+def unknown_words(text: str, vocab: Vocabulary, names: Iterable[str]) -> dict[str, str | None]:
+    """The words of ``text`` that ``vocab`` does not know (the network reads each as
+    ``<unk>``), in order, each with the closest known word of the object ``names``
+    ("stanner" -> "spanner"; ``difflib``, at least ``HINT_CUTOFF``), or None."""
+    words = sorted({w for n in names for w in tokenize(n) if w in vocab})
+    out: dict[str, str | None] = {}
+    for w in tokenize(text):
+        if w in vocab or w in out:
+            continue
+        close = (difflib.get_close_matches(w, words, n=1, cutoff=HINT_CUTOFF)
+                 if len(w) >= HINT_MIN_LETTERS else [])
+        out[w] = close[0] if close else None
+    return out
+
+
+def describe_unknown(unknown: dict[str, str | None]) -> str:
+    """What the user is told: "the model does not know 'stanner' (did you mean
+    'spanner'?)"."""
+    parts = [f"{w!r}" + (f" (did you mean {hint!r}?)" if hint else "")
+             for w, hint in unknown.items()]
+    return f"the model does not know {', '.join(parts)}"
 
 
 class CGNetDetector:
@@ -62,6 +91,14 @@ class CGNetDetector:
         if all(i == UNK_ID for i in ids):
             raise CommandError(f"no word of {text!r} is known to the model; name an object, "
                                f"e.g. 'pass me the pliers'")
+
+    def unknown_words(self, text: str) -> dict[str, str | None]:
+        """The words of ``text`` the network does not know, each with the closest object
+        word it knows or None (``unknown_words``)."""
+        from cgnet.commands import registry_aliases
+
+        names = [a for aliases in registry_aliases().values() for a in aliases]
+        return unknown_words(text, self.vocab, names)
 
     def detect(self, frame: Frame, text: str, session: DemoSession | None = None) -> list[Grasp]:
         self.check(text)

@@ -21,6 +21,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from demo.detectors import describe_unknown
 from demo.record import TrialRecord
 from objects.grasps import Grasp, is_correct
 from objects.ground_truth import visible_grasps
@@ -222,13 +223,18 @@ class DemoSession:
             target_body = self.target_body(target)
             record = dict(base, objects=objects, grasps=tuple(g.to_dict() for g in grasps),
                           timings=timings)
+            words = getattr(detector, "unknown_words", None)  # the network's detectors only
+            unknown = words(text) if words is not None else {}
+            notes = {"unknown_words": list(unknown)} if words is not None else {}
+            if unknown:
+                self.say(f"command: {describe_unknown(unknown)}")
             if not grasps:
                 stages["grasp_detection"] = target_body is None
                 self.say(f"grasp detection: no grasp for {text!r}: the object was not found"
                          f" ({timings['grasp_detection']:.2f} s); the robot does not move")
                 return TrialRecord(**record, stages=stages, outcome="not_found",
                                    sim_time=round(self.sim.time, 4),
-                                   extra={"grasp_correct": target_body is None})
+                                   extra={"grasp_correct": target_body is None, **notes})
             t0 = time.perf_counter()
             choice = self.choose(grasps, frame)
             timings["grasp_choice"] = round(time.perf_counter() - t0, 4)
@@ -268,7 +274,8 @@ class DemoSession:
                 gripper_pose=pose_record(choice, result.yaw),
                 robot_stages=dict(result.stages), detail=result.detail,
                 sim_time=round(self.sim.time, 4),
-                extra={"grasp_correct": correct, "grasped_object": self.category_of(body)})
+                extra={"grasp_correct": correct, "grasped_object": self.category_of(body),
+                       **notes})
         except Exception as e:  # noqa: BLE001 - a trial never takes a batch down
             self.say(f"error: {type(e).__name__}: {e}")
             return TrialRecord(**base, objects=objects, grasps=(), stages=stages,

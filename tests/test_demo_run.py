@@ -39,6 +39,7 @@ def test_typed_command_on_the_shipped_weights(tmp_path: Path, capsys):
     assert record == json.loads((tmp_path / "r.json").read_text())
     assert record["tool"] == "cgnet" and record["target"] == "apple"
     assert record["command"] == "pass me the apple"
+    assert record["unknown_words"] == [] and "does not know" not in printed
     assert "grasp_detection" in record["stages"]
     assert record["outcome"] in ("handed_over", "not_found", "no_grasp", "grasp_failed",
                                  "dropped", "unreachable")
@@ -121,6 +122,33 @@ def test_empty_or_meaningless_command_is_a_clear_error(text: str, message: str, 
     assert run.main(["--text", text]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error:") and message in err and "Traceback" not in err
+
+
+def test_unknown_words_get_a_hint():
+    from cgnet.vocab import Vocabulary
+    from demo.detectors import describe_unknown, unknown_words
+
+    vocab = Vocabulary(["pass", "me", "the", "spanner", "tin", "in", "pliers"])
+    names = ["spanner", "tin", "pair of pliers"]  # "pair", "of": not known, so never offered
+    assert unknown_words("Pass me the spanner", vocab, names) == {}
+    assert unknown_words("pass me the stanner, the STANNER in the pair", vocab, names) == {
+        "stanner": "spanner", "pair": None}  # once each, in order; known words ("in") skipped
+    assert unknown_words("give me it", vocab, names) == {"give": None, "it": None}  # too short
+    assert unknown_words("pass the plier", vocab, names) == {"plier": "pliers"}
+    assert unknown_words("a wrench", vocab, names) == {"a": None, "wrench": None}
+    assert describe_unknown({"stanner": "spanner", "blue": None}) == (
+        "the model does not know 'stanner' (did you mean 'spanner'?), 'blue'")
+
+
+def test_unknown_word_is_named_and_logged(tmp_path: Path, capsys):
+    """A misheard object name ("stanner") reads as <unk>: the user is told which word and
+    offered the object word it is closest to; the record lists the unknown words."""
+    out = tmp_path / "demo"
+    assert run.main(["--text", "pass me the stanner", "--scene", "single", "--objects",
+                     "wrench", "--seed", "0", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "the model does not know 'stanner' (did you mean 'spanner'?)" in printed
+    assert _record(out)["unknown_words"] == ["stanner"]
 
 
 def test_vosk_without_a_model_is_a_clear_error(tmp_path: Path, capsys, monkeypatch):
