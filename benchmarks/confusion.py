@@ -2,7 +2,8 @@
 instances alone, asked for every category, as JSON and a matrix picture.
 
     python -m benchmarks.confusion [--split unseen|train] [--scenes K] [--seed S]
-                                   [--categories all|test|NAME,NAME] [--checkpoint CKPT]
+                                   [--categories all|test|NAME,NAME] [--phrasings P]
+                                   [--checkpoint CKPT]
                                    [--test-flips LIST] [--accept-mass M] [--category-agree A]
                                    [--json FILE] [--png FILE] [--threads T]
 
@@ -16,6 +17,13 @@ command for each of the 31 categories: the own one is judged as a trial's detect
 per category the found count and the commands accepted, the pairs most confused, and the
 totals; ``--png`` draws the rate matrix (rows: the object on the table, columns: the
 category asked for; the diagonal is the found rate).
+
+``--phrasings P`` asks every absent category P ways a scene (the first as with P = 1, then
+P - 1 more random test templates and aliases): ``accepted`` still counts scenes (some
+phrasing got a grasp), ``phrasings_accepted`` the phrasings, ``cells_all_phrasings`` the
+scene-category cells where every phrasing got one, ``aliases_most_accepted`` the aliases
+by rate. Whether a look-alike is answered turns on the scene far more than on the words:
+docs/results.md, "Session 25".
 """
 
 from __future__ import annotations
@@ -41,49 +49,69 @@ from demo.session import DemoSession
 
 
 def object_scene(category: str, split: str, seed: int, detector: CGNetDetector,
-                 aliases: Mapping[str, Sequence[str]], rng: np.random.Generator
-                 ) -> dict[str, Any]:
+                 aliases: Mapping[str, Sequence[str]], rng: np.random.Generator,
+                 phrasings: int = 1) -> dict[str, Any]:
     """One scene: ``category`` alone (instances of ``split``), asked for each category of
-    ``aliases`` (a random test-template command each); {"found": bool, "accepted":
-    [categories], "texts": {category: text}}."""
-    texts = {c: sample_command(rng, c, aliases, split="test").text for c in sorted(aliases)}
+    ``aliases`` (a random test-template command each, and ``phrasings`` - 1 more for every
+    other category); {"found": bool, "accepted": [categories], "texts": {category: text},
+    "asked": [(category, alias, text, answered)] for the other categories' phrasings}."""
+    first = {c: sample_command(rng, c, aliases, split="test") for c in sorted(aliases)}
+    asked = [(c, cmd) for c, cmd in first.items() if c != category]
+    asked += [(c, sample_command(rng, c, aliases, split="test")) for c in sorted(aliases)
+              if c != category for _ in range(phrasings - 1)]
+    texts = {c: cmd.text for c, cmd in first.items()}
     spec = TrialSpec(text=texts.get(category, category), objects=(category,),
                      target=category, scene="single", unseen=split == "unseen", seed=seed)
     with contextlib.redirect_stdout(io.StringIO()), \
             DemoSession(spec.scene_config(), spec.seed) as session:
         frame = session.capture()
-        answers = dict(zip(texts, detector.model.predict_many(frame.rgb, list(texts.values()),
-                                                              detector.vocab), strict=True))
+        own = [texts[category]] if category in texts else []
+        answers = detector.model.predict_many(frame.rgb, own + [cmd.text for _, cmd in asked],
+                                              detector.vocab)
         found = False
-        if answers.get(category):
-            grasps = answers[category]
+        if own and answers[0]:
+            grasps = answers[0]
             chosen = session.choose(grasps, frame).index
             _, found, _ = session.judge_grasp(frame, grasps[chosen],
                                               session.target_body(category))
-    return {"found": bool(found), "texts": texts,
-            "accepted": sorted(c for c, g in answers.items() if c != category and g)}
+    answered = [(c, cmd.alias, cmd.text, bool(g))
+                for (c, cmd), g in zip(asked, answers[len(own):], strict=True)]
+    return {"found": bool(found), "texts": texts, "asked": answered,
+            "accepted": sorted({c for c, _, _, yes in answered if yes})}
 
 
 def confusion(categories: Sequence[str], split: str, scenes: int, seed: int,
-              detector: CGNetDetector, progress: bool = True) -> dict[str, Any]:
+              detector: CGNetDetector, progress: bool = True, phrasings: int = 1
+              ) -> dict[str, Any]:
     """Every category of ``categories`` alone in ``scenes`` scenes, asked for every registry
-    category; the counts (see the module docstring)."""
+    category (every other one ``phrasings`` ways); the counts (see the module docstring)."""
     aliases = registry_aliases()
     asked = sorted(aliases)
     per: dict[str, dict[str, Any]] = {}
+    by_alias: dict[str, list[int]] = {}  # alias -> [answered, asked] on absent objects
+    cells_all = 0
     jobs = [(c, k) for c in categories for k in range(scenes)]
     for c, k in tqdm(jobs, desc=f"confusion ({split})", unit="scene", file=sys.stderr,
                      disable=not progress):
         rng = np.random.default_rng((seed, 7, asked.index(c), k))
         row = per.setdefault(c, {"scenes": 0, "found": 0, "accepted": {}, "examples": []})
-        out = object_scene(c, split, int(rng.integers(1_000_000)), detector, aliases, rng)
+        out = object_scene(c, split, int(rng.integers(1_000_000)), detector, aliases, rng,
+                           phrasings)
         row["scenes"] += 1
         row["found"] += out["found"]
+        phrased = row.setdefault("phrasings_accepted", {})
+        for other, alias, _, yes in out["asked"]:
+            count = by_alias.setdefault(alias, [0, 0])
+            count[0] += yes
+            count[1] += 1
+            if yes:
+                phrased[other] = phrased.get(other, 0) + 1
         for other in out["accepted"]:
             row["accepted"][other] = row["accepted"].get(other, 0) + 1
+            cells_all += all(yes for o, _, _, yes in out["asked"] if o == other)
             if len(row["examples"]) < 5:
-                row["examples"].append({"scene": k, "asked": other,
-                                        "text": out["texts"][other]})
+                row["examples"].append({"scene": k, "asked": other, "text": next(
+                    t for o, _, t, yes in out["asked"] if o == other and yes)})
     pairs = sorted(((n, c, o) for c, r in per.items() for o, n in r["accepted"].items()),
                    reverse=True)
     absent = sum(r["scenes"] for r in per.values()) * (len(asked) - 1)
@@ -93,6 +121,14 @@ def confusion(categories: Sequence[str], split: str, scenes: int, seed: int,
             "own_asked": sum(r["scenes"] for r in per.values()),
             "absent_asked": absent,
             "absent_accepted": sum(n for n, _, _ in pairs),
+            "phrasings": phrasings,
+            "absent_phrasings_asked": sum(n for _, n in by_alias.values()),
+            "absent_phrasings_accepted": sum(n for n, _ in by_alias.values()),
+            "cells_all_phrasings": cells_all,
+            "aliases_most_accepted": [
+                {"alias": a, "accepted": n, "asked": m}
+                for a, (n, m) in sorted(by_alias.items(), key=lambda kv: (-kv[1][0] / kv[1][1],
+                                                                          kv[0]))[:20] if n],
             "most_confused": [{"object": c, "asked": o, "accepted": n}
                               for n, c, o in pairs[:15]],
             "per_category": per}
@@ -144,6 +180,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--categories", default="all",
                    help="'all' (31), 'test' (the experiments' 8) or a comma list")
+    p.add_argument("--phrasings", type=int, default=1,
+                   help="commands a scene for every absent category (random templates, aliases)")
     p.add_argument("--checkpoint", type=Path, default=None,
                    help="CGNet weights (default: the shipped)")
     p.add_argument("--threads", type=int, default=2)
@@ -163,12 +201,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         if unknown or not cats:
             p.error(f"--categories: unknown {unknown or '(none given)'}; "
                     f"known: {', '.join(known)}")
-    if args.scenes < 1:
-        p.error(f"--scenes must be >= 1, got {args.scenes}")
+    if args.scenes < 1 or args.phrasings < 1:
+        p.error(f"--scenes and --phrasings must be >= 1, got {args.scenes}, {args.phrasings}")
     detector = CGNetDetector(args.checkpoint, threads=args.threads, **test_settings(args))
     result = {"checkpoint": str(args.checkpoint or "shipped"),
               **confusion(cats, args.split, args.scenes, args.seed, detector,
-                          progress=not args.no_progress)}
+                          progress=not args.no_progress, phrasings=args.phrasings)}
     if args.png is not None:
         draw_matrix(result, args.png)
     emit(result, args.json, indent=1)
