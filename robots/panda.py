@@ -6,9 +6,9 @@ Frames (world: z up, Panda base at the origin):
   fingers' closing axis).
 - TCP (tool centre point): the point midway between the finger pads,
   ``TCP_OFFSET`` = 0.105 m along the hand's z axis from ``panda_hand`` (the
-  URDF's ``panda_grasptarget``). The fingertips end 0.007 m beyond it
-  (``FINGERTIP_BELOW_TCP``), the palm is 0.039 m behind it
-  (``PALM_ABOVE_TCP``).
+  URDF's ``panda_grasptarget``). The fingertips end 0.00825 m beyond it
+  (``FINGERTIP_BELOW_TCP``: where they touch in the simulation), the palm is
+  0.039 m behind it (``PALM_ABOVE_TCP``).
 - A top-down TCP pose is ``(position [m], yaw [rad])``: the gripper points
   straight down (hand z = world -z) and the fingers close along the world
   direction ``(cos yaw, sin yaw, 0)``. A parallel gripper is symmetric, so
@@ -38,7 +38,10 @@ FINGER_LINKS = ("panda_leftfinger", "panda_rightfinger")
 HAND_LINK = "panda_hand"
 
 TCP_OFFSET = 0.105  # [m] TCP along the hand's z axis from the panda_hand frame
-FINGERTIP_BELOW_TCP = 0.0072  # [m] fingertips (0.1122 from the hand) beyond the TCP
+# [m] fingertips beyond the TCP where they touch: the finger mesh ends 0.1122 m from the hand
+# (7.2 mm beyond the TCP) and Bullet's collision margin around its convex hull adds 1.05 mm
+# (tests/test_grasping.py measures it against the table)
+FINGERTIP_BELOW_TCP = 0.00825
 PALM_ABOVE_TCP = 0.039  # [m] lowest point of the palm (0.066 from the hand) behind the TCP
 MAX_OPENING = 0.08  # [m] gripper opening range 0..0.08 (two fingers of 0..0.04)
 

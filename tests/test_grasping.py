@@ -336,6 +336,30 @@ def test_hand_footprint_covers_the_simulated_hand() -> None:
         sim.close()
 
 
+def test_fingertips_touch_where_fingertip_below_tcp_says() -> None:
+    """With the gripper pointing down and the TCP ``FINGERTIP_BELOW_TCP`` + g above a table,
+    the simulated fingertips are g above it (to 0.1 mm, any yaw or opening): the finger
+    mesh ends 7.2 mm beyond the TCP, and Bullet's collision margin adds 1.05 mm, so a
+    clearance worked out from the mesh alone touches the table."""
+    from objects.scene import TABLE_NAME, add_table
+
+    sim = Sim()
+    try:
+        panda = Panda(sim)
+        add_table(sim)
+        robot, table = sim.body_id(panda.name), sim.body_id(TABLE_NAME)
+        for yaw, opening in ((0.0, 0.08), (0.4, 0.05), (1.2, 0.02)):
+            for gap in (0.0, 0.001, 0.002):
+                panda.reset(panda.ik((0.5, 0.0, FINGERTIP_BELOW_TCP + gap), yaw), opening)
+                tcp_z = panda.tcp_pose()[2, 3]
+                for link in panda.finger_links:
+                    points = sim.client.getClosestPoints(robot, table, 0.05, linkIndexA=link)
+                    tip = min(pt[8] for pt in points)
+                    assert tip == pytest.approx(tcp_z - FINGERTIP_BELOW_TCP, abs=1e-4)
+    finally:
+        sim.close()
+
+
 def test_receiver_zone_contains_its_inside_only() -> None:
     zone = ReceiverZone()
     cx, cy = zone.center
