@@ -9,6 +9,7 @@
 from __future__ import annotations
 
 import difflib
+import functools
 from collections.abc import Iterable
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -42,6 +43,18 @@ def unknown_words(text: str, vocab: Vocabulary, names: Iterable[str]) -> dict[st
                  if len(w) >= HINT_MIN_LETTERS else [])
         out[w] = close[0] if close else None
     return out
+
+
+@functools.cache
+def object_words() -> frozenset[str]:
+    """The words that name objects: those of the registry's aliases ("spanner", "roll",
+    "tube", "combination") that no command template uses besides the name ("can", "hand",
+    "table", "of" are both)."""
+    from cgnet.commands import registry_aliases, templates
+
+    names = {w for aliases in registry_aliases().values() for a in aliases for w in tokenize(a)}
+    around = {w for t in templates() for w in tokenize(t.fill(""))}
+    return frozenset(names - around)
 
 
 def describe_unknown(unknown: dict[str, str | None]) -> str:
@@ -100,8 +113,25 @@ class CGNetDetector:
         names = [a for aliases in registry_aliases().values() for a in aliases]
         return unknown_words(text, self.vocab, names)
 
+    def names_no_object(self, text: str) -> bool:
+        """Whether ``text`` has a word the network does not know and names no object: no
+        alias (``cgnet.commands.mentions``: "the can" is one, "can you" is not) and no word
+        of one (``object_words``: "combination mange" keeps "combination"). The unknown
+        word is then the object asked for ("pass me the spander"). Every command the
+        network was trained on names an object, so on such a one it would guess (it handed
+        over an apple for "spander" in a ``voice`` batch, docs/results.md "Session 25");
+        ``detect`` answers no grasp instead."""
+        from cgnet.commands import mentions, registry_aliases
+
+        words = tokenize(text)
+        return (any(w not in self.vocab for w in words)
+                and not any(w in object_words() for w in words)
+                and not mentions(text, registry_aliases()))
+
     def detect(self, frame: Frame, text: str, session: DemoSession | None = None) -> list[Grasp]:
         self.check(text)
+        if self.names_no_object(text):
+            return []
         return self.model.predict(frame.rgb, text, self.vocab)
 
 

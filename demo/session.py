@@ -227,7 +227,10 @@ class DemoSession:
             unknown = words(text) if words is not None else {}
             notes = {"unknown_words": list(unknown)} if words is not None else {}
             if unknown:
-                self.say(f"command: {describe_unknown(unknown)}")
+                nothing = getattr(detector, "names_no_object", lambda _: False)(text)
+                self.say(f"command: {describe_unknown(unknown)}" + (
+                    ", and it names no object the model knows: none is looked for"
+                    if nothing else ""))
             if not grasps:
                 stages["grasp_detection"] = target_body is None
                 self.say(f"grasp detection: no grasp for {text!r}: the object was not found"

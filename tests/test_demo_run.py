@@ -147,8 +147,31 @@ def test_unknown_word_is_named_and_logged(tmp_path: Path, capsys):
     assert run.main(["--text", "pass me the stanner", "--scene", "single", "--objects",
                      "wrench", "--seed", "0", "--out", str(out)]) == 0
     printed = capsys.readouterr().out
-    assert "the model does not know 'stanner' (did you mean 'spanner'?)" in printed
-    assert _record(out)["unknown_words"] == ["stanner"]
+    assert ("the model does not know 'stanner' (did you mean 'spanner'?), and it names no "
+            "object the model knows: none is looked for") in printed
+    record = _record(out)
+    assert record["unknown_words"] == ["stanner"]
+    assert record["outcome"] == "not_found" and record["grasps"] == []
+    assert record["chosen_grasp"] is None and record["stages"]["execution"] is None
+
+
+def test_a_command_naming_no_known_object_is_not_guessed():
+    """An unknown word and no object name: the unknown word is the object, and the network
+    is not asked (it would guess). An object name or a word of one keeps the command."""
+    from demo.detectors import CGNetDetector
+
+    detector = CGNetDetector(threads=1)
+    for text in ("pass me the spander", "give me the scissors", "can you hand me the stanner",
+                 "pass me the thing"):
+        assert detector.names_no_object(text), text
+        with DemoSession(SceneConfig("single", objects=("wrench",)), seed=0,
+                         report=None) as session:
+            q0 = session.panda.q().copy()
+            record = session.serve(text, detector, target="wrench")
+            assert record.outcome == "not_found" and np.allclose(session.panda.q(), q0)
+    for text in ("pass me the pliers", "could you pass me the combination mange",
+                 "You should pass me the can.", "pass me the blue cup"):
+        assert not detector.names_no_object(text), text
 
 
 def test_vosk_without_a_model_is_a_clear_error(tmp_path: Path, capsys, monkeypatch):
