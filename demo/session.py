@@ -52,7 +52,11 @@ NUDGE_TOP = 3  # ranked grasps nudged when none comes down clear (0: none; docs/
 
 
 class Detector(Protocol):
-    """Ranked image grasps on the object a command asks for; empty = not there."""
+    """Ranked image grasps on the object a command asks for; empty = not there.
+
+    A detector that reads words may also have ``unknown_words(text)`` and
+    ``names_no_object(text)`` (``CGNetDetector``): ``serve`` then names the words it does
+    not know and logs them (``unknown_words`` in the record)."""
 
     name: str
 
