@@ -53,19 +53,18 @@ def object_scene(category: str, split: str, seed: int, detector: CGNetDetector,
                  phrasings: int = 1) -> dict[str, Any]:
     """One scene: ``category`` alone (instances of ``split``), asked for each category of
     ``aliases`` (a random test-template command each, and ``phrasings`` - 1 more for every
-    other category); {"found": bool, "accepted": [categories], "texts": {category: text},
-    "asked": [(category, alias, text, answered)] for the other categories' phrasings}."""
+    other category); {"found": bool, "accepted": [categories], "asked": [(category,
+    alias, text, answered)] for the other categories' phrasings}."""
     first = {c: sample_command(rng, c, aliases, split="test") for c in sorted(aliases)}
     asked = [(c, cmd) for c, cmd in first.items() if c != category]
     asked += [(c, sample_command(rng, c, aliases, split="test")) for c in sorted(aliases)
               if c != category for _ in range(phrasings - 1)]
-    texts = {c: cmd.text for c, cmd in first.items()}
-    spec = TrialSpec(text=texts.get(category, category), objects=(category,),
+    own = [first[category].text] if category in first else []
+    spec = TrialSpec(text=own[0] if own else category, objects=(category,),
                      target=category, scene="single", unseen=split == "unseen", seed=seed)
     with contextlib.redirect_stdout(io.StringIO()), \
             DemoSession(spec.scene_config(), spec.seed) as session:
         frame = session.capture()
-        own = [texts[category]] if category in texts else []
         answers = detector.model.predict_many(frame.rgb, own + [cmd.text for _, cmd in asked],
                                               detector.vocab)
         found = False
@@ -76,7 +75,7 @@ def object_scene(category: str, split: str, seed: int, detector: CGNetDetector,
                                               session.target_body(category))
     answered = [(c, cmd.alias, cmd.text, bool(g))
                 for (c, cmd), g in zip(asked, answers[len(own):], strict=True)]
-    return {"found": bool(found), "texts": texts, "asked": answered,
+    return {"found": bool(found), "asked": answered,
             "accepted": sorted({c for c, _, _, yes in answered if yes})}
 
 

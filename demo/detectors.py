@@ -46,15 +46,23 @@ def unknown_words(text: str, vocab: Vocabulary, names: Iterable[str]) -> dict[st
 
 
 @functools.cache
+def alias_words() -> frozenset[str]:
+    """Every word of the registry's aliases ("pair", "of", "pliers", ...)."""
+    from cgnet.commands import registry_aliases
+
+    return frozenset(w for aliases in registry_aliases().values() for a in aliases
+                     for w in tokenize(a))
+
+
+@functools.cache
 def object_words() -> frozenset[str]:
     """The words that name objects: those of the registry's aliases ("spanner", "roll",
     "tube", "combination") that no command template uses besides the name ("can", "hand",
     "table", "of" are both)."""
-    from cgnet.commands import registry_aliases, templates
+    from cgnet.commands import templates
 
-    names = {w for aliases in registry_aliases().values() for a in aliases for w in tokenize(a)}
     around = {w for t in templates() for w in tokenize(t.fill(""))}
-    return frozenset(names - around)
+    return alias_words() - around
 
 
 def describe_unknown(unknown: dict[str, str | None]) -> str:
@@ -108,10 +116,7 @@ class CGNetDetector:
     def unknown_words(self, text: str) -> dict[str, str | None]:
         """The words of ``text`` the network does not know, each with the closest object
         word it knows or None (``unknown_words``)."""
-        from cgnet.commands import registry_aliases
-
-        names = [a for aliases in registry_aliases().values() for a in aliases]
-        return unknown_words(text, self.vocab, names)
+        return unknown_words(text, self.vocab, alias_words())
 
     def names_no_object(self, text: str) -> bool:
         """Whether ``text`` has a word the network does not know and names no object: no

@@ -228,8 +228,8 @@ class DemoSession:
             record = dict(base, objects=objects, grasps=tuple(g.to_dict() for g in grasps),
                           timings=timings)
             words = getattr(detector, "unknown_words", None)  # the network's detectors only
-            unknown = words(text) if words is not None else {}
-            notes = {"unknown_words": list(unknown)} if words is not None else {}
+            unknown = words(text) if words is not None else None
+            notes = {} if unknown is None else {"unknown_words": list(unknown)}
             if unknown:
                 nothing = getattr(detector, "names_no_object", lambda _: False)(text)
                 self.say(f"command: {describe_unknown(unknown)}" + (
