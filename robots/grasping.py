@@ -43,6 +43,7 @@ from robots.sim import TIMESTEP, Shape, Sim
 from robots.trajectory import (
     PANDA_LIMITS,
     JointLimits,
+    JointTrajectory,
     TrajectoryError,
     cartesian_line,
     execute,
@@ -83,6 +84,12 @@ LAYER_RUN = 0.005  # [m]
 LAYER_STEP = 0.003  # [m]
 LAYER_EDGE = 0.005  # [m]
 
+# The descent stops where the TCP falls this far behind the commanded line: a fingertip
+# landed on something (a sliver of a rim the depth image did not show). Pushing on, the
+# wrist (12 N m) gives way and the hand is shoved centimetres sideways, tilted, with 50-80
+# N on the fingertip, and the lift's IK then jumps; a real Panda stops on the contact.
+DESCENT_LAG = 0.005  # [m]
+
 
 class ImageGrasp(Protocol):
     """What ``grasp_to_pose`` reads of a grasp (``objects.grasps.Grasp`` has it)."""
@@ -115,6 +122,7 @@ class GraspPose:
 
 
 RECEIVER_FLOOR_Z = 0.25  # [m] top of the receiver tray's floor (default)
+RIM_MARGIN = 0.005  # [m] an object whose bottom is this near the rim lies on it, not in the tray
 
 
 @dataclass(frozen=True)
@@ -167,6 +175,16 @@ class ReceiverZone:
         return (abs(x - self.center[0]) <= self.half[0] and abs(y - self.center[1]) <= self.half[1]
                 and self.floor_z - 0.005 <= z <= self.floor_z + self.wall)
 
+    def holds(self, lo: Sequence[float], hi: Sequence[float]) -> bool:
+        """Whether an object of world bounds ``lo``, ``hi`` [m] lies in the tray: its
+        centre is inside (``contains``), or it stands there, the middle of its footprint
+        inside the walls and its bottom on the floor, below the rim (the centre of an
+        object standing taller than twice the wall is above the rim)."""
+        lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+        middle = (lo + hi) / 2.0
+        return self.contains(middle) or (self.contains((middle[0], middle[1], lo[2]))
+                                         and bool(lo[2] < self.floor_z + self.wall - RIM_MARGIN))
+
 
 @dataclass(frozen=True)
 class PickConfig:
@@ -202,6 +220,10 @@ class Motion:
     # frictionless fingers (True) while letting go, their own friction back (False);
     # None: the hand has no such switch
     slip_fingers: Callable[[bool], None] | None = None
+    # the descent: a straight TCP line that stops where the hand is held back (a finger
+    # landed on something) and returns how far short of the end it stopped [m] (0: it got
+    # there); None: ``move_line``, which pushes on to the end
+    descend: Callable[[Sequence[float], float, float], float] | None = None
 
 
 @dataclass(frozen=True)
@@ -528,9 +550,12 @@ def pick_and_handover(pose: GraspPose, motion: Motion, sense: Sense,
     stages: dict[str, bool | None] = dict.fromkeys(STAGES)
     clock = _Clock(sense.sim_time)
 
+    blocked: str | None = None  # what the descent met, said with whatever comes of it
+
     def result(outcome: str, detail: str | None = None, yaw: float | None = None
                ) -> ExecutionResult:
         clock.lap("end")
+        detail = "; ".join(d for d in (blocked, detail) if d) or None
         return ExecutionResult(outcome, stages, detail, yaw, clock.sim, clock.wall)
 
     grasp_at = np.asarray(pose.position, float)
@@ -542,10 +567,12 @@ def pick_and_handover(pose: GraspPose, motion: Motion, sense: Sense,
         yaw = motion.best_yaw(grasp_at, pose.yaw)
         motion.open_gripper(pose.opening)
         motion.move_to(pre, yaw)
-        motion.move_line(grasp_at, yaw, config.descent_speed)
+        short = _descend(motion, grasp_at, yaw, config.descent_speed)
     except (Unreachable, TrajectoryError) as e:
         _retreat(motion)
         return result("unreachable", str(e))
+    blocked = (f"the descent stopped {short * 1000:.0f} mm short (a finger landed on "
+               f"something)" if short > 0.0 else None)
     start = _centre(sense)
     motion.close_gripper()
     stages["grasped"] = all(sense.finger_contacts())
@@ -594,6 +621,14 @@ def pick_and_handover(pose: GraspPose, motion: Motion, sense: Sense,
         return result("dropped", "let go, but the object stayed on a finger" if stuck
                       else "let go, but the object landed outside the receiver zone", yaw)
     return result("handed_over", None, yaw)
+
+
+def _descend(motion: Motion, to: np.ndarray, yaw: float, speed: float) -> float:
+    """The straight descent to ``to``; how far short of it the hand stopped [m]."""
+    if motion.descend is None:
+        motion.move_line(to, yaw, speed)
+        return 0.0
+    return float(motion.descend(to, yaw, speed))
 
 
 def _lift(motion: Motion, grasp_at: np.ndarray, lift: np.ndarray, yaw: float,
@@ -727,13 +762,30 @@ def sim_motion(sim: Sim, panda: Panda, speed_scale: float = 0.5,
         q = panda.ik(position, yaw)
         play(point_to_point(panda.q(), q, free, bounds))
 
-    def move_line(position: Sequence[float], yaw: float, speed: float) -> None:
-        start = panda.tcp_pose()[:3, 3]
-
+    def line(position: Sequence[float], yaw: float, speed: float) -> JointTrajectory:
         def ik(p: np.ndarray, seed: np.ndarray) -> np.ndarray:
             return panda.ik(p, yaw, seeds=[seed, *panda.default_seeds(p)])
 
-        play(cartesian_line(ik, panda.q(), start, position, speed=speed, limits=limits))
+        return cartesian_line(ik, panda.q(), panda.tcp_pose()[:3, 3], position, speed=speed,
+                              limits=limits)
+
+    def move_line(position: Sequence[float], yaw: float, speed: float) -> None:
+        play(line(position, yaw, speed))
+
+    def descend(position: Sequence[float], yaw: float, speed: float) -> float:
+        trajectory = line(position, yaw, speed)
+
+        def held_back(q: np.ndarray) -> bool:
+            lag = panda.kinematics.tcp(q)[:3, 3] - panda.tcp_pose()[:3, 3]
+            return bool(np.linalg.norm(lag) > DESCENT_LAG)
+
+        steps = execute(trajectory, panda.set_arm_targets, step, stop=held_back)
+        if steps < int(np.ceil(trajectory.duration / TIMESTEP)):
+            short = float(np.linalg.norm(np.asarray(position, float) - panda.tcp_pose()[:3, 3]))
+            settle_arm(panda.q())  # held back: stay where it is, stop pushing
+            return short
+        settle_arm(trajectory.at_time(trajectory.duration)[0])
+        return 0.0
 
     def wait_fingers(max_s: float = 1.5, min_s: float = 0.1) -> None:
         for k in range(int(max_s / TIMESTEP)):
@@ -757,7 +809,7 @@ def sim_motion(sim: Sim, panda: Panda, speed_scale: float = 0.5,
         play(point_to_point(panda.q(), HOME, free, bounds))
 
     return Motion(move_to, move_line, open_gripper, close_gripper, wait, panda.best_yaw, go_home,
-                  panda.slip_fingers)
+                  panda.slip_fingers, descend)
 
 
 class SimSense:
@@ -794,7 +846,7 @@ class SimSense:
         return Sense(
             finger_contacts=lambda: self.panda.finger_contacts(self.held),
             object_bounds=lambda: self.sim.aabb(self.held),
-            in_receiver=lambda: self.receiver.contains(self.centre()),
+            in_receiver=lambda: self.receiver.holds(*self.sim.aabb(self.held)),
             sim_time=lambda: self.sim.time,
             grip=self.grip,
         )

@@ -212,12 +212,17 @@ def cartesian_line(ik: Callable[[np.ndarray, np.ndarray], np.ndarray], q0: Seque
 
 
 def execute(trajectory: JointTrajectory, command: Callable[[np.ndarray, np.ndarray], None],
-            step: Callable[[], None], dt: float = TIMESTEP) -> int:
+            step: Callable[[], None], dt: float = TIMESTEP,
+            stop: Callable[[np.ndarray], bool] | None = None) -> int:
     """Play ``trajectory`` in simulated time: before each step of ``dt`` [s] send
-    ``command(position, velocity)`` for the end of that step. Returns the steps taken."""
+    ``command(position, velocity)`` for the end of that step. After each step, ``stop(
+    position)`` (the position commanded for it) true ends the play early. Returns the
+    steps taken."""
     n = int(np.ceil(trajectory.duration / dt))
     for k in range(1, n + 1):
         q, qd, _ = trajectory.at_time(k * dt)
         command(q, qd)
         step()
+        if stop is not None and stop(q):
+            return k
     return n

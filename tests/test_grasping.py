@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Iterator
 from dataclasses import dataclass
 
@@ -369,6 +370,22 @@ def test_receiver_zone_contains_its_inside_only() -> None:
     assert not zone.contains((cx, cy, 0.0))
 
 
+def test_receiver_zone_holds_what_lies_or_stands_in_it() -> None:
+    zone = ReceiverZone()
+    cx, cy, f = zone.center[0], zone.center[1], zone.floor_z
+    assert zone.holds((cx - 0.05, cy - 0.02, f), (cx + 0.05, cy + 0.02, f + 0.03))  # lying
+    # a phone 13.4 cm tall standing on end: its centre is above the 6 cm wall, yet it is in
+    assert zone.holds((cx - 0.005, cy - 0.033, f), (cx + 0.005, cy + 0.033, f + 0.134))
+    assert not zone.contains((cx, cy, f + 0.067))
+    # a screwdriver across the rim, its middle over the tray
+    assert not zone.holds((cx - 0.02, cy - 0.22, f + zone.wall), (cx + 0.02, cy + 0.005,
+                                                                   f + zone.wall + 0.027))
+    # a banana draped over a wall, one end hanging below the floor, its centre in the tray
+    assert zone.holds((cx - 0.06, cy - 0.18, f - 0.03), (cx + 0.06, cy + 0.05, f + 0.1))
+    assert not zone.holds((cx + 0.3, cy, f), (cx + 0.34, cy + 0.04, f + 0.03))  # beside it
+    assert not zone.holds((cx - 0.02, cy - 0.02, 0.0), (cx + 0.02, cy + 0.02, 0.04))  # under
+
+
 # ---------------------------------------------------------------- the primitive, with fakes
 @dataclass
 class FakeWorld:
@@ -599,7 +616,7 @@ def test_box_is_picked_held_and_handed_over(box_world: tuple[Sim, Panda, Receive
                             HandoverPose())
     assert res.outcome == "handed_over", res.detail
     lo, hi = sim.aabb("box")
-    assert zone.contains((lo + hi) / 2)
+    assert zone.holds(lo, hi)
     assert np.abs(panda.q() - np.array(HOME)).max() < 0.02  # back home
 
 
@@ -636,6 +653,42 @@ def test_grasp_in_empty_space_fails(box_world: tuple[Sim, Panda, ReceiverZone]) 
     pose = grasp_to_pose(empty, frame.depth, CAM)
     res = pick_and_handover(pose, sim_motion(sim, panda), sim_sense(sim, panda, "box", zone))
     assert res.outcome == "grasp_failed" and res.stages["grasped"] is False
+
+
+def test_descent_stops_where_a_fingertip_lands_on_something(
+        box_world: tuple[Sim, Panda, ReceiverZone]) -> None:
+    """A descent whose fingertip comes down on the box's top stops there, the hand upright
+    and where it was heading in x, y (pushing on, the wrist gives way and the hand is shoved
+    sideways); a descent beside the box gets to its end."""
+    sim, panda, _ = box_world
+    motion = sim_motion(sim, panda)
+    box = sim.pose("box")[0]
+    over = np.array([box[0], box[1] + 0.04, 0.02])  # a finger 4 cm off the centre, over the box
+    motion.open_gripper(0.08)
+    motion.move_to(over + [0.0, 0.0, 0.13], 0.0)  # closing along x: the fingers +-4 cm in x
+    motion.move_to(over + [0.04, 0.0, 0.13], 0.0)  # the left finger right over the box
+    short = motion.descend(over + [0.04, 0.0, 0.0], 0.0, 0.08)
+    tcp = panda.tcp_pose()
+    top = sim.aabb("box")[1][2]
+    assert 0.02 < short < 0.06
+    assert tcp[2, 3] == pytest.approx(top + FINGERTIP_BELOW_TCP, abs=0.006)  # on the top
+    assert np.hypot(*(tcp[:2, 3] - (over[:2] + [0.04, 0.0]))) < 0.006
+    assert tcp[2, 2] < -0.99  # still pointing down
+    assert sim.closest_distance(panda.name, "box") < 0.002
+    free = np.array([box[0], box[1] - 0.15, 0.02])
+    motion.move_to(free + [0.0, 0.0, 0.13], 0.0)
+    assert motion.descend(free, 0.0, 0.08) == 0.0
+    assert np.linalg.norm(panda.tcp_pose()[:3, 3] - free) < 0.002
+
+
+def test_a_stopped_descent_is_said_with_the_outcome() -> None:
+    world = FakeWorld(contact_from=np.inf)
+    motion = dataclasses.replace(world.motion(), descend=lambda p, yaw, speed: 0.031)
+    res = pick_and_handover(POSE, motion, world.sense())
+    assert res.outcome == "grasp_failed"
+    assert res.detail.startswith("the descent stopped 31 mm short (a finger landed on "
+                                 "something); no contact on both fingers")
+    assert "line" not in world.calls[:world.calls.index("close")]  # descend, not move_line
 
 
 def test_grasp_out_of_reach_is_unreachable(box_world: tuple[Sim, Panda, ReceiverZone]) -> None:

@@ -145,3 +145,18 @@ def test_execute_commands_every_step_and_ends_on_target() -> None:
     n = execute(traj, lambda q, qd: sent.append(q), lambda: steps.append(1))
     assert n == len(sent) == len(steps) == int(np.ceil(traj.duration / TIMESTEP))
     np.testing.assert_allclose(sent[-1], q1, atol=1e-9)
+
+
+def test_execute_stops_after_the_step_its_stop_says() -> None:
+    q0, q1 = random_pairs(1, seed=6)[0]
+    traj = point_to_point(q0, q1)
+    sent: list[np.ndarray] = []
+    checked: list[np.ndarray] = []
+
+    def stop(q: np.ndarray) -> bool:
+        checked.append(q)
+        return len(checked) == 7
+
+    n = execute(traj, lambda q, qd: sent.append(q), lambda: None, stop=stop)
+    assert n == len(sent) == len(checked) == 7 < int(np.ceil(traj.duration / TIMESTEP))
+    assert all(a is b for a, b in zip(sent, checked, strict=True))  # told what it commanded
