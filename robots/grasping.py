@@ -3,12 +3,12 @@
 1. ``grasp_to_pose``: an image grasp ``(x, y, theta, w, h)`` [px, px, deg, px, px]
    plus the depth image -> a top-down ``GraspPose`` (TCP position [m], closing
    yaw [rad], opening [m]) in the world frame.
-2. ``pick_and_handover``: the primitive. Pre-grasp above, straight descent,
-   close, straight lift, hold 3 s, move to the ``HandoverPose``, hold, release
-   over the ``ReceiverZone``. It moves the robot only through the ``Motion``
-   functions and judges each stage only through the ``Sense`` functions it is
-   given, so it runs against fakes in tests; ``sim_motion`` and ``sim_sense``
-   build both for the simulated Panda.
+2. ``pick_and_handover``: the primitive. Pre-grasp above, straight descent (it
+   stops where a fingertip lands on something), close, straight lift, hold 3 s,
+   move to the ``HandoverPose``, hold, release over the ``ReceiverZone``. It
+   moves the robot only through the ``Motion`` functions and judges each stage
+   only through the ``Sense`` functions it is given, so it runs against fakes in
+   tests; ``sim_motion`` and ``sim_sense`` build both for the simulated Panda.
 
 Stages are read from the simulation, never from the plan: grasped = both
 fingers touch the object; execution = the object rose >= 0.1 m and is still
