@@ -774,16 +774,18 @@ def sim_motion(sim: Sim, panda: Panda, speed_scale: float = 0.5,
 
     def descend(position: Sequence[float], yaw: float, speed: float) -> float:
         trajectory = line(position, yaw, speed)
+        stopped_at: list[np.ndarray] = []  # the TCP where the hand was held back
 
         def held_back(q: np.ndarray) -> bool:
-            lag = panda.kinematics.tcp(q)[:3, 3] - panda.tcp_pose()[:3, 3]
-            return bool(np.linalg.norm(lag) > DESCENT_LAG)
+            tcp = panda.tcp_pose()[:3, 3]
+            if np.linalg.norm(panda.kinematics.tcp(q)[:3, 3] - tcp) > DESCENT_LAG:
+                stopped_at.append(tcp)
+            return bool(stopped_at)
 
-        steps = execute(trajectory, panda.set_arm_targets, step, stop=held_back)
-        if steps < int(np.ceil(trajectory.duration / TIMESTEP)):
-            short = float(np.linalg.norm(np.asarray(position, float) - panda.tcp_pose()[:3, 3]))
+        execute(trajectory, panda.set_arm_targets, step, stop=held_back)
+        if stopped_at:
             settle_arm(panda.q())  # held back: stay where it is, stop pushing
-            return short
+            return float(np.linalg.norm(np.asarray(position, float) - stopped_at[0]))
         settle_arm(trajectory.at_time(trajectory.duration)[0])
         return 0.0
 
