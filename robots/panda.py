@@ -329,6 +329,8 @@ class Panda:
                                                      self.FINGER_SPINNING_FRICTION)
         for link in self.finger_links:
             self.sim.set_friction(self.name, link, lateral, spinning)
+        if slip:  # and contacts found afresh: a cached one can hold both fingers shut
+            self.sim.forget_contacts(self.name, self.finger_links)
 
     def finger_contacts(self, body: str) -> tuple[bool, bool]:
         """Whether the left and the right finger touch body ``body``."""

@@ -457,6 +457,27 @@ class Sim:
             for pt in self.client.getContactPoints(**kwargs)
         ]
 
+    def forget_contacts(self, name: str, links: Sequence[int]) -> None:
+        """Drop the contact points cached between ``links`` of body ``name`` and every other
+        body, so the next step finds them afresh from the geometry.
+
+        Bullet keeps a contact point, with the normal it was found with, while the
+        bodies stay in touch. Where a fingertip meets the seam of two boxes (the ring
+        of a roll of tape) such a point can keep a normal that pushes the finger
+        towards the other one, and the fingers cannot open at any force
+        (docs/results.md, "Session 27"). One collision pass with the pairs filtered
+        out drops the points; the pairs then collide as before."""
+        bid = self.body_id(name)
+        others = [(other, link) for other in (self.client.getBodyUniqueId(i)
+                                              for i in range(self.client.getNumBodies()))
+                  if other != bid for link in range(-1, self.client.getNumJoints(other))]
+        for enable in (0, 1):
+            for other, other_link in others:
+                for link in links:
+                    self.client.setCollisionFilterPair(bid, other, link, other_link, enable)
+            if not enable:
+                self.client.performCollisionDetection()
+
     def closest_distance(self, name_a: str, name_b: str, max_distance: float = 0.05) -> float:
         """Smallest signed distance between two bodies [m] (negative = penetration),
         or ``max_distance`` when farther apart."""

@@ -70,3 +70,15 @@ def test_tape_feels_one_solid_wall_and_looks_like_tape_on_a_core():
     for s in felt:  # each felt segment spans the whole wall: no thin box to squeeze
         r = np.hypot(*s.pos[:2])
         assert r - s.size[0] == pytest.approx(r_in) and r + s.size[0] == pytest.approx(r_out)
+
+
+def test_forget_contacts_drops_the_cached_points_and_the_bodies_still_collide(sim: Sim):
+    sim.add_box("floor", (0.2, 0.2, 0.01), (0.0, 0.0, -0.01))
+    sim.add_box("cube", (0.02, 0.02, 0.02), (0.0, 0.0, 0.0199), mass=0.1)
+    sim.step(60)
+    assert sim.contacts("cube", "floor")
+    sim.forget_contacts("cube", [-1])
+    assert not sim.contacts("cube", "floor")  # the cached points are gone...
+    sim.step(240)
+    assert sim.contacts("cube", "floor")  # ... and found again: the cube still rests on it
+    assert sim.pose("cube")[0][2] == pytest.approx(0.02, abs=0.002)
