@@ -324,12 +324,14 @@ class Panda:
         """Frictionless fingers (``slip``) or their own friction back. For letting go
         only: opening needs no friction, and pybullet's contacts at the seams of objects
         built from primitives otherwise hold open fingers shut or keep an object hanging
-        on one (docs/results.md, "Sessions 22-23")."""
+        on one (docs/results.md, "Sessions 22-23"). Turning slip on also drops the
+        fingers' cached contact points (``Sim.forget_contacts``): one kept with a stale
+        normal held both fingers shut at any force (docs/results.md, "Session 27")."""
         lateral, spinning = (0.0, 0.0) if slip else (self.FINGER_FRICTION,
                                                      self.FINGER_SPINNING_FRICTION)
         for link in self.finger_links:
             self.sim.set_friction(self.name, link, lateral, spinning)
-        if slip:  # and contacts found afresh: a cached one can hold both fingers shut
+        if slip:
             self.sim.forget_contacts(self.name, self.finger_links)
 
     def finger_contacts(self, body: str) -> tuple[bool, bool]:

@@ -466,7 +466,9 @@ class Sim:
         of a roll of tape) such a point can keep a normal that pushes the finger
         towards the other one, and the fingers cannot open at any force
         (docs/results.md, "Session 27"). One collision pass with the pairs filtered
-        out drops the points; the pairs then collide as before."""
+        out drops the points; the pairs are then filtered back in. pybullet keeps that
+        as an explicit "collide" for each pair, which would override collision groups
+        and masks (this project sets none), so the pairs collide as before."""
         bid = self.body_id(name)
         others = [(other, link) for other in (self.client.getBodyUniqueId(i)
                                               for i in range(self.client.getNumBodies()))
