@@ -753,23 +753,13 @@ def test_choice_takes_a_nudge_that_still_holds_when_none_comes_down_clear() -> N
 
 
 # ---------------------------------------------------------------- letting go
-@dataclass(frozen=True)
-class _FixedGrasp:
-    """A detector that always answers with one image grasp."""
-
-    grasp: Grasp
-    name: str = "fixed"
-
-    def detect(self, frame, text, session):  # noqa: ANN001, ANN201 - the Detector protocol
-        return [self.grasp]
-
-
 def test_fingers_open_at_the_release_of_a_tape_grasped_across_its_ring() -> None:
     """single 15's tape (unseen, seed 242226), grasped across its ring of boxes where the
     network grasped it: pybullet kept contact points at the ring's seams that pushed each
     finger towards the other, the fingers could not open at any force and the tape stayed
     on them (dropped, "stayed on a finger"); the contacts found afresh at the release let
     the fingers open and the tape land in the receiver."""
+    from demo.detectors import FixedDetector
     from demo.experiments import TrialSpec
     from demo.session import DemoSession
 
@@ -778,6 +768,6 @@ def test_fingers_open_at_the_release_of_a_tape_grasped_across_its_ring() -> None
     grasp = Grasp(140.6846923828125, 163.2564239501953, -66.31578826904297,
                   18.10506820678711, 8.065564155578613, 0.99)
     with DemoSession(spec.scene_config(), spec.seed, report=None) as session:
-        record = session.serve(spec.text, _FixedGrasp(grasp), target="tape")
+        record = session.serve(spec.text, FixedDetector([grasp]), target="tape")
     assert record.extra["grasped_object"] == "tape"
     assert record.outcome == "handed_over", record.detail
