@@ -36,7 +36,7 @@ from robots.grasping import (
     PickConfig,
     ReceiverZone,
     SimSense,
-    grasp_to_pose,
+    grasp_poses,
     nudge_to_clear,
     pick_and_handover,
     rectangle_mask,
@@ -49,6 +49,12 @@ from robots.video import VideoRecorder
 Report = Callable[[str], None]
 
 NUDGE_TOP = 3  # ranked grasps nudged when none comes down clear (0: none; docs/results.md)
+# A clear grasp scored within BALANCE_SCORE of the first clear one is as good to the
+# network; it runs instead when it lies BALANCE_GAIN [m] nearer the middle of all the
+# ranked grasps (the object's middle: the network spreads its grasps over the object's
+# graspable parts), so that a long object is not lifted by its end (docs/demo.md).
+BALANCE_SCORE = 0.01
+BALANCE_GAIN = 0.04  # [m]
 
 
 class Detector(Protocol):
@@ -253,6 +259,9 @@ class DemoSession:
                      f"theta={best.theta:.1f} w={best.w:.1f} h={best.h:.1f}"
                      f" score={best.score if best.score is not None else float('nan'):.2f}"
                      f" on {self.category_of(body) or 'nothing'}")
+            if choice.passed_over is not None:
+                self.say(f"#{chosen} runs instead of #{choice.passed_over}, scored as well and"
+                         f" nearer the middle of the ranked grasps (not lifted by an end)")
             if choice.nudge is not None:
                 n, e = choice.nudge, choice.executed
                 self.say(f"no ranked grasp comes down clear; nudged #{chosen} by shift "
@@ -318,18 +327,21 @@ class DemoSession:
 class Choice:
     """The grasp the robot executes: ``index`` into the ranked grasps, its gripper
     ``pose``, and the ``nudge`` that made its fingers come down clear (None: the ranked
-    grasp as the network gave it) with the ``executed`` image rectangle."""
+    grasp as the network gave it) with the ``executed`` image rectangle; ``passed_over``:
+    the first clear grasp, when a ``balanced`` one nearer the grasps' middle runs instead."""
 
     index: int
     pose: GraspPose
     executed: Grasp
     nudge: Nudge | None = None
+    passed_over: int | None = None
 
 
 def choose_grasp(grasps: Sequence[Grasp], depth: np.ndarray, camera: Camera,
                  nudge_top: int = NUDGE_TOP) -> Choice:
     """The grasp to execute: the first (best-ranked) whose fingers come down clear
-    (``GraspPose.clear``); when none does and the first's fingertips would stop less
+    (``GraspPose.clear``), or the ``balanced`` one of the clear grasps scored as well
+    as it; when none does and the first's fingertips would stop less
     than ``MIN_GRIP`` below its top (on a cover, or the object's own rim), the smallest
     nudge that clears one of the first ``nudge_top`` grasps
     (``robots.grasping.nudge_to_clear``, tried in rank order); when no nudge clears
@@ -340,13 +352,12 @@ def choose_grasp(grasps: Sequence[Grasp], depth: np.ndarray, camera: Camera,
     the support)."""
     if not grasps:
         raise ValueError("no grasp to choose from")
-    first: GraspPose | None = None
-    for i, g in enumerate(grasps):
-        pose = grasp_to_pose(g, depth, camera)
-        if pose.clear:
-            return Choice(i, pose, g)
-        if first is None:
-            first = pose
+    poses = grasp_poses(grasps, depth, camera)
+    clear = [i for i, pose in enumerate(poses) if pose.clear]
+    if clear:
+        i = balanced(grasps, poses, clear)
+        return Choice(i, poses[i], grasps[i], passed_over=clear[0] if i != clear[0] else None)
+    first = poses[0]
     if first.grip >= MIN_GRIP:  # stopped on the support, yet low enough to hold it
         return Choice(0, first, grasps[0])
     holding: Choice | None = None
@@ -360,6 +371,24 @@ def choose_grasp(grasps: Sequence[Grasp], depth: np.ndarray, camera: Camera,
                 return choice
             holding = holding or choice
     return holding or Choice(0, first, grasps[0])
+
+
+def balanced(grasps: Sequence[Grasp], poses: Sequence[GraspPose], clear: Sequence[int],
+             score_margin: float = BALANCE_SCORE, gain: float = BALANCE_GAIN) -> int:
+    """Of the ``clear`` grasps (indices into ``grasps`` and their ``poses``, best first),
+    the first, or the one nearest the middle of all the grasps' positions among those
+    scored within ``score_margin`` of the first, when it is ``gain`` [m] nearer that
+    middle than the first is: a wrench lifted across its head's back swings out of the
+    pads more often than one lifted by its grip (docs/results.md "Session 28"). Grasps
+    without scores: the first."""
+    best = clear[0]
+    if any(g.score is None for g in grasps):
+        return best
+    xy = np.array([p.position[:2] for p in poses])
+    off = np.linalg.norm(xy - xy.mean(axis=0), axis=1)
+    near = [i for i in clear if grasps[i].score >= grasps[best].score - score_margin]
+    nearest = min(near, key=lambda i: off[i])
+    return nearest if off[best] - off[nearest] > gain else best
 
 
 def pose_record(choice: Choice, yaw: float | None = None) -> dict[str, Any]:

@@ -365,6 +365,18 @@ def grasp_to_pose(grasp: ImageGrasp, depth: np.ndarray, camera: Camera,
     return _pose(grasp, _heights(depth, camera), camera, table_z)
 
 
+def grasp_poses(grasps: Sequence[ImageGrasp], depth: np.ndarray, camera: Camera,
+                table_z: float = TABLE_Z) -> list[GraspPose]:
+    """``grasp_to_pose`` of each of ``grasps`` (the depth image's heights found once)."""
+    h, w = depth.shape
+    for g in grasps:
+        if not (0 <= g.x < w and 0 <= g.y < h):
+            raise RobotError(f"grasp centre ({g.x:.1f}, {g.y:.1f}) px outside the "
+                             f"{w} x {h} image")
+    heights = _heights(depth, camera)
+    return [_pose(g, heights, camera, table_z) for g in grasps]
+
+
 def _pose(grasp: ImageGrasp, heights: np.ndarray, camera: Camera, table_z: float
           ) -> GraspPose:
     """``grasp_to_pose`` on the pixels' world heights (the centre inside the image)."""

@@ -714,6 +714,35 @@ def test_choice_prefers_a_clear_ranked_grasp_then_a_nudge_then_the_first() -> No
     assert nothing.index == 0 and nothing.nudge is None and not nothing.pose.clear
 
 
+def test_choice_lifts_a_long_flat_bar_nearer_its_middle_among_grasps_scored_as_well() -> None:
+    """A 6 mm bar, 200 px long: the network's first grasp is across one end, one scored
+    0.004 lower across the middle of its grasps; the middle one runs (a wrench lifted by
+    its head swings out of the pads). Not when the middle one scores 0.05 lower, nor when
+    the grasps have no scores, nor for grasps that all lie near the middle."""
+    from demo.session import BALANCE_GAIN, choose_grasp
+
+    depth = depth_of(block(flat(), 60, 260, 144, 156, 0.006))
+
+    def across(x: float, score: float | None) -> Grasp:
+        return Grasp(x, 150.0, 90.0, 20.0, 10.0, score)
+
+    ranked = [across(70.0, 0.999), across(160.0, 0.995), across(250.0, 0.99)]
+    assert all(grasp_to_pose(g, depth, CAM).clear for g in ranked)
+    ends = np.linalg.norm(np.subtract(grasp_to_pose(ranked[0], depth, CAM).position[:2],
+                                      grasp_to_pose(ranked[1], depth, CAM).position[:2]))
+    assert ends > BALANCE_GAIN
+    choice = choose_grasp(ranked, depth, CAM)
+    assert (choice.index, choice.executed, choice.nudge) == (1, ranked[1], None)
+    assert choice.passed_over == 0
+    assert choice.pose == grasp_to_pose(ranked[1], depth, CAM)
+    lower = [ranked[0], across(160.0, 0.95), ranked[2]]
+    assert (choose_grasp(lower, depth, CAM).index, choose_grasp(lower, depth, CAM).passed_over
+            ) == (0, None)
+    assert choose_grasp([across(g.x, None) for g in ranked], depth, CAM).index == 0
+    close = [across(150.0, 0.999), across(160.0, 0.999), across(170.0, 0.998)]
+    assert choose_grasp(close, depth, CAM).index == 0
+
+
 def test_choice_keeps_a_grasp_stopped_by_the_support_that_still_holds() -> None:
     """A 1 cm bar on a 2 cm slab: the fingers stop on the slab, short of the intended
     depth (not clear), but 8 mm below the bar's top: executed as it is, not nudged
