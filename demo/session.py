@@ -349,7 +349,8 @@ def choose_grasp(grasps: Sequence[Grasp], depth: np.ndarray, camera: Camera,
     best-ranked grasp that has one (the hand pressing on a low neighbour, say); else
     the first as it is (a grasp stopped by the support under the target still holds it
     when its fingertips reach ``MIN_GRIP`` below the top; nudged, they could close on
-    the support)."""
+    the support). A grasp centred outside the depth image raises ``RobotError``
+    (``robots.grasping.grasp_poses``)."""
     if not grasps:
         raise ValueError("no grasp to choose from")
     poses = grasp_poses(grasps, depth, camera)
@@ -377,8 +378,8 @@ def balanced(grasps: Sequence[Grasp], poses: Sequence[GraspPose], clear: Sequenc
              score_margin: float = BALANCE_SCORE, gain: float = BALANCE_GAIN) -> int:
     """Of the ``clear`` grasps (indices into ``grasps`` and their ``poses``, best first),
     the first, or the one nearest the middle of all the grasps' positions among those
-    scored within ``score_margin`` of the first, when it is ``gain`` [m] nearer that
-    middle than the first is: a wrench lifted across its head's back swings out of the
+    scored within ``score_margin`` of the first, when it is more than ``gain`` [m]
+    nearer that middle than the first is: a wrench lifted across its head's back swings out of the
     pads more often than one lifted by its grip (docs/results.md "Session 28"). Grasps
     without scores: the first."""
     best = clear[0]

@@ -367,7 +367,8 @@ def grasp_to_pose(grasp: ImageGrasp, depth: np.ndarray, camera: Camera,
 
 def grasp_poses(grasps: Sequence[ImageGrasp], depth: np.ndarray, camera: Camera,
                 table_z: float = TABLE_Z) -> list[GraspPose]:
-    """``grasp_to_pose`` of each of ``grasps`` (the depth image's heights found once)."""
+    """``grasp_to_pose`` of each of ``grasps`` (the depth image's heights found once);
+    ``RobotError`` when any grasp's centre lies outside the image."""
     h, w = depth.shape
     for g in grasps:
         if not (0 <= g.x < w and 0 <= g.y < h):

@@ -736,8 +736,8 @@ def test_choice_lifts_a_long_flat_bar_nearer_its_middle_among_grasps_scored_as_w
     assert choice.passed_over == 0
     assert choice.pose == grasp_to_pose(ranked[1], depth, CAM)
     lower = [ranked[0], across(160.0, 0.95), ranked[2]]
-    assert (choose_grasp(lower, depth, CAM).index, choose_grasp(lower, depth, CAM).passed_over
-            ) == (0, None)
+    kept = choose_grasp(lower, depth, CAM)
+    assert (kept.index, kept.passed_over) == (0, None)
     assert choose_grasp([across(g.x, None) for g in ranked], depth, CAM).index == 0
     close = [across(150.0, 0.999), across(160.0, 0.999), across(170.0, 0.998)]
     assert choose_grasp(close, depth, CAM).index == 0
