@@ -38,6 +38,7 @@ from robots.panda import (
     Panda,
     RobotError,
     Unreachable,
+    wrap_angle,
 )
 from robots.sim import TIMESTEP, Shape, Sim
 from robots.trajectory import (
@@ -580,7 +581,10 @@ def pick_and_handover(pose: GraspPose, motion: Motion, sense: Sense,
         yaw = motion.best_yaw(grasp_at, pose.yaw)
         motion.open_gripper(pose.opening)
         motion.move_to(pre, yaw)
-        short = _descend(motion, grasp_at, yaw, config.descent_speed)
+        try:
+            short = _descend(motion, grasp_at, yaw, config.descent_speed)
+        except Unreachable as e:  # planned before it moves: the wrist turned by pi instead
+            yaw, short = _descend_turned(motion, pre, grasp_at, yaw, config.descent_speed, e)
     except (Unreachable, TrajectoryError) as e:
         _retreat(motion)
         return result("unreachable", str(e))
@@ -634,6 +638,21 @@ def pick_and_handover(pose: GraspPose, motion: Motion, sense: Sense,
         return result("dropped", "let go, but the object stayed on a finger" if stuck
                       else "let go, but the object landed outside the receiver zone", yaw)
     return result("handed_over", None, yaw)
+
+
+def _descend_turned(motion: Motion, pre: np.ndarray, to: np.ndarray, yaw: float,
+                    speed: float, error: Unreachable) -> tuple[float, float]:
+    """The descent once more after the first could not be planned (``error``: its IK
+    jumps between waypoints where the arm changes branch, close in front of the base),
+    with the yaw turned by pi (the same grasp: the jaws' yaw is defined mod pi), from
+    ``pre``; that yaw and how far short the hand stopped. ``Unreachable`` naming both
+    tries when this one fails too."""
+    turned = wrap_angle(yaw + np.pi)
+    try:
+        motion.move_to(pre, turned)
+        return turned, _descend(motion, to, turned, speed)
+    except (Unreachable, TrajectoryError) as e:
+        raise Unreachable(f"{error}; turned by pi: {e}") from e
 
 
 def _descend(motion: Motion, to: np.ndarray, yaw: float, speed: float) -> float:

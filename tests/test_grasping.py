@@ -681,6 +681,40 @@ def test_descent_stops_where_a_fingertip_lands_on_something(
     assert np.linalg.norm(panda.tcp_pose()[:3, 3] - free) < 0.002
 
 
+def test_a_descent_that_cannot_be_planned_is_tried_with_the_wrist_turned_by_pi() -> None:
+    """Close in front of the base the straight descent's IK can jump between arm branches
+    (planned before the hand moves): the same grasp with the yaw turned by pi is tried
+    from the pre-grasp, and the trial goes on with that yaw; when that fails as well, the
+    outcome is unreachable and the detail names both tries."""
+    world = FakeWorld()
+    tried: list[float] = []
+
+    def descend(p: np.ndarray, yaw: float, speed: float) -> float:
+        tried.append(yaw)
+        if len(tried) == 1:
+            raise Unreachable("IK along the line jumps 0.25 rad between waypoints")
+        world.calls.append("descend")
+        world.advance(1.0, np.asarray(p, float))
+        return 0.0
+
+    motion = dataclasses.replace(world.motion(), descend=descend)
+    res = pick_and_handover(POSE, motion, world.sense())
+    assert res.outcome == "handed_over", res.detail
+    assert tried == [pytest.approx(POSE.yaw), pytest.approx(POSE.yaw - np.pi)]
+    assert res.yaw == pytest.approx(POSE.yaw - np.pi)
+    first = world.calls.index("move_to")
+    assert world.calls[first + 1:first + 3] == ["move_to", "descend"]  # back up, turned
+
+    def never(p: np.ndarray, yaw: float, speed: float) -> float:
+        raise Unreachable(f"no line at yaw {yaw:.2f}")
+
+    world = FakeWorld()
+    res = pick_and_handover(POSE, dataclasses.replace(world.motion(), descend=never),
+                            world.sense())
+    assert res.outcome == "unreachable" and "close" not in world.calls
+    assert res.detail == "no line at yaw 0.30; turned by pi: no line at yaw -2.84"
+
+
 def test_a_stopped_descent_is_said_with_the_outcome() -> None:
     world = FakeWorld(contact_from=np.inf)
     motion = dataclasses.replace(world.motion(), descend=lambda p, yaw, speed: 0.031)
