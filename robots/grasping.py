@@ -559,7 +559,8 @@ def pick_and_handover(pose: GraspPose, motion: Motion, sense: Sense,
 
     Never raises for a robot failure: an unreachable pose gives outcome
     ``unreachable``, an empty or lost grip ``grasp_failed`` (before the
-    lift) or ``dropped`` (after it), both with a ``detail``.
+    lift) or ``dropped`` (after it), both with a ``detail``. A descent that cannot be
+    planned is tried once more with the wrist turned by pi (``_descend_turned``).
     """
     stages: dict[str, bool | None] = dict.fromkeys(STAGES)
     clock = _Clock(sense.sim_time)
