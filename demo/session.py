@@ -379,9 +379,9 @@ def balanced(grasps: Sequence[Grasp], poses: Sequence[GraspPose], clear: Sequenc
     """Of the ``clear`` grasps (indices into ``grasps`` and their ``poses``, best first),
     the first, or the one nearest the middle of all the grasps' positions among those
     scored within ``score_margin`` of the first, when it is more than ``gain`` [m]
-    nearer that middle than the first is: a wrench lifted across its head's back swings out of the
-    pads more often than one lifted by its grip (docs/results.md "Session 28"). Grasps
-    without scores: the first."""
+    nearer that middle than the first is: a wrench lifted across its head's back swings
+    out of the pads more often than one lifted by its grip (docs/results.md "Session
+    28"). Grasps without scores: the first."""
     best = clear[0]
     if any(g.score is None for g in grasps):
         return best

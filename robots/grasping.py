@@ -359,11 +359,7 @@ def grasp_to_pose(grasp: ImageGrasp, depth: np.ndarray, camera: Camera,
     image angle in the world (mod pi); the opening is w at the intended grasp
     height plus ``OPENING_MARGIN``, within [0.01, 0.08] m.
     """
-    h, w = depth.shape
-    if not (0 <= grasp.x < w and 0 <= grasp.y < h):
-        raise RobotError(f"grasp centre ({grasp.x:.1f}, {grasp.y:.1f}) px outside the "
-                         f"{w} x {h} image")
-    return _pose(grasp, _heights(depth, camera), camera, table_z)
+    return grasp_poses([grasp], depth, camera, table_z)[0]
 
 
 def grasp_poses(grasps: Sequence[ImageGrasp], depth: np.ndarray, camera: Camera,
