@@ -1,27 +1,33 @@
 """Whisper on the voice experiment's own utterances, for prompts of several sizes.
 
     python -m benchmarks.voice_stt --seeds 4,5,6,7 [--max-words 150,190] [--margin 0.2]
-                                   [--jsonl FILE]
+                                   [--unknown-objects] [--jsonl FILE]
 
 For every spec of ``demo.experiments.voice_specs(seed)`` the audio the voice trial
 would hear (``demo.trials.spoken_audio``: the same TTS voice and seeded noise) goes through
 whisper (the bundled tiny.en, 1 thread) once per prompt: ``whisper_prompt`` over the
-demo's ``command_phrases()`` cut at each ``--max-words``. Two transcripts are scored
+demo's ``command_phrases()`` cut at each ``--max-words``. Three transcripts are scored
 from one decoding (``beam_hypotheses``: the beam's final hypotheses, the first of which
 is what ``WhisperTranscriber`` returns): ``"<words>"``, the beam's best (the
-transcriber's), and ``"<words>/vocab"``, what a vocabulary rescoring would take
+transcriber's); ``"<words>/vocab"``, what a vocabulary rescoring would take
 (``fewest_unknown``: of those within ``--margin`` of the best, the first with the
 fewest words outside ``command_phrases()``; a study of session 24, not shipped: it
-turns unknown words into the wrong known object, "spanner" heard as "stapler"). No
-scene, no robot. Prints JSON: per prompt and decoder, exact transcripts
-(``same_words``) and "object heard" (an alias of the target in the transcript), in
-all, per seed and per target; ``--jsonl`` also writes one line per utterance with
-every transcript.
+turns unknown words into the wrong known object, "spanner" heard as "stapler"); and
+``"<words>/relisten"``, what the demo's speech stage takes (``demo.hearing.relisten``: a
+transcript naming no object, with a word the network does not know, listened to again
+for an object name). ``--unknown-objects``: each command's object name is replaced by a
+noun the network does not know (``UNKNOWN_OBJECTS``: "hammer", "plate", ...), spoken by
+the same voice, to count how often an object name is put in its place. No scene, no
+robot. Prints JSON: per prompt and decoder, exact transcripts (``same_words``), "object
+heard" (an alias of the target in the transcript) and transcripts naming any object, in
+all, per seed and per target;
+``--jsonl`` also writes one line per utterance with every transcript.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import functools
 import json
 import sys
@@ -34,6 +40,7 @@ from tqdm import tqdm
 
 from cgnet.commands import mentions, registry_aliases
 from demo.experiments import TrialSpec, voice_specs
+from demo.hearing import relisten
 from demo.run import command_phrases
 from demo.speech import same_words
 from demo.speech.audio import ENGINE_RATE, as_mono, resample
@@ -58,8 +65,32 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
                    help="prompt sizes to compare [words of command_phrases()]")
     p.add_argument("--margin", type=float, default=0.2,
                    help="how far below the best a rescored hypothesis may score [log-prob/token]")
+    p.add_argument("--unknown-objects", action="store_true",
+                   help="name objects the network does not know instead (UNKNOWN_OBJECTS)")
     p.add_argument("--jsonl", type=Path, default=None, help="one line per utterance")
     return p.parse_args(argv)
+
+
+UNKNOWN_OBJECTS = ("hammer", "plate", "spoon", "fork", "bowl", "kettle", "ladle", "sponge",
+                   "candle", "pencil", "scissors", "whisk")
+"""Nouns that no command the network was trained on uses (none is in its vocabulary)."""
+
+
+def with_unknown_objects(specs: Sequence[TrialSpec]) -> list[TrialSpec]:
+    """``specs`` with the object name in each text (the longest alias of its target
+    found) replaced by the next of ``UNKNOWN_OBJECTS`` in turn; a spec whose text names
+    no alias of its target is left out."""
+    out = []
+    for spec in specs:
+        low = spec.text.lower()
+        said = [a for a in sorted(_aliases()[spec.target], key=len, reverse=True) if a in low]
+        if not said:
+            continue
+        i = low.index(said[0])
+        noun = UNKNOWN_OBJECTS[len(out) % len(UNKNOWN_OBJECTS)]
+        out.append(dataclasses.replace(spec, text=spec.text[:i] + noun
+                                       + spec.text[i + len(said[0]):]))
+    return out
 
 
 @functools.lru_cache(maxsize=1)
@@ -119,21 +150,24 @@ def fewest_unknown(hyps: Sequence[tuple[str, float]], words: frozenset[str],
 
 def _count(c: dict, row: dict, key: str, seed: int, spec: TrialSpec, text: str) -> None:
     exact, heard = same_words(text, spec.text), heard_target(text, spec.target)
+    named = bool(mentions(text, _aliases()))
     c["exact"] += exact
     c["heard"] += heard
+    c["names_an_object"] += named
     c["exact_per_seed"][str(seed)] += exact
     c["heard_per_target"][spec.target] += heard
-    row[key] = {"heard": text, "exact": exact, "object_heard": heard}
+    row[key] = {"heard": text, "exact": exact, "object_heard": heard, "names_an_object": named}
 
 
 def run(args: argparse.Namespace) -> dict:
     phrases = command_phrases()
     transcriber = WhisperTranscriber(phrases=phrases, cpu_threads=1)
     prompts = {str(w): whisper_prompt(phrases, w) for w in args.max_words}
-    specs = [(seed, s) for seed in args.seeds for s in voice_specs(seed)]
-    keys = [f"{k}{d}" for k in prompts for d in ("", "/vocab")]
+    specs = [(seed, s) for seed in args.seeds
+             for s in (with_unknown_objects if args.unknown_objects else list)(voice_specs(seed))]
+    keys = [f"{k}{d}" for k in prompts for d in ("", "/vocab", "/relisten")]
     words = frozenset(vocabulary(phrases))
-    counts = {k: {"exact": 0, "heard": 0, "exact_per_seed": Counter(),
+    counts = {k: {"exact": 0, "heard": 0, "names_an_object": 0, "exact_per_seed": Counter(),
                   "heard_per_target": Counter()} for k in keys}
     out = args.jsonl.open("w") if args.jsonl else None
     try:
@@ -144,8 +178,10 @@ def run(args: argparse.Namespace) -> dict:
             for size, prompt in prompts.items():
                 transcriber.prompt = prompt
                 hyps = beam_hypotheses(transcriber, samples)
-                texts = {size: hyps[0][0] if hyps else "",
-                         f"{size}/vocab": fewest_unknown(hyps, words, args.margin)}
+                best = hyps[0][0] if hyps else ""
+                again = relisten(transcriber, audio, rate, best)
+                texts = {size: best, f"{size}/vocab": fewest_unknown(hyps, words, args.margin),
+                         f"{size}/relisten": again.text if again and again.taken else best}
                 for key, text in texts.items():
                     _count(counts[key], row, key, seed, spec, text)
             if out:
@@ -155,6 +191,7 @@ def run(args: argparse.Namespace) -> dict:
         if out:
             out.close()
     return {"seeds": args.seeds, "utterances": len(specs), "margin": args.margin,
+            "unknown_objects": args.unknown_objects,
             "prompt_words": {k: len(p.split()) if p else 0 for k, p in prompts.items()},
             "results": {k: {**v, "exact_per_seed": dict(v["exact_per_seed"]),
                             "heard_per_target": dict(v["heard_per_target"])}

@@ -7,12 +7,16 @@ loads its model once per process and is kept for the next utterance.
 
 from __future__ import annotations
 
+import math
+import time
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from cgnet.vocab import Vocabulary, tokenize
 from demo.session import Heard
 
 if TYPE_CHECKING:  # the speech engines load on first use, not on import
@@ -36,17 +40,131 @@ def transcriber(engine: str = "auto", vosk_model: str | Path | None = None,
 
 def hear(audio: np.ndarray, rate: int, engine: str = "auto",
          vosk_model: str | Path | None = None, phrases: Sequence[str] = (),
-         said: str | None = None, report: Callable[[str], None] | None = print) -> Heard:
+         said: str | None = None, report: Callable[[str], None] | None = print,
+         vocab: Vocabulary | None = None) -> Heard:
     """Transcribe one utterance (float32 mono ``audio`` at ``rate`` [Hz]).
 
+    A transcript that names no object but has a word ``vocab`` (the network's; default:
+    the train commands') does not know is listened to again for an object name
+    (``relisten``); the sentence it takes is the transcript, and ``Heard.relisten`` says
+    what was heard first.
     ``said``: the words actually spoken, when known (synthesized speech); then
     ``Heard.exact`` says whether the transcript says them (``same_words``: equal after
     ``normalize_text``, wherever words are split), else it is None.
     """
     from demo.speech import same_words
 
-    heard = transcriber(engine, vosk_model, phrases).transcribe(audio, rate)
+    recogniser = transcriber(engine, vosk_model, phrases)
+    heard = recogniser.transcribe(audio, rate)
     if report is not None:
         report(f"speech ({heard.engine}, {heard.seconds:.2f} s): heard {heard.text!r}")
-    exact = None if said is None else same_words(heard.text, said)
-    return Heard(transcript=heard.text, exact=exact, engine=heard.engine, seconds=heard.seconds)
+    text, seconds = heard.text, heard.seconds
+    t0 = time.perf_counter()
+    again = relisten(recogniser, audio, rate, text, vocab, report=report)
+    if again is not None:
+        seconds += time.perf_counter() - t0
+        if report is not None:
+            report(f"speech ({time.perf_counter() - t0:.2f} s): {again.describe()}")
+        text = again.text if again.taken else text
+    exact = None if said is None else same_words(text, said)
+    return Heard(transcript=text, exact=exact, engine=heard.engine, seconds=seconds,
+                 relisten=None if again is None else again.to_dict())
+
+
+RELISTEN_MARGIN = 3.0  # [log-prob] the best object name's lead over every other category's
+RELISTEN_SLACK = 4.0  # [log-prob] how much better the heard words may explain the audio
+
+
+@dataclass(frozen=True)
+class Relistened:
+    """An object name listened for again (``relisten``).
+
+    heard: the transcript; text: the best sentence, which replaces it when ``taken``;
+    alias / category: the object name it puts in place of the unknown words; margin: its
+    score's lead over the best sentence naming another category; gap: how much better the
+    heard words scored (negative: worse) [summed log-probability]."""
+
+    heard: str
+    text: str
+    alias: str
+    category: str
+    margin: float
+    gap: float
+    taken: bool
+
+    def describe(self) -> str:
+        """The speech stage's line about it."""
+        if self.taken:
+            return (f"listened again for an object name: {self.text!r} ({self.alias!r} "
+                    f"leads every other object by {self.margin:.1f})")
+        why = (f"it leads the next object by only {self.margin:.1f}"
+               if self.margin < RELISTEN_MARGIN else
+               f"the heard words explain the audio better by {self.gap:.1f}")
+        return f"listened again for an object name: none taken (best {self.alias!r}: {why})"
+
+    def to_dict(self) -> dict[str, object]:
+        return {"heard": self.heard, "text": self.text, "alias": self.alias,
+                "category": self.category, "margin": round(self.margin, 3),
+                "gap": round(self.gap, 3), "taken": self.taken}
+
+
+def _sentence(words: Sequence[str]) -> str:
+    text = " ".join(words)
+    return text[:1].upper() + text[1:] + "."
+
+
+def relisten(transcriber: Transcriber, audio: np.ndarray, rate: int, text: str,
+             vocab: Vocabulary | None = None,
+             report: Callable[[str], None] | None = None) -> Relistened | None:
+    """The object name of a command whose transcript names none, listened for again.
+
+    Only for a transcript with a word ``vocab`` (default: the train commands') does not
+    know and no object named (``demo.detectors.names_no_object``: "could you pass me the
+    stanner"), which the network would only guess at, and only with a recogniser that can
+    score sentences (whisper: ``WhisperTranscriber.sentence_scores``). Every registry alias
+    is put in place of the first run of unknown words, the run widened by up to one word
+    on either side ("hand exercise or" -> "hand exerciser"), and each sentence is scored on
+    the audio without the prompt, as are the heard words. The best sentence is taken when
+    it leads every sentence naming another category by ``RELISTEN_MARGIN`` and the heard
+    words do not explain the audio better by more than ``RELISTEN_SLACK`` (a word heard
+    far more clearly than any object name, "hammer", stays unknown): ``taken``. None when
+    not asked. ``report`` is told before the scoring starts (about 12 s on two cores for
+    the ~500 sentences). docs/results.md ("Session 29") has how often each happens."""
+    from cgnet.commands import registry_aliases, training_vocabulary
+    from demo.detectors import names_no_object
+    from demo.speech import normalize_text
+
+    scorer = getattr(transcriber, "sentence_scores", None)
+    vocab = training_vocabulary() if vocab is None else vocab
+    if scorer is None or not names_no_object(text, vocab):
+        return None
+    words = normalize_text(text).split()
+    unknown = [i for i, w in enumerate(words) if not all(t in vocab for t in tokenize(w))]
+    if not unknown:
+        return None
+    first = unknown[0]
+    last = first
+    while last + 1 < len(words) and last + 1 in unknown:
+        last += 1
+    names = {a: c for c, aliases in registry_aliases().items() for a in aliases}
+    candidates: dict[str, tuple[str, str]] = {}
+    for lo in (first, first - 1):
+        for hi in (last + 1, last + 2):
+            if lo < 0 or hi > len(words):
+                continue
+            for alias, category in names.items():
+                sentence = _sentence([*words[:lo], *normalize_text(alias).split(), *words[hi:]])
+                candidates.setdefault(sentence, (alias, category))
+    own = _sentence(words)
+    texts = [own, *candidates]
+    if report is not None:
+        report(f"speech: {text!r} names no object the model knows; listening again for "
+               f"an object name ({len(texts)} sentences)")
+    scores = dict(zip(texts, scorer(audio, rate, texts), strict=True))
+    best = max(candidates, key=scores.__getitem__)
+    alias, category = candidates[best]
+    rival = max((scores[t] for t, (_, c) in candidates.items() if c != category),
+                default=-math.inf)
+    margin, gap = scores[best] - rival, scores[own] - scores[best]
+    return Relistened(heard=text, text=best, alias=alias, category=category, margin=margin,
+                      gap=gap, taken=margin >= RELISTEN_MARGIN and gap <= RELISTEN_SLACK)

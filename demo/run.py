@@ -27,6 +27,7 @@ import cv2
 import numpy as np
 
 from cgnet.test_options import add_test_options, test_settings
+from cgnet.vocab import Vocabulary
 from demo.detectors import CGNetDetector, CommandError, OracleDetector
 from demo.hearing import hear
 from demo.record import TrialRecord
@@ -74,24 +75,24 @@ def commanded_target(named: Sequence[str], session: DemoSession) -> str | None:
     return next((c for c in named if c in on_table), None)
 
 
-def transcribe_file(path: Path, args: argparse.Namespace, phrases: Sequence[str]) -> Heard:
+def transcribe_file(path: Path, args: argparse.Namespace, phrases: Sequence[str],
+                    vocab: Vocabulary | None = None) -> Heard:
+    """What the recogniser hears in the WAV file ``path`` (``vocab``: the network's
+    words, for ``demo.hearing.relisten``; default: the train commands')."""
     from demo.speech import load_wav
 
     audio, rate = load_wav(path)
-    return _transcribe(audio, rate, args, phrases)
+    return hear(audio, rate, args.stt, args.vosk_model, phrases, vocab=vocab)
 
 
-def transcribe_mic(args: argparse.Namespace, phrases: Sequence[str]) -> Heard:
+def transcribe_mic(args: argparse.Namespace, phrases: Sequence[str],
+                   vocab: Vocabulary | None = None) -> Heard:
+    """What the recogniser hears from the microphone (``vocab`` as ``transcribe_file``)."""
     from demo.speech import record
 
     print("listening... (speak now)")
     audio = record(seconds=args.seconds)
-    return _transcribe(audio, 16000, args, phrases)
-
-
-def _transcribe(audio: np.ndarray, rate: int, args: argparse.Namespace,
-                phrases: Sequence[str]) -> Heard:
-    return hear(audio, rate, args.stt, args.vosk_model, phrases)
+    return hear(audio, 16000, args.stt, args.vosk_model, phrases, vocab=vocab)
 
 
 SPOKEN_FORMS = ("{}.", "Could you {} please?", "{} on the table.", "Please {}.")
@@ -200,7 +201,7 @@ def interactive(session: DemoSession, detector: Detector, args: argparse.Namespa
             if line:
                 heard, command = Heard(), line
             else:
-                heard = transcribe_mic(args, phrases)
+                heard = transcribe_mic(args, phrases, getattr(detector, "vocab", None))
                 command = heard.transcript or ""
             if isinstance(detector, CGNetDetector):
                 detector.check(command)
@@ -268,22 +269,21 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _main(args: argparse.Namespace) -> int:
+    detector: Detector  # first: the network's words decide what speech listens for again
+    detector = OracleDetector() if args.oracle else \
+        CGNetDetector(args.checkpoint, **test_settings(args))
+    vocab = getattr(detector, "vocab", None)
     phrases: list[str] = []
     heard, command = Heard(), args.text
     if args.voice is not None or args.mic:
         phrases = command_phrases()
-        heard = transcribe_file(args.voice, args, phrases) if args.voice else \
-            transcribe_mic(args, phrases)
+        heard = transcribe_file(args.voice, args, phrases, vocab) if args.voice else \
+            transcribe_mic(args, phrases, vocab)
         command = heard.transcript or ""
     named = named_categories(command) if command is not None else []
     config = scene_config(args, named)
-    detector: Detector
-    if args.oracle:
-        detector = OracleDetector()
-    else:
-        detector = CGNetDetector(args.checkpoint, **test_settings(args))
-        if command is not None:
-            detector.check(command)
+    if isinstance(detector, CGNetDetector) and command is not None:
+        detector.check(command)
     with DemoSession(config, args.seed, gui=args.gui, nudge_top=args.nudge_top) as session:
         if command is None:
             interactive(session, detector, args, phrases or command_phrases())

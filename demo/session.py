@@ -77,6 +77,7 @@ class Heard:
     exact: bool | None = None  # transcript == command after normalisation
     engine: str | None = None
     seconds: float | None = None
+    relisten: dict[str, Any] | None = None  # demo.hearing.Relistened.to_dict(), if asked
 
 
 MAX_LAYOUTS = 100  # layouts tried per scene (a visible target refuses some: an apple
@@ -235,7 +236,9 @@ class DemoSession:
                           timings=timings)
             words = getattr(detector, "unknown_words", None)  # the network's detectors only
             unknown = words(text) if words is not None else None
-            notes = {} if unknown is None else {"unknown_words": list(unknown)}
+            notes: dict[str, Any] = {} if unknown is None else {"unknown_words": list(unknown)}
+            if heard.relisten is not None:
+                notes["relisten"] = heard.relisten
             if unknown:
                 nothing = getattr(detector, "names_no_object", lambda _: False)(text)
                 self.say(f"command: {describe_unknown(unknown)}" + (

@@ -142,7 +142,8 @@ def run_trial(entry: SpecEntry, options: RunOptions, detector: Detector) -> Tria
             lines.append(f"voice {spec.voice}: {spec.text!r}"
                          + (f" at {spec.snr_db:g} dB SNR" if spec.snr_db is not None else ""))
             heard = hear(audio, rate, options.stt, options.vosk_model, phrases(),
-                         said=spec.text, report=lines.append)
+                         said=spec.text, report=lines.append,
+                         vocab=getattr(detector, "vocab", None))
         with DemoSession(spec.scene_config(), spec.seed, report=lines.append,
                          nudge_top=options.nudge_top) as session:
             frame = session.capture()

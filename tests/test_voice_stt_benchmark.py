@@ -3,6 +3,8 @@ reads (its first hypothesis is the transcriber's) with the rescoring it studies.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -51,3 +53,17 @@ def test_the_beams_first_hypothesis_is_the_transcribers_transcript() -> None:
     assert hyps[0][0] == transcriber.transcribe(audio, rate).text
     assert [h[1] for h in hyps] == sorted((h[1] for h in hyps), reverse=True)
     assert voice_stt.beam_hypotheses(transcriber, np.zeros(ENGINE_RATE, np.float32)) == []
+
+
+def test_unknown_objects_replace_the_object_name_said() -> None:
+    from demo.experiments import voice_specs
+
+    specs = voice_specs(3)[:4]
+    changed = voice_stt.with_unknown_objects(specs)
+    assert [s.id for s in changed] == [s.id for s in specs]
+    for before, after, noun in zip(specs, changed, voice_stt.UNKNOWN_OBJECTS, strict=False):
+        assert noun in after.text and not voice_stt.heard_target(after.text, before.target)
+        assert after.voice == before.voice and after.seed == before.seed
+    pliers = dataclasses.replace(specs[0], text="Hand me the pair of pliers.", target="pliers")
+    assert voice_stt.with_unknown_objects([pliers])[0].text == "Hand me the hammer."
+    assert voice_stt.with_unknown_objects([dataclasses.replace(pliers, text="Hand it over.")]) == []

@@ -265,6 +265,38 @@ class WhisperTranscriber(Transcriber):
             return text, None
         return text, math.exp(float(np.mean([s.avg_logprob for s in segments])))
 
+    def sentence_scores(self, audio: np.ndarray, rate: int, texts: Sequence[str]) -> list[float]:
+        """How well each of ``texts`` explains ``audio`` (float32 mono at ``rate`` [Hz]):
+        the summed log-probability of its tokens, each given the audio and the tokens
+        before it (teacher-forced, ctranslate2's ``Whisper.align``), without the prompt.
+
+        A second opinion on words the beam search wrote: the prompt biases the decoder
+        towards the demo's example commands, and this asks the audio alone. About 30 ms
+        a text on two threads (the first 30 s of audio are used)."""
+        from faster_whisper.audio import pad_or_trim
+        from faster_whisper.tokenizer import Tokenizer
+
+        samples = resample(as_mono(audio), rate, ENGINE_RATE)
+        if not len(samples) or not texts:
+            return [-math.inf] * len(texts)
+        model = self._model
+        tokenizer = Tokenizer(model.hf_tokenizer, model.model.is_multilingual,
+                              task="transcribe", language="en")
+        features = model.feature_extractor(samples)
+        frames = min(features.shape[-1] - 1, model.feature_extractor.nb_max_frames)
+        encoded = model.encode(pad_or_trim(features[:, :frames]))
+        start = [*tokenizer.sot_sequence, tokenizer.no_timestamps]
+        scores = []
+        for text in texts:
+            tokens = tokenizer.encode(" " + text.strip())
+            if not tokens:
+                scores.append(-math.inf)
+                continue
+            result = model.model.align(encoded, start, [tokens], frames)[0]
+            probs = np.maximum(np.asarray(result.text_token_probs, dtype=np.float64), 1e-12)
+            scores.append(float(np.sum(np.log(probs))))
+        return scores
+
 
 MAX_GRAMMAR_PHRASES = 500
 """Up to this many multi-word phrases sphinx uses an exact JSGF grammar; beyond it
