@@ -123,7 +123,7 @@ def relisten(transcriber: Transcriber, audio: np.ndarray, rate: int, text: str,
     stanner"), which the network would only guess at, and only with a recogniser that can
     score sentences (whisper: ``WhisperTranscriber.sentence_scores``). Every registry alias
     is put in place of the first run of unknown words, the run widened by up to one word
-    on either side ("hand exercise or" -> "hand exerciser"), and each sentence is scored on
+    on either side ("hand grippa" -> "hand gripper"), and each sentence is scored on
     the audio without the prompt, as are the heard words. The best sentence is taken when
     it leads every sentence naming another category by ``RELISTEN_MARGIN`` and the heard
     words do not explain the audio better by more than ``RELISTEN_SLACK`` (a word heard
