@@ -118,28 +118,34 @@ def relisten(transcriber: Transcriber, audio: np.ndarray, rate: int, text: str,
              report: Callable[[str], None] | None = None) -> Relistened | None:
     """The object name of a command whose transcript names none, listened for again.
 
-    Only for a transcript with a word ``vocab`` (default: the train commands') does not
-    know and no object named (``demo.detectors.names_no_object``: "could you pass me the
-    stanner"), which the network would only guess at, and only with a recogniser that can
-    score sentences (whisper: ``WhisperTranscriber.sentence_scores``). Every registry alias
-    is put in place of the first run of unknown words, the run widened by up to one word
-    on either side ("hand grippa" -> "hand gripper"), and each sentence is scored on
-    the audio without the prompt, as are the heard words. The best sentence is taken when
-    it leads every sentence naming another category by ``RELISTEN_MARGIN`` and the heard
-    words do not explain the audio better by more than ``RELISTEN_SLACK`` (a word heard
-    far more clearly than any object name, "hammer", stays unknown): ``taken``. None when
-    not asked. ``report`` is told before the scoring starts (about 12 s on two cores for
-    the ~500 sentences). docs/results.md ("Session 29") has how often each happens."""
-    from cgnet.commands import registry_aliases, training_vocabulary
-    from demo.detectors import names_no_object
+    Only for a transcript that names no object (no alias: ``cgnet.commands.mentions``) and
+    holds a word ``vocab`` (default: the train commands') does not know or a word of an
+    object name ("could you pass me the stanner", "the grip strength in her": the network
+    would only guess at the first and reads the second in pieces), and only with a
+    recogniser that can score sentences (whisper: ``WhisperTranscriber.sentence_scores``).
+    Every registry alias is put in place of the first run of such words, the run widened
+    by up to one word on either side ("hand grippa" -> "hand gripper"), and each sentence
+    is scored on the audio without the prompt, as are the heard words. The best sentence is
+    taken when it leads every sentence naming another category by ``RELISTEN_MARGIN`` and
+    the heard words do not explain the audio better by more than ``RELISTEN_SLACK`` (a
+    word heard far more clearly than any object name, "hammer", stays unknown):
+    ``taken``. None when not asked. ``report`` is told before the scoring starts (about
+    12 s on two cores for the ~500 sentences). docs/results.md ("Session 29") has how
+    often each happens."""
+    from cgnet.commands import mentions, registry_aliases, training_vocabulary
+    from demo.detectors import object_words
     from demo.speech import normalize_text
 
     scorer = getattr(transcriber, "sentence_scores", None)
     vocab = training_vocabulary() if vocab is None else vocab
-    if scorer is None or not names_no_object(text, vocab):
+    if scorer is None or mentions(text, registry_aliases()):
         return None
     words = normalize_text(text).split()
-    unknown = [i for i, w in enumerate(words) if not all(t in vocab for t in tokenize(w))]
+
+    def odd(word: str) -> bool:  # unknown to the network, or a piece of an object name
+        return any(t not in vocab or t in object_words() for t in tokenize(word))
+
+    unknown = [i for i, w in enumerate(words) if odd(w)]
     if not unknown:
         return None
     first = unknown[0]

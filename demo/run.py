@@ -269,8 +269,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _main(args: argparse.Namespace) -> int:
-    detector: Detector  # first: the network's words decide what speech listens for again
-    detector = OracleDetector() if args.oracle else \
+    # the detector first: the network's words decide what speech listens for again
+    detector: Detector = OracleDetector() if args.oracle else \
         CGNetDetector(args.checkpoint, **test_settings(args))
     vocab = getattr(detector, "vocab", None)
     phrases: list[str] = []

@@ -70,6 +70,18 @@ def test_the_unknown_run_is_widened_by_a_word_on_either_side(heard, said, catego
     assert (again.text, again.category) == (said, category)
 
 
+@pytest.mark.parametrize(("heard", "said"), [
+    ("Please get me the grip string thinner.", "Please get me the grip strengthener."),
+    ("Bring me the grit strengthener on the table.",
+     "Bring me the grip strengthener on the table."),
+    ("Can you pass me the combination mange?", "Can you pass me the combination wrench.")])
+def test_pieces_of_an_object_name_are_listened_to_again_as_a_whole(heard, said):
+    # words of an object name with no whole alias: the network would read them in pieces
+    ear = Scripted(heard, said)
+    again = relisten(ear, *AUDIO, ear.heard)
+    assert again is not None and again.taken and again.text == said
+
+
 def test_a_word_heard_far_more_clearly_than_any_object_name_stays_unknown():
     ear = Scripted("Pass me the hammer.", "pass me the hammer", scale=3.0)
     again = relisten(ear, *AUDIO, ear.heard)
@@ -85,9 +97,9 @@ def test_no_object_name_is_taken_when_none_stands_out():
 
 
 @pytest.mark.parametrize("heard", ["Pass me the spanner.",  # names an object
-                                   "Pass me the stanner wrench.",  # an object word
-                                   "Pass it to me.", ""])  # no word it does not know
-def test_only_a_transcript_that_names_no_object_and_has_an_unknown_word_is_relistened(heard):
+                                   "Pass me the stanner wrench.",  # an alias as well
+                                   "Pass it to me.", ""])  # no word unknown or of an object
+def test_only_a_transcript_naming_no_object_with_an_odd_word_is_relistened(heard):
     ear = Scripted(heard, "pass me the spanner")
     assert relisten(ear, *AUDIO, heard) is None and ear.asked == []
 
