@@ -44,10 +44,10 @@ def hear(audio: np.ndarray, rate: int, engine: str = "auto",
          vocab: Vocabulary | None = None) -> Heard:
     """Transcribe one utterance (float32 mono ``audio`` at ``rate`` [Hz]).
 
-    A transcript that names no object but has a word ``vocab`` (the network's; default:
-    the train commands') does not know is listened to again for an object name
-    (``relisten``); the sentence it takes is the transcript, and ``Heard.relisten`` says
-    what was heard first.
+    A transcript that names no object but holds a word ``vocab`` (the network's; default:
+    the train commands') does not know, or a piece of an object name, is listened to
+    again for an object name (``relisten``); the sentence it takes is the transcript, and
+    ``Heard.relisten`` says what was heard first.
     ``said``: the words actually spoken, when known (synthesized speech); then
     ``Heard.exact`` says whether the transcript says them (``same_words``: equal after
     ``normalize_text``, wherever words are split), else it is None.
@@ -145,12 +145,11 @@ def relisten(transcriber: Transcriber, audio: np.ndarray, rate: int, text: str,
     def odd(word: str) -> bool:  # unknown to the network, or a piece of an object name
         return any(t not in vocab or t in object_words() for t in tokenize(word))
 
-    unknown = [i for i, w in enumerate(words) if odd(w)]
-    if not unknown:
+    odd_at = [i for i, w in enumerate(words) if odd(w)]
+    if not odd_at:
         return None
-    first = unknown[0]
-    last = first
-    while last + 1 < len(words) and last + 1 in unknown:
+    first = last = odd_at[0]
+    while last + 1 < len(words) and last + 1 in odd_at:
         last += 1
     names = {a: c for c, aliases in registry_aliases().items() for a in aliases}
     candidates: dict[str, tuple[str, str]] = {}
