@@ -112,17 +112,12 @@ def beam_hypotheses(transcriber: WhisperTranscriber, audio: np.ndarray
     features; the first hypothesis is its transcript, ``test_voice_stt_benchmark``), with
     all ``beam_size`` hypotheses returned; [] when whisper hears no speech (its test:
     p(no speech) > 0.6 and a mean log-probability < -1)."""
-    from faster_whisper.audio import pad_or_trim
-    from faster_whisper.tokenizer import Tokenizer
     from faster_whisper.transcribe import get_suppressed_tokens
 
-    model = transcriber._model
-    tokenizer = Tokenizer(model.hf_tokenizer, model.model.is_multilingual,
-                          task="transcribe", language="en")
+    model, tokenizer = transcriber._model, transcriber.tokenizer
     previous = tokenizer.encode(" " + transcriber.prompt.strip()) if transcriber.prompt else []
     prompt = model.get_prompt(tokenizer, previous, without_timestamps=True)
-    # as faster-whisper's transcribe: the feature extractor's last frame is not content
-    encoded = model.encode(pad_or_trim(model.feature_extractor(audio)[..., :-1]))
+    encoded, _ = transcriber.encode(audio)
     result = model.model.generate(
         encoded, [prompt], beam_size=transcriber.beam_size,
         num_hypotheses=transcriber.beam_size, return_scores=True, return_no_speech_prob=True,

@@ -65,21 +65,6 @@ def object_words() -> frozenset[str]:
     return alias_words() - around
 
 
-def names_no_object(text: str, vocab: Vocabulary) -> bool:
-    """Whether ``text`` has a word ``vocab`` does not know and names no object: no alias
-    (``cgnet.commands.mentions``: "the can" is one, "can you" is not) and no word of one
-    (``object_words``: "combination mange" keeps "combination"). The unknown word is then
-    the object asked for ("pass me the spander"). Every command the network was trained
-    on names an object, so on such a one it would guess (it handed over an apple for
-    "spander" in a ``voice`` batch, docs/results.md "Session 25")."""
-    from cgnet.commands import mentions, registry_aliases
-
-    words = tokenize(text)
-    return (any(w not in vocab for w in words)
-            and not any(w in object_words() for w in words)
-            and not mentions(text, registry_aliases()))
-
-
 def describe_unknown(unknown: dict[str, str | None]) -> str:
     """What the user is told: "the model does not know 'stanner' (did you mean
     'spanner'?)"."""
@@ -134,9 +119,19 @@ class CGNetDetector:
         return unknown_words(text, self.vocab, alias_words())
 
     def names_no_object(self, text: str) -> bool:
-        """``names_no_object`` with the network's vocabulary: ``detect`` answers no grasp
-        for such a command."""
-        return names_no_object(text, self.vocab)
+        """Whether ``text`` has a word the network does not know and names no object: no
+        alias (``cgnet.commands.mentions``: "the can" is one, "can you" is not) and no word
+        of one (``object_words``: "combination mange" keeps "combination"). The unknown
+        word is then the object asked for ("pass me the spander"). Every command the
+        network was trained on names an object, so on such a one it would guess (it handed
+        over an apple for "spander" in a ``voice`` batch, docs/results.md "Session 25");
+        ``detect`` answers no grasp instead."""
+        from cgnet.commands import mentions, registry_aliases
+
+        words = tokenize(text)
+        return (any(w not in self.vocab for w in words)
+                and not any(w in object_words() for w in words)
+                and not mentions(text, registry_aliases()))
 
     def detect(self, frame: Frame, text: str, session: DemoSession | None = None) -> list[Grasp]:
         self.check(text)

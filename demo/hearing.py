@@ -137,9 +137,9 @@ def relisten(transcriber: Transcriber, audio: np.ndarray, rate: int, text: str,
     from demo.speech import normalize_text
 
     scorer = getattr(transcriber, "sentence_scores", None)
-    vocab = training_vocabulary() if vocab is None else vocab
     if scorer is None or mentions(text, registry_aliases()):
         return None
+    vocab = training_vocabulary() if vocab is None else vocab
     words = normalize_text(text).split()
 
     def odd(word: str) -> bool:  # unknown to the network, or a piece of an object name

@@ -265,6 +265,25 @@ class WhisperTranscriber(Transcriber):
             return text, None
         return text, math.exp(float(np.mean([s.avg_logprob for s in segments])))
 
+    @functools.cached_property
+    def tokenizer(self) -> object:
+        """faster-whisper's English transcription tokenizer for this model."""
+        from faster_whisper.tokenizer import Tokenizer
+
+        return Tokenizer(self._model.hf_tokenizer, self._model.model.is_multilingual,
+                         task="transcribe", language="en")
+
+    def encode(self, samples: np.ndarray) -> tuple[object, int]:
+        """(the encoder's output, the number of content frames) for float32 mono audio at
+        ENGINE_RATE, at most its first 30 s, as ``transcribe`` computes them (the feature
+        extractor's last frame is not content)."""
+        from faster_whisper.audio import pad_or_trim
+
+        model = self._model
+        features = model.feature_extractor(samples)
+        frames = min(features.shape[-1] - 1, model.feature_extractor.nb_max_frames)
+        return model.encode(pad_or_trim(features[:, :frames])), frames
+
     def sentence_scores(self, audio: np.ndarray, rate: int, texts: Sequence[str]) -> list[float]:
         """How well each of ``texts`` explains ``audio`` (float32 mono at ``rate`` [Hz]):
         the summed log-probability of its tokens, each given the audio and the tokens
@@ -273,18 +292,11 @@ class WhisperTranscriber(Transcriber):
         A second opinion on words the beam search wrote: the prompt biases the decoder
         towards the demo's example commands, and this asks the audio alone. About 30 ms
         a text on two threads (the first 30 s of audio are used)."""
-        from faster_whisper.audio import pad_or_trim
-        from faster_whisper.tokenizer import Tokenizer
-
         samples = resample(as_mono(audio), rate, ENGINE_RATE)
         if not len(samples) or not texts:
             return [-math.inf] * len(texts)
-        model = self._model
-        tokenizer = Tokenizer(model.hf_tokenizer, model.model.is_multilingual,
-                              task="transcribe", language="en")
-        features = model.feature_extractor(samples)
-        frames = min(features.shape[-1] - 1, model.feature_extractor.nb_max_frames)
-        encoded = model.encode(pad_or_trim(features[:, :frames]))
+        tokenizer = self.tokenizer
+        encoded, frames = self.encode(samples)
         start = [*tokenizer.sot_sequence, tokenizer.no_timestamps]
         scores = []
         for text in texts:
@@ -292,7 +304,7 @@ class WhisperTranscriber(Transcriber):
             if not tokens:
                 scores.append(-math.inf)
                 continue
-            result = model.model.align(encoded, start, [tokens], frames)[0]
+            result = self._model.model.align(encoded, start, [tokens], frames)[0]
             probs = np.maximum(np.asarray(result.text_token_probs, dtype=np.float64), 1e-12)
             scores.append(float(np.sum(np.log(probs))))
         return scores
