@@ -12,12 +12,14 @@ is what ``WhisperTranscriber`` returns): ``"<words>"``, the beam's best (the
 transcriber's); ``"<words>/vocab"``, what a vocabulary rescoring would take
 (``fewest_unknown``: of those within ``--margin`` of the best, the first with the
 fewest words outside ``command_phrases()``; a study of session 24, not shipped: it
-turns unknown words into the wrong known object, "spanner" heard as "stapler"); and
-``"<words>/relisten"``, what the demo's speech stage takes (``demo.hearing.relisten``: a
-transcript naming no object, with a word the network does not know, listened to again
-for an object name). ``--unknown-objects``: each command's object name is replaced by a
-noun the network does not know (``UNKNOWN_OBJECTS``: "hammer", "plate", ...), spoken by
-the same voice, to count how often an object name is put in its place. No scene, no
+turns unknown words into the wrong known object, "spanner" heard as "stapler");
+``"<words>/relisten"``, with ``demo.hearing.relisten`` (a transcript naming no object,
+with a word the network does not know, listened to again for an object name); and
+``"<words>/rename"``, what the demo's speech stage takes (``second_opinions``: the
+relisten, then ``rename``, which of the named object's names was said).
+``--unknown-objects``: each command's object name is replaced by a noun the network does
+not know (``UNKNOWN_OBJECTS``: "hammer", "plate", ...), spoken by the same voice, to
+count how often an object name is put in its place. No scene, no
 robot. Prints JSON: per prompt and decoder, exact transcripts (``same_words``), "object
 heard" (an alias of the target in the transcript) and transcripts naming any object, in
 all, per seed and per target;
@@ -40,7 +42,7 @@ from tqdm import tqdm
 
 from cgnet.commands import mentions, registry_aliases
 from demo.experiments import TrialSpec, voice_specs
-from demo.hearing import relisten
+from demo.hearing import second_opinions
 from demo.run import command_phrases
 from demo.speech import same_words
 from demo.speech.audio import ENGINE_RATE, as_mono, resample
@@ -160,7 +162,7 @@ def run(args: argparse.Namespace) -> dict:
     prompts = {str(w): whisper_prompt(phrases, w) for w in args.max_words}
     specs = [(seed, s) for seed in args.seeds
              for s in (with_unknown_objects if args.unknown_objects else list)(voice_specs(seed))]
-    keys = [f"{k}{d}" for k in prompts for d in ("", "/vocab", "/relisten")]
+    keys = [f"{k}{d}" for k in prompts for d in ("", "/vocab", "/relisten", "/rename")]
     words = frozenset(vocabulary(phrases))
     counts = {k: {"exact": 0, "heard": 0, "names_an_object": 0, "exact_per_seed": Counter(),
                   "heard_per_target": Counter()} for k in keys}
@@ -174,9 +176,10 @@ def run(args: argparse.Namespace) -> dict:
                 transcriber.prompt = prompt
                 hyps = beam_hypotheses(transcriber, samples)
                 best = hyps[0][0] if hyps else ""
-                again = relisten(transcriber, audio, rate, best)
+                taken, again, _ = second_opinions(transcriber, audio, rate, best)
                 texts = {size: best, f"{size}/vocab": fewest_unknown(hyps, words, args.margin),
-                         f"{size}/relisten": again.text if again and again.taken else best}
+                         f"{size}/relisten": again.text if again and again.taken else best,
+                         f"{size}/rename": taken}
                 for key, text in texts.items():
                     _count(counts[key], row, key, seed, spec, text)
             if out:

@@ -179,15 +179,26 @@ def mentions(text: str, aliases: Aliases) -> list[str]:
     return _spot(tokenize(text), _phrases(aliases))
 
 
+def mention_spans(text: str, aliases: Aliases) -> list[tuple[int, int, list[str]]]:
+    """Where ``mentions`` finds its names: (first token, end token, categories) on
+    ``tokenize(text)``, in order."""
+    return _spans(tokenize(text), _phrases(aliases))
+
+
 def _spot(tokens: Sequence[str], table: dict[tuple[str, ...], set[str]]) -> list[str]:
+    return [cat for _, _, cats in _spans(tokens, table) for cat in cats]
+
+
+def _spans(tokens: Sequence[str],
+           table: dict[tuple[str, ...], set[str]]) -> list[tuple[int, int, list[str]]]:
     longest = max((len(p) for p in table), default=0)
-    found: list[str] = []
+    found: list[tuple[int, int, list[str]]] = []
     i = 0
     while i < len(tokens):
         for n in range(min(longest, len(tokens) - i), 0, -1):
             phrase = tuple(tokens[i:i + n])
             if phrase in table and not _modal_use(tokens, i, n):
-                found.extend(sorted(table[phrase]))
+                found.append((i, i + n, sorted(table[phrase])))
                 i += n
                 break
         else:

@@ -47,7 +47,9 @@ def hear(audio: np.ndarray, rate: int, engine: str = "auto",
     A transcript that names no object but holds a word ``vocab`` (the network's; default:
     the train commands') does not know, or a piece of an object name, is listened to
     again for an object name (``relisten``); the sentence it takes is the transcript, and
-    ``Heard.relisten`` says what was heard first.
+    ``Heard.relisten`` says what was heard first. A transcript that names one object is
+    asked which of that object's names was said (``rename``: "the toothpaste to" ->
+    "the toothpaste tube"); ``Heard.renamed`` says what was heard when one is taken.
     ``said``: the words actually spoken, when known (synthesized speech); then
     ``Heard.exact`` says whether the transcript says them (``same_words``: equal after
     ``normalize_text``, wherever words are split), else it is None.
@@ -58,17 +60,37 @@ def hear(audio: np.ndarray, rate: int, engine: str = "auto",
     heard = recogniser.transcribe(audio, rate)
     if report is not None:
         report(f"speech ({heard.engine}, {heard.seconds:.2f} s): heard {heard.text!r}")
-    text, seconds = heard.text, heard.seconds
+    t0 = time.perf_counter()
+    text, again, named = second_opinions(recogniser, audio, rate, heard.text, vocab, report)
+    seconds = heard.seconds
+    if again is not None or named is not None:
+        seconds += time.perf_counter() - t0
+    exact = None if said is None else same_words(text, said)
+    return Heard(transcript=text, exact=exact, engine=heard.engine, seconds=seconds,
+                 relisten=None if again is None else again.to_dict(),
+                 renamed=None if named is None or not named.taken else named.to_dict())
+
+
+def second_opinions(recogniser: Transcriber, audio: np.ndarray, rate: int, text: str,
+                    vocab: Vocabulary | None = None,
+                    report: Callable[[str], None] | None = None,
+                    ) -> tuple[str, Relistened | None, Renamed | None]:
+    """The transcript the speech stage takes for whisper's ``text``: a transcript naming
+    no object listened to again for one (``relisten``), then the object's name checked
+    (``rename``). (the transcript, what ``relisten`` found, what ``rename`` found)."""
     t0 = time.perf_counter()
     again = relisten(recogniser, audio, rate, text, vocab, report=report)
     if again is not None:
-        seconds += time.perf_counter() - t0
         if report is not None:
             report(f"speech ({time.perf_counter() - t0:.2f} s): {again.describe()}")
         text = again.text if again.taken else text
-    exact = None if said is None else same_words(text, said)
-    return Heard(transcript=text, exact=exact, engine=heard.engine, seconds=seconds,
-                 relisten=None if again is None else again.to_dict())
+    t1 = time.perf_counter()
+    named = rename(recogniser, audio, rate, text)
+    if named is not None and named.taken:
+        if report is not None:
+            report(f"speech ({time.perf_counter() - t1:.2f} s): {named.describe()}")
+        text = named.text
+    return text, again, named
 
 
 RELISTEN_MARGIN = 3.0  # [log-prob] the best object name's lead over every other category's
@@ -173,3 +195,78 @@ def relisten(transcriber: Transcriber, audio: np.ndarray, rate: int, text: str,
     margin, gap = scores[best] - rival, scores[own] - scores[best]
     return Relistened(heard=text, text=best, alias=alias, category=category, margin=margin,
                       gap=gap, taken=margin >= RELISTEN_MARGIN and gap <= RELISTEN_SLACK)
+
+
+RENAME_GAIN = 1.0  # [log-prob] how much better another name of the object must explain the audio
+RENAME_WIDEN = 2  # words on either side of the heard name that another name may take in
+
+
+@dataclass(frozen=True)
+class Renamed:
+    """Another name of the object a transcript names, listened for (``rename``).
+
+    heard: the transcript; text: the best sentence with another name of the same object,
+    which replaces it when ``taken``; alias / category: that name and its object; gain: how
+    much better it explains the audio than the heard words [summed log-probability]."""
+
+    heard: str
+    text: str
+    alias: str
+    category: str
+    gain: float
+    taken: bool
+
+    def describe(self) -> str:
+        """The speech stage's line about it."""
+        if self.taken:
+            return (f"listened again for which name of the {self.category} was said: "
+                    f"{self.text!r} ({self.alias!r} better by {self.gain:.1f})")
+        return f"kept the name heard (best other: {self.alias!r}, {self.gain:+.1f})"
+
+    def to_dict(self) -> dict[str, object]:
+        return {"heard": self.heard, "text": self.text, "alias": self.alias,
+                "category": self.category, "gain": round(self.gain, 3), "taken": self.taken}
+
+
+def rename(transcriber: Transcriber, audio: np.ndarray, rate: int,
+           text: str) -> Renamed | None:
+    """Which name of the object ``text`` names was said ("Give me the toothpaste to
+    please." -> "Give me the toothpaste tube please.").
+
+    Only for a transcript naming exactly one object (one alias, ``mention_spans``) and a
+    recogniser that scores sentences (whisper). Every alias of that object is put in place
+    of the heard one, widened by up to ``RENAME_WIDEN`` words on either side ("roller
+    tape" -> "roll of tape", "the toothpaste" -> "the tube of toothpaste"), never with
+    fewer words than it replaces (a sentence missing a word said scores almost as well as
+    the whole, so candidates that drop words are not asked). Each candidate and the heard
+    words are scored on the audio without the prompt; the best is ``taken`` when it is
+    ``RENAME_GAIN`` better. The object never changes, only its name: the network is asked
+    about the same object either way. About 1 s on two cores (~30 sentences; none for a
+    one-name object such as "apple"). docs/results.md ("Session 30") has how often each
+    happens. None when not asked."""
+    from cgnet.commands import mention_spans, registry_aliases
+
+    scorer = getattr(transcriber, "sentence_scores", None)
+    aliases = registry_aliases()
+    spans = mention_spans(text, aliases) if scorer is not None else []
+    if len(spans) != 1 or len(spans[0][2]) != 1:
+        return None
+    start, end, (category,) = spans[0]
+    words = tokenize(text)
+    candidates: dict[str, str] = {}
+    for lo in range(start, max(start - RENAME_WIDEN, 0) - 1, -1):
+        for hi in range(end, min(end + RENAME_WIDEN, len(words)) + 1):
+            for alias in aliases[category]:
+                name = tokenize(alias)
+                if len(name) >= hi - lo:
+                    candidates.setdefault(_sentence([*words[:lo], *name, *words[hi:]]), alias)
+    own = _sentence(words)
+    candidates.pop(own, None)
+    if not candidates:
+        return None
+    texts = [own, *candidates]
+    scores = dict(zip(texts, scorer(audio, rate, texts), strict=True))
+    best = max(candidates, key=scores.__getitem__)
+    gain = scores[best] - scores[own]
+    return Renamed(heard=text, text=best, alias=candidates[best], category=category,
+                   gain=gain, taken=gain >= RENAME_GAIN)

@@ -78,6 +78,7 @@ class Heard:
     engine: str | None = None
     seconds: float | None = None
     relisten: dict[str, Any] | None = None  # demo.hearing.Relistened.to_dict(), if asked
+    renamed: dict[str, Any] | None = None  # demo.hearing.Renamed.to_dict(), if one was taken
 
 
 MAX_LAYOUTS = 100  # layouts tried per scene (a visible target refuses some: an apple
@@ -239,6 +240,8 @@ class DemoSession:
             notes: dict[str, Any] = {} if unknown is None else {"unknown_words": list(unknown)}
             if heard.relisten is not None:
                 notes["relisten"] = heard.relisten
+            if heard.renamed is not None:
+                notes["renamed"] = heard.renamed
             if unknown:
                 nothing = getattr(detector, "names_no_object", lambda _: False)(text)
                 self.say(f"command: {describe_unknown(unknown)}" + (
