@@ -241,7 +241,7 @@ def rename(transcriber: Transcriber, audio: np.ndarray, rate: int,
     the whole, so candidates that drop words are not asked). Each candidate and the heard
     words are scored on the audio without the prompt; the best is ``taken`` when it is
     ``RENAME_GAIN`` better. The object never changes, only its name: the network is asked
-    about the same object either way. About 1 s on two cores (~30 sentences; none for a
+    about the same object either way. About 1 s on two cores (~20 sentences; none for a
     one-name object such as "apple"). docs/results.md ("Session 30") has how often each
     happens. None when not asked."""
     from cgnet.commands import mention_spans, registry_aliases
