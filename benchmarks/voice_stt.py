@@ -16,7 +16,8 @@ turns unknown words into the wrong known object, "spanner" heard as "stapler");
 ``"<words>/relisten"``, with ``demo.hearing.relisten`` (a transcript naming no object,
 with a word the network does not know, listened to again for an object name); and
 ``"<words>/rename"``, what the demo's speech stage takes (``second_opinions``: the
-relisten, then ``rename``, which of the named object's names was said).
+relisten, then ``look_alike`` and ``rename``, whether another object's look-alike name or
+another name of the same object was said).
 ``--unknown-objects``: each command's object name is replaced by a noun the network does
 not know (``UNKNOWN_OBJECTS``: "hammer", "plate", ...), spoken by the same voice, to
 count how often an object name is put in its place. No scene, no
@@ -176,7 +177,7 @@ def run(args: argparse.Namespace) -> dict:
                 transcriber.prompt = prompt
                 hyps = beam_hypotheses(transcriber, samples)
                 best = hyps[0][0] if hyps else ""
-                taken, again, _ = second_opinions(transcriber, audio, rate, best)
+                taken, again, _, _ = second_opinions(transcriber, audio, rate, best)
                 texts = {size: best, f"{size}/vocab": fewest_unknown(hyps, words, args.margin),
                          f"{size}/relisten": again.text if again and again.taken else best,
                          f"{size}/rename": taken}

@@ -48,8 +48,10 @@ def hear(audio: np.ndarray, rate: int, engine: str = "auto",
     the train commands') does not know, or a piece of an object name, is listened to
     again for an object name (``relisten``); the sentence it takes is the transcript, and
     ``Heard.relisten`` says what was heard first. A transcript that names one object is
-    asked which of that object's names was said (``rename``: "the toothpaste to" ->
-    "the toothpaste tube"); ``Heard.renamed`` says what was heard when one is taken.
+    asked whether another object's look-alike name was said (``look_alike``: "stapler"
+    -> "spanner") and which of its own names was said (``rename``: "the toothpaste to" ->
+    "the toothpaste tube"); ``Heard.look_alike`` and ``Heard.renamed`` say what was heard
+    when one is taken.
     ``said``: the words actually spoken, when known (synthesized speech); then
     ``Heard.exact`` says whether the transcript says them (``same_words``: equal after
     ``normalize_text``, wherever words are split), else it is None.
@@ -61,36 +63,41 @@ def hear(audio: np.ndarray, rate: int, engine: str = "auto",
     if report is not None:
         report(f"speech ({heard.engine}, {heard.seconds:.2f} s): heard {heard.text!r}")
     t0 = time.perf_counter()
-    text, again, named = second_opinions(recogniser, audio, rate, heard.text, vocab, report)
+    text, again, alike, named = second_opinions(recogniser, audio, rate, heard.text, vocab,
+                                                report)
     seconds = heard.seconds
-    if again is not None or named is not None:
+    if again is not None or alike is not None or named is not None:
         seconds += time.perf_counter() - t0
     exact = None if said is None else same_words(text, said)
     return Heard(transcript=text, exact=exact, engine=heard.engine, seconds=seconds,
                  relisten=None if again is None else again.to_dict(),
+                 look_alike=None if alike is None or not alike.taken else alike.to_dict(),
                  renamed=None if named is None or not named.taken else named.to_dict())
 
 
 def second_opinions(recogniser: Transcriber, audio: np.ndarray, rate: int, text: str,
                     vocab: Vocabulary | None = None,
                     report: Callable[[str], None] | None = None,
-                    ) -> tuple[str, Relistened | None, Renamed | None]:
+                    ) -> tuple[str, Relistened | None, Renamed | None, Renamed | None]:
     """The transcript the speech stage takes for whisper's ``text``: a transcript naming
     no object listened to again for one (``relisten``), then the object's name checked
-    (``rename``). (the transcript, what ``relisten`` found, what ``rename`` found)."""
+    against other objects' look-alike names (``look_alike``) and against its own other
+    names (``rename``). (the transcript, and what each of the three found)."""
     t0 = time.perf_counter()
     again = relisten(recogniser, audio, rate, text, vocab, report=report)
     if again is not None:
         if report is not None:
             report(f"speech ({time.perf_counter() - t0:.2f} s): {again.describe()}")
         text = again.text if again.taken else text
-    t1 = time.perf_counter()
-    named = rename(recogniser, audio, rate, text)
-    if named is not None and named.taken:
-        if report is not None:
-            report(f"speech ({time.perf_counter() - t1:.2f} s): {named.describe()}")
-        text = named.text
-    return text, again, named
+    found: list[Renamed | None] = []
+    for second in (look_alike, rename):
+        t1 = time.perf_counter()
+        found.append(second(recogniser, audio, rate, text))
+        if found[-1] is not None and found[-1].taken:
+            if report is not None:
+                report(f"speech ({time.perf_counter() - t1:.2f} s): {found[-1].describe()}")
+            text = found[-1].text
+    return text, again, found[0], found[1]
 
 
 RELISTEN_MARGIN = 3.0  # [log-prob] the best object name's lead over every other category's
@@ -215,17 +222,23 @@ class Renamed:
     category: str
     gain: float
     taken: bool
+    replaces: str | None = None  # the heard name, when ``alias`` is another object's
 
     def describe(self) -> str:
         """The speech stage's line about it."""
+        if self.taken and self.replaces is not None:
+            return (f"listened again for a look-alike object name: {self.text!r} "
+                    f"({self.alias!r} explains the audio {self.gain:.1f} better than "
+                    f"{self.replaces!r})")
         if self.taken:
             return (f"listened again for which name of the {self.category} was said: "
                     f"{self.text!r} ({self.alias!r} better by {self.gain:.1f})")
         return f"kept the name heard (best other: {self.alias!r}, {self.gain:+.1f})"
 
     def to_dict(self) -> dict[str, object]:
-        return {"heard": self.heard, "text": self.text, "alias": self.alias,
-                "category": self.category, "gain": round(self.gain, 3), "taken": self.taken}
+        out = {"heard": self.heard, "text": self.text, "alias": self.alias,
+               "category": self.category, "gain": round(self.gain, 3), "taken": self.taken}
+        return out if self.replaces is None else {**out, "replaces": self.replaces}
 
 
 def rename(transcriber: Transcriber, audio: np.ndarray, rate: int,
@@ -270,3 +283,51 @@ def rename(transcriber: Transcriber, audio: np.ndarray, rate: int,
     gain = scores[best] - scores[own]
     return Renamed(heard=text, text=best, alias=candidates[best], category=category,
                    gain=gain, taken=gain >= RENAME_GAIN)
+
+
+LOOK_ALIKE_RATIO = 0.4  # difflib ratio of another object's name to the heard one to be asked
+
+
+def look_alike(transcriber: Transcriber, audio: np.ndarray, rate: int,
+               text: str) -> Renamed | None:
+    """Whether another object's look-alike name was said in place of the one heard ("Could
+    you give me the stapler?" for "... the spanner?").
+
+    Only for a transcript naming exactly one object and a recogniser that scores sentences
+    (whisper). The other objects' names that look like the heard name (``difflib`` ratio
+    at least ``LOOK_ALIKE_RATIO`` on the normalised words: about 12 a name) are put in its
+    place, and each sentence and the heard one are scored on the audio without the prompt
+    (which holds one name per object, so it pulls the beam towards those: "stapler" is in
+    it, "spanner" is not). The best is ``taken`` only when it beats the heard words by
+    ``RELISTEN_MARGIN``: another object is fetched, so the audio must say so clearly.
+    About 1 s on two cores (~13 sentences). None when not asked."""
+    import difflib
+
+    from cgnet.commands import mention_spans, registry_aliases
+    from demo.speech import normalize_text
+
+    scorer = getattr(transcriber, "sentence_scores", None)
+    aliases = registry_aliases()
+    spans = mention_spans(text, aliases) if scorer is not None else []
+    if len(spans) != 1 or len(spans[0][2]) != 1:
+        return None
+    start, end, (category,) = spans[0]
+    words = tokenize(text)
+    heard_name = " ".join(words[start:end])
+    candidates: dict[str, tuple[str, str]] = {}
+    for other, names in aliases.items():
+        for alias in names if other != category else ():
+            if len(tokenize(alias)) >= end - start and difflib.SequenceMatcher(
+                    None, heard_name, normalize_text(alias)).ratio() >= LOOK_ALIKE_RATIO:
+                sentence = _sentence([*words[:start], *tokenize(alias), *words[end:]])
+                candidates.setdefault(sentence, (alias, other))
+    if not candidates:
+        return None
+    own = _sentence(words)
+    texts = [own, *candidates]
+    scores = dict(zip(texts, scorer(audio, rate, texts), strict=True))
+    best = max(candidates, key=scores.__getitem__)
+    gain = scores[best] - scores[own]
+    alias, other = candidates[best]
+    return Renamed(heard=text, text=best, alias=alias, category=other, gain=gain,
+                   taken=gain >= RELISTEN_MARGIN, replaces=heard_name)

@@ -78,6 +78,7 @@ class Heard:
     engine: str | None = None
     seconds: float | None = None
     relisten: dict[str, Any] | None = None  # demo.hearing.Relistened.to_dict(), if asked
+    look_alike: dict[str, Any] | None = None  # demo.hearing.look_alike's, if one was taken
     renamed: dict[str, Any] | None = None  # demo.hearing.Renamed.to_dict(), if one was taken
 
 
@@ -240,6 +241,8 @@ class DemoSession:
             notes: dict[str, Any] = {} if unknown is None else {"unknown_words": list(unknown)}
             if heard.relisten is not None:
                 notes["relisten"] = heard.relisten
+            if heard.look_alike is not None:
+                notes["look_alike"] = heard.look_alike
             if heard.renamed is not None:
                 notes["renamed"] = heard.renamed
             if unknown:
