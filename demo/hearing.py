@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -257,32 +257,50 @@ def rename(transcriber: Transcriber, audio: np.ndarray, rate: int,
     about the same object either way. About 1 s on two cores (~20 sentences; none for a
     one-name object such as "apple"). docs/results.md ("Session 30") has how often each
     happens. None when not asked."""
-    from cgnet.commands import mention_spans, registry_aliases
+    from cgnet.commands import registry_aliases
 
-    scorer = getattr(transcriber, "sentence_scores", None)
-    aliases = registry_aliases()
-    spans = mention_spans(text, aliases) if scorer is not None else []
-    if len(spans) != 1 or len(spans[0][2]) != 1:
+    named = _named_once(transcriber, text)
+    if named is None:
         return None
-    start, end, (category,) = spans[0]
-    words = tokenize(text)
+    scorer, words, start, end, category = named
     candidates: dict[str, str] = {}
     for lo in range(start, max(start - RENAME_WIDEN, 0) - 1, -1):
         for hi in range(end, min(end + RENAME_WIDEN, len(words)) + 1):
-            for alias in aliases[category]:
+            for alias in registry_aliases()[category]:
                 name = tokenize(alias)
                 if len(name) >= hi - lo:
                     candidates.setdefault(_sentence([*words[:lo], *name, *words[hi:]]), alias)
-    own = _sentence(words)
-    candidates.pop(own, None)
+    candidates.pop(_sentence(words), None)
     if not candidates:
         return None
-    texts = [own, *candidates]
-    scores = dict(zip(texts, scorer(audio, rate, texts), strict=True))
-    best = max(candidates, key=scores.__getitem__)
-    gain = scores[best] - scores[own]
+    best, gain = _best_over_heard(scorer, audio, rate, words, candidates)
     return Renamed(heard=text, text=best, alias=candidates[best], category=category,
                    gain=gain, taken=gain >= RENAME_GAIN)
+
+
+def _named_once(transcriber: Transcriber, text: str
+                ) -> tuple[Callable[..., list[float]], list[str], int, int, str] | None:
+    """(the recogniser's sentence scorer, the transcript's tokens, the first and end token
+    of the object name, its category) for a transcript that names exactly one object and a
+    recogniser that scores sentences; else None."""
+    from cgnet.commands import mention_spans, registry_aliases
+
+    scorer = getattr(transcriber, "sentence_scores", None)
+    spans = mention_spans(text, registry_aliases()) if scorer is not None else []
+    if len(spans) != 1 or len(spans[0][2]) != 1:
+        return None
+    start, end, (category,) = spans[0]
+    return scorer, tokenize(text), start, end, category
+
+
+def _best_over_heard(scorer: Callable[..., list[float]], audio: np.ndarray, rate: int,
+                     words: Sequence[str], candidates: Iterable[str]) -> tuple[str, float]:
+    """The best of ``candidates`` on the audio and its lead over the heard ``words``."""
+    own = _sentence(words)
+    texts = [own, *candidates]
+    scores = dict(zip(texts, scorer(audio, rate, texts), strict=True))
+    best = max(texts[1:], key=scores.__getitem__)
+    return best, scores[best] - scores[own]
 
 
 LOOK_ALIKE_RATIO = 0.4  # difflib ratio of another object's name to the heard one to be asked
@@ -303,19 +321,16 @@ def look_alike(transcriber: Transcriber, audio: np.ndarray, rate: int,
     About 1 s on two cores (~13 sentences). None when not asked."""
     import difflib
 
-    from cgnet.commands import mention_spans, registry_aliases
+    from cgnet.commands import registry_aliases
     from demo.speech import normalize_text
 
-    scorer = getattr(transcriber, "sentence_scores", None)
-    aliases = registry_aliases()
-    spans = mention_spans(text, aliases) if scorer is not None else []
-    if len(spans) != 1 or len(spans[0][2]) != 1:
+    named = _named_once(transcriber, text)
+    if named is None:
         return None
-    start, end, (category,) = spans[0]
-    words = tokenize(text)
+    scorer, words, start, end, category = named
     heard_name = " ".join(words[start:end])
     candidates: dict[str, tuple[str, str]] = {}
-    for other, names in aliases.items():
+    for other, names in registry_aliases().items():
         for alias in names if other != category else ():
             if len(tokenize(alias)) >= end - start and difflib.SequenceMatcher(
                     None, heard_name, normalize_text(alias)).ratio() >= LOOK_ALIKE_RATIO:
@@ -323,11 +338,7 @@ def look_alike(transcriber: Transcriber, audio: np.ndarray, rate: int,
                 candidates.setdefault(sentence, (alias, other))
     if not candidates:
         return None
-    own = _sentence(words)
-    texts = [own, *candidates]
-    scores = dict(zip(texts, scorer(audio, rate, texts), strict=True))
-    best = max(candidates, key=scores.__getitem__)
-    gain = scores[best] - scores[own]
+    best, gain = _best_over_heard(scorer, audio, rate, words, candidates)
     alias, other = candidates[best]
     return Renamed(heard=text, text=best, alias=alias, category=other, gain=gain,
                    taken=gain >= RELISTEN_MARGIN, replaces=heard_name)
