@@ -210,11 +210,13 @@ RENAME_WIDEN = 2  # words on either side of the heard name that another name may
 
 @dataclass(frozen=True)
 class Renamed:
-    """Another name of the object a transcript names, listened for (``rename``).
+    """Another name for the object a transcript names, listened for: one of its own
+    (``rename``) or another object's look-alike name (``look_alike``; ``replaces`` set).
 
-    heard: the transcript; text: the best sentence with another name of the same object,
-    which replaces it when ``taken``; alias / category: that name and its object; gain: how
-    much better it explains the audio than the heard words [summed log-probability]."""
+    heard: the transcript; text: the best sentence with that name, which replaces it when
+    ``taken``; alias / category: the name and its object; gain: how much better it explains
+    the audio than the heard words [summed log-probability]; replaces: the heard name, for
+    a look-alike."""
 
     heard: str
     text: str
