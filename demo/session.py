@@ -239,12 +239,9 @@ class DemoSession:
             words = getattr(detector, "unknown_words", None)  # the network's detectors only
             unknown = words(text) if words is not None else None
             notes: dict[str, Any] = {} if unknown is None else {"unknown_words": list(unknown)}
-            if heard.relisten is not None:
-                notes["relisten"] = heard.relisten
-            if heard.look_alike is not None:
-                notes["look_alike"] = heard.look_alike
-            if heard.renamed is not None:
-                notes["renamed"] = heard.renamed
+            for second in ("relisten", "look_alike", "renamed"):  # demo.hearing's
+                if getattr(heard, second) is not None:
+                    notes[second] = getattr(heard, second)
             if unknown:
                 nothing = getattr(detector, "names_no_object", lambda _: False)(text)
                 self.say(f"command: {describe_unknown(unknown)}" + (

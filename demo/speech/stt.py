@@ -16,6 +16,7 @@ normalise them with `normalize_text`. Every engine resamples its input to 16 kHz
 from __future__ import annotations
 
 import functools
+import hashlib
 import importlib
 import importlib.util
 import io
@@ -249,6 +250,7 @@ class WhisperTranscriber(Transcriber):
         self._model = _whisper_model(str(self.model_path), cpu_threads)
         self.prompt = whisper_prompt(phrases or [])
         self.beam_size = beam_size
+        self._encoded: tuple[bytes, object, int] | None = None  # the last audio encoded
 
     def _recognize(self, audio: np.ndarray) -> tuple[str, float | None]:
         segments, _ = self._model.transcribe(
@@ -276,13 +278,21 @@ class WhisperTranscriber(Transcriber):
     def encode(self, samples: np.ndarray) -> tuple[object, int]:
         """(the encoder's output, the number of content frames) for float32 mono audio at
         ENGINE_RATE, at most its first 30 s, as ``transcribe`` computes them (the feature
-        extractor's last frame is not content)."""
+        extractor's last frame is not content). The last audio's encoding is kept: the
+        speech stage's second opinions (``demo.hearing``) each score the same utterance,
+        and encoding it takes about 0.5 s on two cores."""
         from faster_whisper.audio import pad_or_trim
 
+        samples = np.ascontiguousarray(samples, dtype=np.float32)
+        key = hashlib.blake2b(samples.tobytes(), digest_size=16).digest()
+        if self._encoded is not None and self._encoded[0] == key:
+            return self._encoded[1], self._encoded[2]
         model = self._model
         features = model.feature_extractor(samples)
         frames = min(features.shape[-1] - 1, model.feature_extractor.nb_max_frames)
-        return model.encode(pad_or_trim(features[:, :frames])), frames
+        encoded = model.encode(pad_or_trim(features[:, :frames]))
+        self._encoded = (key, encoded, frames)
+        return encoded, frames
 
     def sentence_scores(self, audio: np.ndarray, rate: int, texts: Sequence[str]) -> list[float]:
         """How well each of ``texts`` explains ``audio`` (float32 mono at ``rate`` [Hz]):
