@@ -213,10 +213,25 @@ def whisper_prompt(phrases: Sequence[str], max_words: int = 190) -> str | None:
 
 @functools.lru_cache(maxsize=2)
 def _whisper_model(path: str, cpu_threads: int) -> object:
-    """A loaded faster-whisper model: int8 on the CPU, never the network."""
+    """A loaded faster-whisper model: int8 on the CPU, never the network. It keeps its
+    last encoding: ``transcribe`` and then the speech stage's second opinions
+    (``WhisperTranscriber.sentence_scores``) encode the same 30-s window of an utterance,
+    about 0.5 s a time on two cores."""
     faster_whisper = _import_engine("whisper")
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
-    return faster_whisper.WhisperModel(
+
+    class KeepingWhisperModel(faster_whisper.WhisperModel):
+        _last: tuple[bytes, object] | None = None
+
+        def encode(self, features: np.ndarray) -> object:
+            features = np.ascontiguousarray(features)
+            key = hashlib.blake2b(features.tobytes(), digest_size=16).digest()
+            key += repr(features.shape).encode()
+            if self._last is None or self._last[0] != key:
+                self._last = (key, super().encode(features))
+            return self._last[1]
+
+    return KeepingWhisperModel(
         path, device="cpu", compute_type="int8", cpu_threads=cpu_threads, local_files_only=True
     )
 
@@ -250,7 +265,6 @@ class WhisperTranscriber(Transcriber):
         self._model = _whisper_model(str(self.model_path), cpu_threads)
         self.prompt = whisper_prompt(phrases or [])
         self.beam_size = beam_size
-        self._encoded: tuple[bytes, object, int] | None = None  # the last audio encoded
 
     def _recognize(self, audio: np.ndarray) -> tuple[str, float | None]:
         segments, _ = self._model.transcribe(
@@ -278,21 +292,15 @@ class WhisperTranscriber(Transcriber):
     def encode(self, samples: np.ndarray) -> tuple[object, int]:
         """(the encoder's output, the number of content frames) for float32 mono audio at
         ENGINE_RATE, at most its first 30 s, as ``transcribe`` computes them (the feature
-        extractor's last frame is not content). The last audio's encoding is kept: the
-        speech stage's second opinions (``demo.hearing``) each score the same utterance,
-        and encoding it takes about 0.5 s on two cores."""
+        extractor's last frame is not content). The model keeps its last encoding
+        (`_whisper_model`), so scoring the utterance just transcribed encodes nothing."""
         from faster_whisper.audio import pad_or_trim
 
         samples = np.ascontiguousarray(samples, dtype=np.float32)
-        key = hashlib.blake2b(samples.tobytes(), digest_size=16).digest()
-        if self._encoded is not None and self._encoded[0] == key:
-            return self._encoded[1], self._encoded[2]
         model = self._model
         features = model.feature_extractor(samples)
         frames = min(features.shape[-1] - 1, model.feature_extractor.nb_max_frames)
-        encoded = model.encode(pad_or_trim(features[:, :frames]))
-        self._encoded = (key, encoded, frames)
-        return encoded, frames
+        return model.encode(pad_or_trim(features[:, :frames])), frames
 
     def sentence_scores(self, audio: np.ndarray, rate: int, texts: Sequence[str]) -> list[float]:
         """How well each of ``texts`` explains ``audio`` (float32 mono at ``rate`` [Hz]):
