@@ -19,9 +19,10 @@ def add_test_options(p: argparse.ArgumentParser, accept_mass: bool = True) -> No
     """``--test-flips``, ``--category-agree`` (and ``--accept-mass``); ``apply_test_options``
     sets what they say."""
     p.add_argument("--test-flips", default=None, metavar="LIST",
-                   help="mirrored views whose class probabilities CGNet averages, of "
-                        "hflip,vflip,rot180; 'none' = one view (default: the weights' "
-                        "setting, CGNetConfig.test_flips)")
+                   help="views of the frame whose class probabilities CGNet averages, "
+                        "of hflip,vflip,rot180,rot90,rot270,transpose,antitranspose (the "
+                        "last four need a square frame); 'none' = one view (default: the "
+                        "weights' setting, CGNetConfig.test_flips)")
     if accept_mass:
         p.add_argument("--accept-mass", default=None, metavar="M",
                        help="also answer with ROIs whose on-target mass is above M (0-1; "

@@ -15,6 +15,7 @@ from cgnet.model.grasp_head import (
     orientation_class,
     reject,
 )
+from cgnet.model.views import class_map
 from objects import grasps as geometry
 
 BG, NT = BG_CLASS, NT_CLASS
@@ -207,13 +208,14 @@ def test_probe_margin_drops_what_a_probe_explains_better_than_the_command():
 
 def test_probe_mass_is_the_mean_mass_of_the_best_probe():
     """The one-product form of the probes' masses equals the fusion's own probabilities,
-    averaged over mirrored views and summed over the orientations."""
+    averaged over the views and summed over the orientations."""
     torch.manual_seed(0)
     config = CGNetConfig.small(image_size=64)
     _, roi_features = build_backbone(config)
     head = GraspHead(roi_features, config).eval()
     d_i = head.f_red.in_features
-    y, views = torch.randn(7, d_i), [(torch.randn(7, d_i), True), (torch.randn(7, d_i), False)]
+    y = torch.randn(7, d_i)
+    views = [(torch.randn(7, d_i), class_map(v)) for v in ("hflip", "rot180", "rot90")]
     probes = torch.randn(5, head.f_red.out_features)
     with torch.no_grad():
         want = head._mean_probs(y, views, probes)[..., :N_ORIENT].sum(-1).max(dim=0).values

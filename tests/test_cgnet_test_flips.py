@@ -1,6 +1,6 @@
-"""Mirrored test-time views (``CGNetConfig.test_flips``) and the mass acceptance's
-parsing: the config, the class mapping, and that the averaged probabilities are the same
-whichever of the mirrored frames is given."""
+"""Test-time views (``CGNetConfig.test_flips``: mirrors, turns, transposes) and the mass
+acceptance's parsing: the config, the pixel and class maps, and that the averaged
+probabilities are the same whichever view of the frame is given."""
 
 from __future__ import annotations
 
@@ -9,8 +9,10 @@ import torch
 
 from cgnet.model import CGNet, CGNetConfig, ConfigError
 from cgnet.model.config import FLIPS, parse_accept_mass, parse_flips
-from cgnet.model.grasp_head import MIRRORED, class_theta
+from cgnet.model.grasp_head import class_theta
+from cgnet.model.views import QUARTER, class_map, view_affine, view_boxes, view_image
 from cgnet.synthetic import synthetic_scenes, synthetic_vocabulary
+from objects.grasps import BIN_DEG
 
 SIZE = 64
 
@@ -21,7 +23,7 @@ pytestmark = pytest.mark.usefixtures("one_torch_thread")
 def test_parse_and_validate():
     assert parse_flips("hflip, rot180") == ("hflip", "rot180")
     assert parse_flips("none") == () == parse_flips("")
-    for bad in ("hflip,hflip", "transpose", "none,hflip"):
+    for bad in ("hflip,hflip", "turn90", "none,hflip"):
         with pytest.raises(ConfigError, match="flips"):
             parse_flips(bad)
     assert parse_accept_mass("0.6") == 0.6 and parse_accept_mass("None") is None
@@ -39,8 +41,47 @@ def test_parse_and_validate():
 
 def test_mirror_maps_each_class_to_the_negated_angle():
     k = torch.arange(19)
-    assert torch.allclose(class_theta(torch.tensor(MIRRORED[:19])), -class_theta(k))
-    assert MIRRORED[19:] == [19, 20]  # BG and NT stay
+    for view in ("hflip", "vflip"):
+        m = class_map(view)
+        assert torch.equal(m, m.round()) and m[19, 19] == m[20, 20] == 1  # a permutation
+        assert torch.allclose(class_theta(m[:19, :19].argmax(dim=0)), -class_theta(k))
+    assert torch.equal(class_map("rot180"), torch.eye(21))
+
+
+@pytest.mark.parametrize("view", sorted(QUARTER))
+def test_a_quarter_turn_shares_each_class_between_two(view: str):
+    """A quarter turn moves an angle by 90 degrees = 9.5 classes: each class of the view
+    gives half its probability to each of the two classes its angle falls between."""
+    m = class_map(view)
+    assert torch.allclose(m.sum(dim=1), torch.ones(21))
+    assert sorted(set(m[:19, :19].flatten().tolist())) == [0.0, 0.5]
+    lin = torch.as_tensor(view_affine(view, 1, 1)[:, :2], dtype=torch.float32)
+    for j in range(19):
+        rad = torch.deg2rad(class_theta(torch.tensor([j])))
+        d = torch.linalg.solve(lin, torch.cat([torch.cos(rad), torch.sin(rad)]))
+        back = (torch.rad2deg(torch.atan2(d[1], d[0])) + 90) % 180 - 90  # the frame's angle
+        for k in torch.nonzero(m[j, :19]).flatten():
+            gap = (class_theta(k[None]) - back + 90) % 180 - 90
+            assert abs(float(gap)) == pytest.approx(BIN_DEG / 2, abs=1e-3)
+
+
+@pytest.mark.parametrize("view", FLIPS)
+def test_view_image_moves_pixels_as_view_affine_says(view: str):
+    h, w = (5, 5) if view in QUARTER else (4, 6)
+    image = torch.arange(h * w, dtype=torch.float32).view(1, h, w)
+    shown, a = view_image(image, view), view_affine(view, w, h)
+    for y in range(h):
+        for x in range(w):
+            vx, vy = a[:, :2] @ [x + 0.5, y + 0.5] + a[:, 2]
+            assert shown[0, int(vy), int(vx)] == image[0, y, x]
+    box = torch.tensor([[1.0, 0.5, 3.0, 2.5]])
+    inside = view_boxes(box, view, w, h)[0]
+    for x, y in ((1.2, 0.7), (2.9, 2.4)):
+        vx, vy = a[:, :2] @ [x, y] + a[:, 2]
+        assert inside[0] <= vx <= inside[2] and inside[1] <= vy <= inside[3]
+    if view in QUARTER:
+        with pytest.raises(ValueError, match="square"):
+            view_image(torch.zeros(1, 4, 6), view)
 
 
 def _answers(model: CGNet, image: torch.Tensor, boxes: torch.Tensor, item: dict,
@@ -64,33 +105,35 @@ def _model(flips: tuple[str, ...]) -> CGNet:
     return model
 
 
-@pytest.mark.parametrize("flip", FLIPS)
-def test_views_average_the_same_whichever_mirror_is_given(flip: str,
-                                                          monkeypatch: pytest.MonkeyPatch):
-    """With all views on, a frame and its mirror (with mirrored proposals) pool the same four
-    (image, box) pairs, so each ROI gets the same averaged probabilities: the same scores,
-    and angles negated by a mirror (the same after a half turn). A wrong box mapping or
-    class permutation breaks this; a single view does not have it."""
+@pytest.mark.parametrize("view", FLIPS)
+def test_views_average_the_same_whichever_view_is_given(view: str,
+                                                        monkeypatch: pytest.MonkeyPatch):
+    """With all eight views on, a frame and its view (with the proposals moved) pool the
+    same eight (image, box) pairs, so each ROI gets the same on-target mass (the score) and,
+    for a mirror or the half turn, the same probabilities with the angles mapped (a quarter
+    turn's shared classes blur them: the best angle may move). A wrong box mapping or class
+    map breaks this; a single view does not have it."""
     model = _model(FLIPS)
     item = synthetic_scenes(1, seed=5, size=SIZE)[0]
     image = item["image"]
     boxes = torch.tensor([[4.0, 6, 30, 20], [33.0, 10, 60, 41], [10.0, 35, 28, 62]])
-    dims = {"hflip": [-1], "vflip": [-2], "rot180": [-2, -1]}[flip]
-    mirrored = boxes.clone()
-    if -1 in dims:
-        mirrored[:, [0, 2]] = SIZE - boxes[:, [2, 0]]
-    if -2 in dims:
-        mirrored[:, [1, 3]] = SIZE - boxes[:, [3, 1]]
-    sign = 1.0 if flip == "rot180" else -1.0
+    moved = view_boxes(boxes, view, SIZE, SIZE)
+    lin = torch.as_tensor(view_affine(view, 1, 1)[:, :2], dtype=torch.float32)
     a = _answers(model, image, boxes, item, monkeypatch)
-    b = _answers(model, image.flip(dims), mirrored, item, monkeypatch)
+    b = _answers(model, view_image(image, view), moved, item, monkeypatch)
     assert sum(len(x) for x in a) > 3 and any((x[:, 1].abs() > 1.0).any() for x in a)
     for xa, xb in zip(a, b, strict=True):
         assert xa[:, 0].tolist() == pytest.approx(xb[:, 0].tolist(), abs=1e-5)
-        assert xa[:, 1].tolist() == pytest.approx((sign * xb[:, 1]).tolist(), abs=1e-4)
+        if view in QUARTER:
+            continue
+        rad = torch.deg2rad(xa[:, 1])
+        d = torch.stack([torch.cos(rad), torch.sin(rad)], dim=1) @ lin.T
+        want = torch.rad2deg(torch.atan2(d[:, 1], d[:, 0]))
+        gap = ((xb[:, 1] - want + 90) % 180 - 90).abs()
+        assert (gap <= 1e-3).all(), gap
     model.set_test_flips(())  # one view: the two frames are different inputs
     a1 = _answers(model, image, boxes, item, monkeypatch)
-    b1 = _answers(model, image.flip(dims), mirrored, item, monkeypatch)
+    b1 = _answers(model, view_image(image, view), moved, item, monkeypatch)
     assert any(xa[:, 0].tolist() != pytest.approx(xb[:, 0].tolist(), abs=1e-4)
                for xa, xb in zip(a1, b1, strict=True))
 
@@ -105,4 +148,4 @@ def test_off_is_the_single_view(monkeypatch: pytest.MonkeyPatch):
     assert len(calls) == 1
     model.set_test_flips(FLIPS)
     model.detect([item["image"]], [item["commands"]], [item["lengths"]])
-    assert len(calls) == 1 + 4
+    assert len(calls) == 1 + 1 + len(FLIPS)  # the frame and each view

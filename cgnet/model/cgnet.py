@@ -27,6 +27,7 @@ from cgnet.model.config import CGNetConfig
 from cgnet.model.grasp_head import GraspHead
 from cgnet.model.rpn import GraspRPN
 from cgnet.model.transform import GraspTransform, scale_grasps
+from cgnet.model.views import class_map, view_boxes, view_image
 from cgnet.vocab import Vocabulary
 from objects.grasps import Grasp
 
@@ -113,20 +114,14 @@ class CGNet(nn.Module):
         return detections, {**rpn_losses, **head_losses}
 
     def _view(self, images: list[Tensor], proposals: list[Tensor],
-              sizes: list[tuple[int, int]], flip: str) -> tuple[Tensor, list[Tensor], bool]:
-        """(features, proposals in its px, mirrored) of the images seen through ``flip``
-        (``CGNetConfig.test_flips``) for ``GraspHead``: the same boxes, flipped with them."""
-        dims = {"hflip": [-1], "vflip": [-2], "rot180": [-2, -1]}[flip]
-        batch, _ = self.transform([im.flip(dims) for im in images], None)
-        boxes = []
-        for p, (h, w) in zip(proposals, sizes, strict=True):
-            x1, y1, x2, y2 = p.unbind(dim=1)
-            if -1 in dims:
-                x1, x2 = w - x2, w - x1
-            if -2 in dims:
-                y1, y2 = h - y2, h - y1
-            boxes.append(torch.stack([x1, y1, x2, y2], dim=1))
-        return self.backbone(batch.tensors), boxes, flip != "rot180"
+              sizes: list[tuple[int, int]], view: str) -> tuple[Tensor, list[Tensor], Tensor]:
+        """(features, proposals in its px, class map) of the images seen through ``view``
+        (``CGNetConfig.test_flips``, ``cgnet.model.views``) for ``GraspHead``: the same
+        boxes, moved with the pixels; the class map gives the frame's class probabilities
+        from the view's."""
+        batch, _ = self.transform([view_image(im, view) for im in images], None)
+        boxes = [view_boxes(p, view, w, h) for p, (h, w) in zip(proposals, sizes, strict=True)]
+        return self.backbone(batch.tensors), boxes, class_map(view).to(boxes[0].device)
 
     def _encode_commands(self, tokens: list[Tensor], lengths: list[Tensor]) -> list[Tensor]:
         """One LSTM pass over every command of the batch; y_cmd [C_i, 512] per image."""
@@ -172,7 +167,7 @@ class CGNet(nn.Module):
         self._set_config(box_score=box_score)
 
     def set_test_flips(self, flips: Sequence[str]) -> None:
-        """Average the class probabilities over these mirrored views at test (see
+        """Average the class probabilities over these views at test (see
         ``CGNetConfig.test_flips``; () = off): a test-time setting, the weights are the same."""
         self._set_config(test_flips=tuple(flips))
 

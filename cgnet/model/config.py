@@ -22,7 +22,9 @@ N_CLASSES = N_ORIENT + 2  # 21 logits of the classification branch
 BACKBONES = ("resnet50", "small")
 NORMS = ("frozen_bn", "group")
 SCORES = ("target", "orientation")
-FLIPS = ("hflip", "vflip", "rot180")  # test-time views (``test_flips``)
+# test-time views (``test_flips``): the mirrors and the half turn, and the quarter turns
+# and transposes (square frames only), which the training augmentation covers as well
+FLIPS = ("hflip", "vflip", "rot180", "rot90", "rot270", "transpose", "antitranspose")
 
 
 class ConfigError(ValueError):
@@ -123,11 +125,12 @@ class CGNetConfig:
     simulated test scenes) or ``"orientation"`` that of its best orientation class
     alone (the paper). Either way the paper's rule rejects a candidate and the
     best class gives the angle. ``test_flips`` (test only, not in the paper; ()
-    = off) adds mirrored views of the image ("hflip", "vflip", "rot180", which the
+    = off) adds views of the image (``FLIPS``: mirrors, turns and transposes, which the
     training augmentation covers): the proposals of the image as it is are also
     pooled from each view's features, and each ROI's class probabilities are the
-    mean over the views (a mirror's orientation classes mapped back, k <-> 18 - k)
-    before the rejection rule and the ranking; the boxes regress from the image
+    mean over the views (a view's orientation classes mapped back: a mirror's
+    k <-> 18 - k; a quarter turn's angle lands half-way between two classes, which
+    share it) before the rejection rule and the ranking; the boxes regress from the image
     as it is (docs/cgnet_network.md "Session 15"). ``box_accept_mass`` (test only, not
     in the paper; None = off) keeps as well a candidate the paper's rule rejects when its
     on-target probability (the sum of the 19) is above it: a round target spreads its

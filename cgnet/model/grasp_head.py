@@ -21,8 +21,8 @@ max(p(BG), p(NT)) > p(k*); the score is the ROI's on-target probability, the
 sum of its orientation probabilities (``box_score="target"``, the default) or
 p(k*) (``"orientation"``, the paper); NMS on the grasps' bounds; ranked by
 score. ``box_accept_mass`` also keeps a candidate whose on-target mass is above it.
-With ``test_flips`` the class probabilities are first averaged over mirrored
-views of the image (``CGNet``).
+With ``test_flips`` the class probabilities are first averaged over views of
+the image (mirrors, turns: ``CGNet``, ``cgnet.model.views``).
 """
 
 from __future__ import annotations
@@ -68,11 +68,6 @@ def assign_grasp_labels(matched: Tensor, owner: Tensor, grasp_class: Tensor,
     return torch.where(pos[None, :], fg, labels)
 
 
-# A mirror image turns a grasp at theta into one at -theta: class k <-> 18 - k (the class
-# centres are symmetric about 0); BG and NT stay.
-MIRRORED = [*range(N_ORIENT - 1, -1, -1), BG_CLASS, NT_CLASS]
-
-
 def reject(probs: Tensor) -> Tensor:
     """Mask [...] of candidates to drop: max(p(BG), p(NT)) beats the best orientation score.
 
@@ -108,7 +103,7 @@ class GraspHead(nn.Module):
 
     def forward(self, features: Tensor, proposals: list[Tensor], commands: list[Tensor],
                 targets: list[dict[str, Tensor]] | None = None,
-                views: Sequence[tuple[Tensor, list[Tensor], bool]] = (),
+                views: Sequence[tuple[Tensor, list[Tensor], Tensor]] = (),
                 probes: Tensor | None = None
                 ) -> tuple[list[list[Tensor]], dict[str, Tensor]]:
         """``features`` [B, C_f, h, w]; ``proposals`` [K_i, 4] per image; ``commands`` y_cmd
@@ -120,8 +115,9 @@ class GraspHead(nn.Module):
         ``loss_grasp_classifier``, ``loss_grasp_box_reg`` (and ``loss_grasp_category``
         when ``box_category_classes`` > 0) and no grasps. ``views`` (test only): more
         views of the same images as (features, the same proposals in that view's px,
-        mirrored): each ROI's class probabilities are averaged over the image and its
-        views (a mirror's orientation classes mapped back) before selection; the deltas
+        class map [21, 21]: ``cgnet.model.views.class_map``): each ROI's class
+        probabilities are averaged over the image and its views (each view's mapped
+        back to the image's orientation classes) before selection; the deltas
         come from ``features``. ``probes`` (test only, with ``box_probe_margin``): y_cmd
         [P, 512] of the probe commands."""
         if targets is None:
@@ -134,10 +130,10 @@ class GraspHead(nn.Module):
         return self.roi_features(features, rois)
 
     def _detect(self, features: Tensor, proposals: list[Tensor], commands: list[Tensor],
-                views: Sequence[tuple[Tensor, list[Tensor], bool]] = (),
+                views: Sequence[tuple[Tensor, list[Tensor], Tensor]] = (),
                 probes: Tensor | None = None) -> list[list[Tensor]]:
         y_img = self._roi_feats(features, proposals)
-        y_views = [(self._roi_feats(f, p), mirrored) for f, p, mirrored in views]
+        y_views = [(self._roi_feats(f, p), m) for f, p, m in views]
         check = self.config.box_category_agree is not None
         if self.config.box_probe_margin is not None and probes is None:
             raise ValueError("box_probe_margin needs the probe commands: CGNet.set_probes "
@@ -147,7 +143,7 @@ class GraspHead(nn.Module):
             rows = slice(start, start + props.shape[0])
             start += props.shape[0]
             deltas = self.loc(y_img[rows]).view(-1, N_ORIENT, 4)
-            views_k = [(y[rows], mirrored) for y, mirrored in y_views]
+            views_k = [(y[rows], m) for y, m in y_views]
             probs = self._mean_probs(y_img[rows], views_k, y_cmd)  # [C, K, 21]
             agree = (self._agreement(y_img[rows], [y for y, _ in views_k], y_cmd)
                      if check else [None] * len(probs))
@@ -171,14 +167,13 @@ class GraspHead(nn.Module):
             mass = mass + functional.softmax(logits, dim=-1)[..., :N_ORIENT].sum(dim=-1)
         return (mass / (1 + len(views))).max(dim=1).values
 
-    def _mean_probs(self, y: Tensor, views: Sequence[tuple[Tensor, bool]], y_cmd: Tensor
+    def _mean_probs(self, y: Tensor, views: Sequence[tuple[Tensor, Tensor]], y_cmd: Tensor
                     ) -> Tensor:
         """Class probabilities [C, K, 21] of ROI features y [K, D_I] under y_cmd [C, 512],
-        averaged with the same ROIs in ``views`` (a mirror's orientations mapped back)."""
+        averaged with the same ROIs in ``views`` (each with its class map [21, 21])."""
         probs = self._class_probs(y, y_cmd)
-        for y_v, mirrored in views:
-            p = self._class_probs(y_v, y_cmd)
-            probs = probs + (p[..., MIRRORED] if mirrored else p)
+        for y_v, mapping in views:
+            probs = probs + self._class_probs(y_v, y_cmd) @ mapping
         return probs / (1 + len(views))
 
     def command_categories(self, y_cmd: Tensor) -> Tensor:
