@@ -121,7 +121,8 @@ class CGNet(nn.Module):
         from the view's."""
         batch, _ = self.transform([view_image(im, view) for im in images], None)
         boxes = [view_boxes(p, view, w, h) for p, (h, w) in zip(proposals, sizes, strict=True)]
-        return self.backbone(batch.tensors), boxes, class_map(view).to(boxes[0].device)
+        features = self.backbone(batch.tensors)
+        return features, boxes, class_map(view).to(batch.tensors.device)
 
     def _encode_commands(self, tokens: list[Tensor], lengths: list[Tensor]) -> list[Tensor]:
         """One LSTM pass over every command of the batch; y_cmd [C_i, 512] per image."""

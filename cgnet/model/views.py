@@ -69,7 +69,7 @@ def view_boxes(boxes: Tensor, view: str, width: float, height: float) -> Tensor:
     ``view``'s pixels (every view keeps a box axis-aligned)."""
     a = torch.as_tensor(view_affine(view, width, height), dtype=boxes.dtype,
                         device=boxes.device)
-    corners = boxes.view(-1, 2, 2)  # (x1, y1), (x2, y2)
+    corners = boxes.reshape(-1, 2, 2)  # (x1, y1), (x2, y2)
     mapped = corners @ a[:, :2].T + a[:, 2]
     return torch.cat([mapped.min(dim=1).values, mapped.max(dim=1).values], dim=1)
 
