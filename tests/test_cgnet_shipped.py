@@ -9,6 +9,7 @@ import pytest
 import torch
 
 from cgnet.checkpoint import DEFAULT_WEIGHTS, load_checkpoint
+from cgnet.model.config import FLIPS
 from cgnet.model.threads import torch_threads
 from cgnet.ship import FIXTURE, card_path, evaluate_dir
 
@@ -30,8 +31,9 @@ def test_shipped_weights_load_with_weights_only():
     # grown from the small config (python -m cgnet.grow, docs/cgnet_network.md): 4
     # residual blocks at stride 16, a 64-channel ROI map pooled at stride 8
     assert (config.backbone_blocks16, config.backbone_widths[4], config.roi_stride) == (4, 64, 8)
-    # the test-time settings shipped in session 15: three mirrored views, mass acceptance
-    assert (config.test_flips, config.box_accept_mass) == (("hflip", "vflip", "rot180"), 0.6)
+    # the test-time settings: all eight views of the frame (session 31; three mirrors since
+    # session 15), a mass acceptance (0.6 in session 15, 0.55 with the eight views)
+    assert (config.test_flips, config.box_accept_mass) == (FLIPS, 0.55)
 
 
 def test_the_figures_belong_to_the_shipped_file(card: dict):

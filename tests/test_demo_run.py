@@ -10,6 +10,7 @@ import cv2
 import numpy as np
 import pytest
 
+from cgnet.model.config import FLIPS
 from demo import run
 from demo.detectors import FixedDetector
 from demo.session import DemoSession
@@ -64,8 +65,8 @@ def test_bad_detection_setting_is_a_clear_error(option: str, value: str, message
 def test_detection_settings_reach_the_network():
     from demo.detectors import CGNetDetector
 
-    shipped = CGNetDetector()  # the weights' own settings (docs/cgnet_network.md, "Session 15")
-    assert shipped.settings == {"test_flips": ["hflip", "vflip", "rot180"], "accept_mass": 0.6,
+    shipped = CGNetDetector()  # the weights' own settings (docs/cgnet_network.md, "Session 31")
+    assert shipped.settings == {"test_flips": list(FLIPS), "accept_mass": 0.55,
                                 "category_agree": SHIPPED_AGREE, "probe_margin": SHIPPED_MARGIN}
     paper = CGNetDetector(test_flips="none", accept_mass="none", category_agree="none",
                           probe_margin="none")
