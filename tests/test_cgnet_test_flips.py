@@ -148,4 +148,14 @@ def test_off_is_the_single_view(monkeypatch: pytest.MonkeyPatch):
     assert len(calls) == 1
     model.set_test_flips(FLIPS)
     model.detect([item["image"]], [item["commands"]], [item["lengths"]])
-    assert len(calls) == 1 + 1 + len(FLIPS)  # the frame and each view
+    assert len(calls) == 1 + 1 + len(FLIPS)  # the one-view pass, then the frame, 7 views
+
+
+def test_a_frame_that_is_not_square_gets_the_views_that_keep_its_shape(monkeypatch):
+    model = _model(FLIPS)
+    item = synthetic_scenes(1, seed=5, size=SIZE)[0]
+    calls = []
+    real = model.backbone.forward
+    monkeypatch.setattr(model.backbone, "forward", lambda x: calls.append(x.shape) or real(x))
+    model.detect([item["image"][:, :, : SIZE - 16]], [item["commands"]], [item["lengths"]])
+    assert len(calls) == 1 + len(set(FLIPS) - QUARTER)  # the frame, then 3 views

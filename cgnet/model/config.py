@@ -130,11 +130,13 @@ class CGNetConfig:
     pooled from each view's features, and each ROI's class probabilities are the
     mean over the views (a view's orientation classes mapped back: a mirror's
     k <-> 18 - k; a quarter turn's angle lands half-way between two classes, which
-    share it) before the rejection rule and the ranking; the boxes regress from the image
-    as it is (docs/cgnet_network.md "Session 15"). ``box_accept_mass`` (test only, not
-    in the paper; None = off) keeps as well a candidate the paper's rule rejects when its
-    on-target probability (the sum of the 19) is above it: a round target spreads its
-    mass over several angles, so that no single one beats NT.
+    share it) before the rejection rule and the ranking (a frame that is not square
+    gets only the views that keep its shape: the mirrors and the half turn); the boxes
+    regress from the image as it is (docs/cgnet_network.md "Session 15", "Session 31").
+    ``box_accept_mass`` (test only, not in the paper; None = off) keeps as well a
+    candidate the paper's rule rejects when its on-target probability (the sum of the 19)
+    is above it: a round target spreads its mass over several angles, so that no single
+    one beats NT.
 
     ``cmd_category`` (not in the paper) adds a command-category layer: the category a
     command names, predicted from y_cmd over the ``box_category_classes`` categories of
