@@ -12,7 +12,7 @@ top-ranked kept grasp passes the paper's test) over all have-target samples, the
 on-top and the partly covered targets, and the no-target success (no ROI kept).
 The top grasp of a rule is its highest on-target ROI among those it keeps (NMS
 never removes the best one), decoded as the network does. ``--test-flips``
-scores the rules on the class probabilities averaged over mirrored views
+scores the rules on the class probabilities averaged over the views
 (``CGNetConfig.test_flips``). Prints JSON.
 """
 
