@@ -27,7 +27,7 @@ from cgnet.model.config import CGNetConfig
 from cgnet.model.grasp_head import GraspHead
 from cgnet.model.rpn import GraspRPN
 from cgnet.model.transform import GraspTransform, scale_grasps
-from cgnet.model.views import QUARTER, class_map, view_boxes, view_image
+from cgnet.model.views import class_map, fits, view_boxes, view_image
 from cgnet.vocab import Vocabulary
 from objects.grasps import Grasp
 
@@ -100,11 +100,9 @@ class CGNet(nn.Module):
         head_targets = None
         if targets is not None:
             head_targets = [{**t, "grasps": g} for g, t in zip(gt, targets, strict=True)]
-        # the quarter turns and transposes need square frames; others get the rest
-        square = all(im.shape[-1] == im.shape[-2] for im in images)
         views = [] if targets is not None else [
             self._view(images, proposals, batch.sizes, flip) for flip in self.config.test_flips
-            if square or flip not in QUARTER]
+            if all(fits(flip, im.shape[-1], im.shape[-2]) for im in images)]
         probes = None  # without them the head refuses the check
         if targets is None and self.config.box_probe_margin is not None:
             tokens = self.probe_tokens()

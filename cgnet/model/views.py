@@ -45,9 +45,15 @@ def view_affine(view: str, width: float, height: float) -> np.ndarray:
     return np.asarray(maps[view], dtype=np.float64)
 
 
+def fits(view: str, width: int, height: int) -> bool:
+    """Whether ``view`` can be taken of a ``width`` x ``height`` frame: the quarter turns
+    and transposes swap its sides, so they need a square one."""
+    return view not in QUARTER or width == height
+
+
 def view_image(image: Tensor, view: str) -> Tensor:
     """``image`` [..., H, W] as ``view`` shows it (a square one for the quarter turns)."""
-    if view in QUARTER and image.shape[-1] != image.shape[-2]:
+    if not fits(view, image.shape[-1], image.shape[-2]):
         raise ValueError(f"view {view!r} needs a square frame, got "
                          f"{image.shape[-1]} x {image.shape[-2]} px")
     ops = {
