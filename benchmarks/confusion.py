@@ -65,8 +65,7 @@ def object_scene(category: str, split: str, seed: int, detector: CGNetDetector,
     with contextlib.redirect_stdout(io.StringIO()), \
             DemoSession(spec.scene_config(), spec.seed) as session:
         frame = session.capture()
-        answers = detector.model.predict_many(frame.rgb, own + [cmd.text for _, cmd in asked],
-                                              detector.vocab)
+        answers = detector.detect_many(frame, own + [cmd.text for _, cmd in asked])
         found = False
         if own and answers[0]:
             grasps = answers[0]
@@ -187,7 +186,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--json", type=Path, default=None, help="also write the JSON here")
     p.add_argument("--png", type=Path, default=None, help="draw the rate matrix here")
     p.add_argument("--no-progress", action="store_true")
-    add_test_options(p)
+    add_test_options(p, shape=True)
     args = p.parse_args(argv)
     known = sorted(registry_aliases())
     if args.categories == "all":
@@ -203,7 +202,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.scenes < 1 or args.phrasings < 1:
         p.error(f"--scenes and --phrasings must be >= 1, got {args.scenes}, {args.phrasings}")
     detector = CGNetDetector(args.checkpoint, threads=args.threads, **test_settings(args))
-    result = {"checkpoint": str(args.checkpoint or "shipped"),
+    result = {"checkpoint": str(args.checkpoint or "shipped"), **detector.settings,
               **confusion(cats, args.split, args.scenes, args.seed, detector,
                           progress=not args.no_progress, phrasings=args.phrasings)}
     if args.png is not None:

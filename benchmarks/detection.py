@@ -102,7 +102,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--transcripts", type=Path, default=None, metavar="BATCH_DIR",
                    help="voice only (and needed there): a finished voice batch whose "
                         "records' transcripts are the trials' texts")
-    add_test_options(p)
+    add_test_options(p, shape=True)
     args = p.parse_args(argv)
     for batch in (args.compare, args.transcripts):
         if batch is not None and not (batch / "trials.jsonl").is_file():

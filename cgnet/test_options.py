@@ -15,9 +15,12 @@ if TYPE_CHECKING:
     from cgnet.model import CGNet
 
 
-def add_test_options(p: argparse.ArgumentParser, accept_mass: bool = True) -> None:
-    """``--test-flips``, ``--category-agree`` (and ``--accept-mass``); ``apply_test_options``
-    sets what they say."""
+def add_test_options(p: argparse.ArgumentParser, accept_mass: bool = True,
+                     shape: bool = False) -> None:
+    """``--test-flips``, ``--category-agree``, ``--probe-margin`` (and ``--accept-mass``);
+    ``apply_test_options`` sets what they say. ``shape``: also ``--shape-check`` and
+    ``--shape-weights``, the height-map check of ``cgnet.shape`` that the demo's detector
+    (``demo.detectors.CGNetDetector``) runs after the network."""
     p.add_argument("--test-flips", default=None, metavar="LIST",
                    help="views of the frame whose class probabilities CGNet averages, "
                         "of hflip,vflip,rot180,rot90,rot270,transpose,antitranspose (the "
@@ -39,18 +42,29 @@ def add_test_options(p: argparse.ArgumentParser, accept_mass: bool = True) -> No
                         "the X.', every alias) explains better than the command by more "
                         "than D (0-1); 'none' = no check (default: the weights' setting, "
                         "CGNetConfig.box_probe_margin)")
+    if shape:
+        p.add_argument("--shape-check", default=None, metavar="T",
+                       help="drop grasps whose object the height-map check (cgnet.shape) "
+                            "finds of another category than the command names: its "
+                            "probability of the named one below T (0-1) dropped; 'none' = "
+                            "no check (default: the shape weights' own threshold; no check "
+                            "where no shape weights are shipped)")
+        p.add_argument("--shape-weights", default=None, metavar="FILE",
+                       help="shape-check weights (python -m cgnet.shape; default: "
+                            "cgnet/weights/shape_check.pt where it is shipped)")
 
 
 # option keyword (``apply_test_options``, ``CGNetDetector``) -> the CGNetConfig field it sets
 CONFIG_FIELDS = {"test_flips": "test_flips", "accept_mass": "box_accept_mass",
                  "category_agree": "box_category_agree", "probe_margin": "box_probe_margin"}
 SETTINGS = tuple(CONFIG_FIELDS)
+SHAPE_SETTINGS = ("shape_check", "shape_weights")  # the detector's, not the network's
 
 
 def test_settings(args: argparse.Namespace) -> dict[str, str | None]:
     """The test-time options ``add_test_options`` put on ``args``, by their keyword in
     ``apply_test_options`` / ``CGNetDetector`` (one place that lists them)."""
-    return {k: getattr(args, k) for k in SETTINGS if hasattr(args, k)}
+    return {k: getattr(args, k) for k in SETTINGS + SHAPE_SETTINGS if hasattr(args, k)}
 
 
 def current_settings(config: object) -> dict[str, object]:

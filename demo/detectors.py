@@ -1,7 +1,8 @@
 """Grasp detectors a ``DemoSession`` can serve commands with.
 
 - ``CGNetDetector``: the network (the shipped weights by default) on the RGB
-  frame and the command text.
+  frame and the command text, then the height-map shape check (``cgnet.shape``)
+  where its weights are shipped or given.
 - ``OracleDetector``: the best visible ground-truth grasps on the target
   object, as if the detector were perfect; it proves the robot side.
 """
@@ -79,13 +80,18 @@ class CGNetDetector:
     name = "cgnet"
 
     def __init__(self, checkpoint: str | Path | None = None, threads: int = 2,
+                 shape_check: str | None = None, shape_weights: str | Path | None = None,
                  **settings: str | None) -> None:
         """``settings``: the test-time settings of ``cgnet.test_options.apply_test_options``
         (``test_flips``, ``accept_mass``, ``category_agree``, ``probe_margin``) as text
         ("hflip,rot180", "none"; "0.6", "none"; ...), None or absent = the checkpoint's; a
-        bad one is a ``ConfigError``."""
+        bad one is a ``ConfigError``. ``shape_check`` ("0.05", "none") and
+        ``shape_weights``: the height-map check run after the network (``cgnet.shape``; by
+        default the shipped ``cgnet/weights/shape_check.pt`` with its own threshold, none
+        where that file is not shipped); a bad one is a ``cgnet.shape.ShapeError``."""
         import torch
 
+        from cgnet import shape
         from cgnet.checkpoint import load_model
         from cgnet.test_options import apply_test_options
 
@@ -93,13 +99,22 @@ class CGNetDetector:
         self.model, self.vocab = load_model(checkpoint)
         self.checkpoint = checkpoint
         apply_test_options(self.model, **settings)
+        off = shape_check is not None and shape.parse_threshold(shape_check) is None
+        threshold = None if shape_check is None else shape.parse_threshold(shape_check)
+        path = Path(shape_weights) if shape_weights is not None else shape.SHIPPED
+        self.shape: shape.ShapeCheck | None = None
+        if not off and (shape_weights is not None or path.is_file()):
+            self.shape = shape.load(path, threshold)
+        self.shape_weights = str(path) if self.shape is not None else None
 
     @property
     def settings(self) -> dict[str, object]:
         """The test-time settings detections are made with (for trial records)."""
         from cgnet.test_options import current_settings
 
-        return current_settings(self.model.config)
+        return {**current_settings(self.model.config),
+                "shape_check": None if self.shape is None else self.shape.threshold,
+                "shape_weights": self.shape_weights}
 
     def check(self, text: str) -> None:
         """Raise ``CommandError`` for a command the network cannot read: empty, or made
@@ -137,7 +152,47 @@ class CGNetDetector:
         self.check(text)
         if self.names_no_object(text):
             return []
-        return self.model.predict(frame.rgb, text, self.vocab)
+        return self.shape_keep(frame, text, self.model.predict(frame.rgb, text, self.vocab))
+
+    def detect_many(self, frame: Frame, texts: list[str]) -> list[list[Grasp]]:
+        """``detect`` of several commands on one frame, the image encoded once and every
+        distinct grasp shape-checked once (commands are not checked: see ``check``)."""
+        answers = [[] if self.names_no_object(t) else g for t, g in
+                   zip(texts, self.model.predict_many(frame.rgb, texts, self.vocab),
+                       strict=True)]
+        return self._shape_keep(frame, texts, answers)
+
+    def shape_keep(self, frame: Frame, text: str, grasps: list[Grasp]) -> list[Grasp]:
+        """``grasps`` without those the shape check (``cgnet.shape``) finds on an object of
+        another category than ``text`` names (all of them without the check, or where the
+        text names no category it knows), in their order."""
+        return self._shape_keep(frame, [text], [grasps])[0]
+
+    def _shape_keep(self, frame: Frame, texts: list[str],
+                    answers: list[list[Grasp]]) -> list[list[Grasp]]:
+        if self.shape is None:
+            return answers
+        import numpy as np
+
+        from cgnet.commands import mentions, registry_aliases
+        from robots.camera import CameraConfig
+
+        aliases = registry_aliases()
+        named = [mentions(t, aliases) for t in texts]
+        todo = [k for k, g in enumerate(answers) if g and self.shape.columns(named[k])]
+        if not todo:
+            return answers
+        spots = sorted({(g.x, g.y, g.theta) for k in todo for g in answers[k]})
+        where = {s: i for i, s in enumerate(spots)}
+        arr = np.array(spots)
+        p = self.shape.probabilities(CameraConfig.heights(frame.config, frame.depth),
+                                     arr[:, :2], arr[:, 2])
+        out = list(answers)
+        for k in todo:
+            rows = p[[where[(g.x, g.y, g.theta)] for g in answers[k]]]
+            keep = self.shape.agrees(rows, named[k])
+            out[k] = [g for g, yes in zip(answers[k], keep, strict=True) if yes]
+        return out
 
 
 class OracleDetector:

@@ -44,11 +44,10 @@ import numpy as np
 
 from cgnet.commands import registry_aliases, templates
 from demo.run import named_categories
+from objects.categories.test_objects import TEST_OBJECTS
 from objects.model import ObjectError, categories, get_category
 from objects.scene import ARRANGEMENTS, KINDS, SceneConfig, flat_lead
 
-TEST_OBJECTS = ("apple", "banana", "wrist developer", "tape", "toothpaste", "wrench", "pliers",
-                "screwdriver")
 SPEC_KEYS = ("id", "experiment", "text", "objects", "target", "seed", "scene", "unseen", "voice",
              "arrangement", "snr_db")
 ID_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,79}")

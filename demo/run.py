@@ -234,7 +234,7 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     p.add_argument("--oracle", action="store_true",
                    help="ground-truth grasps instead of CGNet (the robot's upper bound)")
     p.add_argument("--checkpoint", type=Path, default=None, help="CGNet weights (default: shipped)")
-    add_test_options(p)
+    add_test_options(p, shape=True)
     p.add_argument("--nudge-top", type=int, default=NUDGE_TOP, metavar="K",
                    help="when no ranked grasp comes down clear, search nudges of the first K "
                         f"(default {NUDGE_TOP}; 0: execute the first as it is)")

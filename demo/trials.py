@@ -313,7 +313,7 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     p.add_argument("--detector", choices=DETECTORS, default="cgnet")
     p.add_argument("--checkpoint", type=Path, default=None,
                    help="CGNet weights (default: the shipped ones)")
-    add_test_options(p)
+    add_test_options(p, shape=True)
     p.add_argument("--workers", type=int, default=1, help="trials in parallel processes")
     p.add_argument("--stt", choices=STT_ENGINES, default="auto", help="speech recogniser")
     p.add_argument("--vosk-model", default=None, help="vosk model directory")

@@ -73,6 +73,11 @@ class CameraConfig:
         """Pixel size on a horizontal plane at world height ``z`` [m/px]."""
         return (self.eye[2] - z) / self.fx
 
+    def heights(self, depth: np.ndarray) -> np.ndarray:
+        """Height [m] above the world plane z = 0 of every pixel of a depth image [H, W]
+        (the camera looks straight down: depth along the axis is eye height - z)."""
+        return (self.eye[2] - np.asarray(depth, np.float64)).astype(np.float32)
+
 
 @dataclass(frozen=True)
 class Frame:

@@ -76,6 +76,8 @@ from cgnet.data.records import (
     VOCAB,
     DataError,
     dumps,
+    encode_heights,
+    height_path,
     image_path,
     mask_path,
     read_jsonl,
@@ -264,12 +266,12 @@ def render_scene(sim: Sim, camera: Camera, rng: np.random.Generator, split: str,
                  flat_share: float = DEFAULT_FLAT_SHARE,
                  stacked_targets: Sequence[str] | None = None,
                  pairs: Sequence[tuple[str, str]] | None = None
-                 ) -> tuple[dict, np.ndarray, np.ndarray]:
+                 ) -> tuple[dict, np.ndarray, np.ndarray, np.ndarray]:
     """Build, render and label one scene in ``sim``.
 
     Returns the record fields that describe the scene (objects, grasps, owner,
-    samples, arrangement), the RGB image [H, W, 3] and the object mask [H, W]
-    (uint8, 0 = background, i + 1 = object i).
+    samples, arrangement), the RGB image [H, W, 3], the object mask [H, W]
+    (uint8, 0 = background, i + 1 = object i) and the heights above the table [H, W] [m].
     """
     pair, together = None, False
     if pairs:
@@ -310,7 +312,7 @@ def render_scene(sim: Sim, camera: Camera, rng: np.random.Generator, split: str,
               "owner": owner, "samples": samples,
               **({"pair": {"object": pair[0], "asked": pair[1], "together": together}}
                  if pair is not None else {})}
-    return fields, frame.rgb, mask
+    return fields, frame.rgb, mask, camera.config.heights(frame.depth)
 
 
 def _resting_under(sim: Sim, names: Sequence[str]) -> list[bool]:
@@ -341,7 +343,7 @@ def make_scene(task: SceneTask) -> dict:
             sim = Sim()
         with sim:
             try:
-                fields, rgb, mask = render_scene(sim, camera, rng, task.split, aliases,
+                fields, rgb, mask, heights = render_scene(sim, camera, rng, task.split, aliases,
                                                   task.stacked_share, task.flat_share,
                                                   task.stacked_targets, task.pairs)
             except SceneError as e:
@@ -351,10 +353,12 @@ def make_scene(task: SceneTask) -> dict:
         img, msk = image_path(task.split, task.index), mask_path(task.split, task.index)
         write_atomic(root / img, _png(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)))
         write_atomic(root / msk, _png(mask))
+        hgt = height_path(task.split, task.index)
+        write_atomic(root / hgt, _png(encode_heights(heights)))
         h, w = mask.shape
         return {"scene_id": scene_id(task.split, task.index), "split": task.split,
                 "index": task.index, "seed": base, "attempt": attempt, "image": img,
-                "mask": msk, "width": int(w), "height": int(h), **fields}
+                "mask": msk, "heights": hgt, "width": int(w), "height": int(h), **fields}
     raise DataError(f"scene {task.split} {task.index} (seed {base}): no valid layout in "
                     f"{MAX_ATTEMPTS} attempts; last: {problem}")
 

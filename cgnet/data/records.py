@@ -8,11 +8,14 @@ A dataset directory holds::
     journal.jsonl       the same records in the order they were finished (resume)
     train/00012.png     the RGB image of scene 12 of the train split
     train/00012_mask.png  its segmentation: 0 = table/background, i + 1 = object i
+    train/00012_height.png  its height map: uint16, height above the table in
+                        ``HEIGHT_UNIT`` m per count (``read_heights``)
 
 A scene record (one JSON line)::
 
     {"scene_id": "train_00012", "split": "train", "index": 12, "seed": [seed, split_id, 12],
      "attempt": 0, "image": "train/00012.png", "mask": "train/00012_mask.png",
+     "heights": "train/00012_height.png" (scenes generated before it: absent),
      "width": 320, "height": 320, "arrangement": "scatter" | "on_top" | "covered",
      "arrangement_target": the object on top / partly covered, or -1 (scatter),
      "objects": [{"name": body name, "category": ..., "color": ..., "pixels": seen pixels,
@@ -33,6 +36,9 @@ import os
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 
+import cv2
+import numpy as np
+
 FORMAT_VERSION = 1
 SPLITS = ("train", "test")
 SPLIT_IDS = {"train": 0, "test": 1}
@@ -41,6 +47,7 @@ INDEX = "index.jsonl"
 JOURNAL = "journal.jsonl"
 META = "meta.json"
 VOCAB = "vocab.json"
+HEIGHT_UNIT = 1e-4  # [m] per count of a height-map PNG (uint16: up to 6.5 m)
 
 
 class DataError(ValueError):
@@ -64,6 +71,24 @@ def image_path(split: str, index: int) -> str:
 
 def mask_path(split: str, index: int) -> str:
     return f"{split}/{index:05d}_mask.png"
+
+
+def height_path(split: str, index: int) -> str:
+    return f"{split}/{index:05d}_height.png"
+
+
+def encode_heights(heights: np.ndarray) -> np.ndarray:
+    """Heights [m] as the uint16 counts of a height-map PNG (below the table: 0)."""
+    counts = np.round(np.asarray(heights, np.float64) / HEIGHT_UNIT)
+    return np.clip(counts, 0, np.iinfo(np.uint16).max).astype(np.uint16)
+
+
+def read_heights(path: str | Path) -> np.ndarray:
+    """A height-map PNG as heights [m], float32 [H, W]."""
+    counts = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if counts is None or counts.dtype != np.uint16 or counts.ndim != 2:
+        raise DataError(f"{path}: not a 16-bit one-channel height map")
+    return (counts.astype(np.float32) * np.float32(HEIGHT_UNIT)).astype(np.float32)
 
 
 def dumps(record: dict) -> str:

@@ -501,6 +501,9 @@ def build_screwdriver(s: Sampler) -> Body:
 
 
 # ---------------------------------------------------------------- registry
+# the paper's single-object experiment's objects, in its order (demo.experiments)
+TEST_OBJECTS = ("apple", "banana", "wrist developer", "tape", "toothpaste", "wrench", "pliers",
+                "screwdriver")
 register(Category(
     "apple", ("apple",),
     (("red", (0.78, 0.09, 0.08)), ("dark red", (0.52, 0.06, 0.09)),
