@@ -2,6 +2,7 @@
 
     python -m cgnet.shape --data DIR [--data DIR ...] --out FILE [--epochs E]
                           [--batch B] [--lr LR] [--seed S] [--threads T] [--json FILE]
+    python -m cgnet.shape --from FILE --threshold T --out FILE   # the same weights, T
 
 Not in the paper. CGNet reads the RGB frame, and the unseen instances of the
 experiments wear colours no training instance of their category wore (``objects.model``:
@@ -200,7 +201,9 @@ def save(path: str | Path, net: ShapeNet, threshold: float, figures: dict) -> No
     cfg = asdict(net.config)
     cfg["categories"] = list(cfg["categories"])
     torch.save({"format": FORMAT, "config": cfg, "state_dict": state,
-                "threshold": float(threshold), "figures": figures}, Path(path))
+                "threshold": float(threshold),
+                # plain Python values only (weights_only refuses numpy scalars)
+                "figures": json.loads(json.dumps(figures, default=float))}, Path(path))
 
 
 def load(path: str | Path, threshold: float | None = None) -> ShapeCheck:
@@ -404,8 +407,11 @@ def train(roots: Sequence[str | Path], out: str | Path, epochs: int = 12, batch:
 
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--data", action="append", required=True, type=Path,
+    p.add_argument("--data", action="append", type=Path,
                    help="a cgnet.data.generate set with height maps (repeatable)")
+    p.add_argument("--from", dest="source", type=Path, default=None,
+                   help="instead of training, write this weights file's net and figures "
+                        "with --threshold to --out (shipping: cgnet/weights/shape_check.pt)")
     p.add_argument("--out", type=Path, required=True, help="weights file to write")
     p.add_argument("--epochs", type=int, default=12,
                    help="passes of about two windows per train object")
@@ -419,7 +425,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--json", type=Path, default=None, help="also write the figures here")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     args = p.parse_args(argv)
+    if (args.source is None) == (args.data is None):
+        p.error("give --data DIR (train) or --from FILE (rewrite), not both")
     torch.set_num_threads(args.threads)
+    if args.source is not None:
+        try:
+            check = load(args.source)
+            figures = torch.load(args.source, map_location="cpu", weights_only=True)["figures"]
+            parse_threshold(args.threshold)
+        except ShapeError as e:
+            print(f"cgnet.shape: {e}", file=sys.stderr)
+            return 2
+        save(args.out, check.net, args.threshold, {**figures, "from": str(args.source)})
+        print(json.dumps({"from": str(args.source), "out": str(args.out),
+                          "threshold": args.threshold}))
+        return 0
     try:
         figures = train(args.data, args.out, args.epochs, args.batch, args.lr, args.seed,
                         args.threshold, args.width, progress=not args.quiet)

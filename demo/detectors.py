@@ -106,6 +106,9 @@ class CGNetDetector:
         if not off and (shape_weights is not None or path.is_file()):
             self.shape = shape.load(path, threshold)
         self.shape_weights = str(path) if self.shape is not None else None
+        # what the check did on the last ``detect``: {"dropped": n, "seen": the category
+        # it names under the first dropped grasp}, or None (nothing dropped or no check)
+        self.shape_note: dict[str, object] | None = None
 
     @property
     def settings(self) -> dict[str, object]:
@@ -152,7 +155,8 @@ class CGNetDetector:
         self.check(text)
         if self.names_no_object(text):
             return []
-        return self.shape_keep(frame, text, self.model.predict(frame.rgb, text, self.vocab))
+        return self._shape_keep(frame, [text], [self.model.predict(frame.rgb, text, self.vocab)],
+                                note=True)[0]
 
     def detect_many(self, frame: Frame, texts: list[str]) -> list[list[Grasp]]:
         """``detect`` of several commands on one frame, the image encoded once and every
@@ -162,14 +166,14 @@ class CGNetDetector:
                        strict=True)]
         return self._shape_keep(frame, texts, answers)
 
-    def shape_keep(self, frame: Frame, text: str, grasps: list[Grasp]) -> list[Grasp]:
-        """``grasps`` without those the shape check (``cgnet.shape``) finds on an object of
-        another category than ``text`` names (all of them without the check, or where the
-        text names no category it knows), in their order."""
-        return self._shape_keep(frame, [text], [grasps])[0]
-
-    def _shape_keep(self, frame: Frame, texts: list[str],
-                    answers: list[list[Grasp]]) -> list[list[Grasp]]:
+    def _shape_keep(self, frame: Frame, texts: list[str], answers: list[list[Grasp]],
+                    note: bool = False) -> list[list[Grasp]]:
+        """``answers`` without the grasps the shape check (``cgnet.shape``) finds on an
+        object of another category than their text names (all of them without the check,
+        or where a text names no category it knows), in their order; ``note``: keep what
+        was dropped in ``shape_note``."""
+        if note:
+            self.shape_note = None
         if self.shape is None:
             return answers
         import numpy as np
@@ -192,6 +196,10 @@ class CGNetDetector:
             rows = p[[where[(g.x, g.y, g.theta)] for g in answers[k]]]
             keep = self.shape.agrees(rows, named[k])
             out[k] = [g for g, yes in zip(answers[k], keep, strict=True) if yes]
+            if note and not keep.all():
+                first = int(np.flatnonzero(~keep)[0])
+                self.shape_note = {"dropped": int((~keep).sum()),
+                                   "seen": self.shape.categories[int(rows[first].argmax())]}
         return out
 
 

@@ -242,6 +242,11 @@ class DemoSession:
             for second in ("relisten", "look_alike", "renamed"):  # demo.hearing's
                 if getattr(heard, second) is not None:
                     notes[second] = getattr(heard, second)
+            shape = getattr(detector, "shape_note", None)  # CGNetDetector's height-map check
+            if shape is not None:
+                notes["shape_check"] = dict(shape)
+                self.say(f"shape check: dropped {shape['dropped']} grasp(s) on an object it "
+                         f"takes for a {shape['seen']}, not what {text!r} names")
             if unknown:
                 nothing = getattr(detector, "names_no_object", lambda _: False)(text)
                 self.say(f"command: {describe_unknown(unknown)}" + (

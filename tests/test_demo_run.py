@@ -19,6 +19,7 @@ from robots.video import read_frames
 
 SHIPPED_AGREE = None  # the shipped weights' category agreement (docs/results.md, session 20)
 SHIPPED_MARGIN = None  # the shipped weights' probe margin (docs/results.md, session 21)
+SHIPPED_SHAPE = 0.02  # the shipped shape check's threshold (docs/results.md, session 34)
 
 
 def installed(*modules: str) -> bool:
@@ -63,20 +64,23 @@ def test_bad_detection_setting_is_a_clear_error(option: str, value: str, message
 
 
 def test_detection_settings_reach_the_network():
+    from cgnet.shape import SHIPPED
     from demo.detectors import CGNetDetector
 
     shipped = CGNetDetector()  # the weights' own settings (docs/cgnet_network.md, "Session 31")
     assert shipped.settings == {"test_flips": list(FLIPS), "accept_mass": 0.55,
-                                "category_agree": SHIPPED_AGREE, "probe_margin": SHIPPED_MARGIN}
+                                "category_agree": SHIPPED_AGREE, "probe_margin": SHIPPED_MARGIN,
+                                "shape_check": SHIPPED_SHAPE, "shape_weights": str(SHIPPED)}
     paper = CGNetDetector(test_flips="none", accept_mass="none", category_agree="none",
-                          probe_margin="none")
+                          probe_margin="none", shape_check="none")
     assert paper.settings == {"test_flips": [], "accept_mass": None, "category_agree": None,
-                              "probe_margin": None}
+                              "probe_margin": None, "shape_check": None, "shape_weights": None}
     assert paper.model.grasp_head.config.box_accept_mass is None  # what the head reads
     assert paper.model.grasp_head.config.box_category_agree is None
     tuned = CGNetDetector(test_flips="rot180", accept_mass="0.7", probe_margin="0.25")
     assert tuned.settings == {"test_flips": ["rot180"], "accept_mass": 0.7,
-                              "category_agree": SHIPPED_AGREE, "probe_margin": 0.25}
+                              "category_agree": SHIPPED_AGREE, "probe_margin": 0.25,
+                              "shape_check": SHIPPED_SHAPE, "shape_weights": str(SHIPPED)}
     assert tuned.model.grasp_head.config.test_flips == ("rot180",)
     assert tuned.model.grasp_head.config.box_probe_margin == 0.25
 

@@ -123,5 +123,30 @@ def test_the_detector_drops_grasps_the_check_finds_on_another_category(tmp_path:
         kept = checked.detect_many(frame, texts)
         assert kept[0] == free[0] and kept[1] == []
         assert checked.detect(frame, texts[1], session) == []
-        record = session.serve(texts[1], checked, target="wrench")
-        assert record.outcome == "not_found"
+        assert checked.shape_note == {"dropped": len(free[1]), "seen": "pliers"}
+        record = session.serve(texts[1], checked, target="wrench").to_dict()
+        assert record["outcome"] == "not_found"
+        assert record["shape_check"] == {"dropped": len(free[1]), "seen": "pliers"}
+        assert session.serve(texts[0], checked, target="pliers").to_dict().get(
+            "shape_check") is None
+
+
+FIXTURE = Path(__file__).parent / "data" / "shape_test6"  # 6 test scenes, unseen instances
+
+
+def test_the_shipped_check_loads_safely_and_names_unseen_objects():
+    """cgnet/weights/shape_check.pt: read with weights_only, its threshold the one of the
+    session-34 rule, and on 6 scenes it was not trained on (unseen instances, seed 81) it
+    names every object under its own grasps and refuses none of them at its threshold."""
+    from objects.categories.test_objects import TEST_OBJECTS
+
+    raw = torch.load(shape.SHIPPED, weights_only=True)
+    assert raw["format"] == shape.FORMAT and raw["threshold"] == 0.02
+    assert shape.SHIPPED.stat().st_size < 5 * 2**20
+    check = shape.load(shape.SHIPPED)
+    assert check.categories == CATEGORIES
+    with torch.no_grad():
+        data = shape.read_samples([FIXTURE], "test", check.categories)
+        figures = shape.evaluate(check.net, data, TEST_OBJECTS)
+    assert figures["objects"] >= 12 and figures["accuracy"] >= 0.95
+    assert figures["thresholds"]["0.02"]["own_refused"] == 0.0
