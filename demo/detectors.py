@@ -105,7 +105,8 @@ class CGNetDetector:
         self.shape: shape.ShapeCheck | None = None
         if not off and (shape_weights is not None or path.is_file()):
             self.shape = shape.load(path, threshold)
-        self.shape_weights = str(path) if self.shape is not None else None
+        self.shape_weights = (None if self.shape is None else
+                              "shipped" if shape_weights is None else str(path))
         # what the check did on the last ``detect``: {"dropped": n, "seen": the category
         # it names under the first dropped grasp}, or None (nothing dropped or no check)
         self.shape_note: dict[str, object] | None = None

@@ -244,7 +244,7 @@ class DemoSession:
                     notes[second] = getattr(heard, second)
             shape = getattr(detector, "shape_note", None)  # CGNetDetector's height-map check
             if shape is not None:
-                notes["shape_check"] = dict(shape)
+                notes["shape_dropped"] = dict(shape)
                 self.say(f"shape check: dropped {shape['dropped']} grasp(s) on an object it "
                          f"takes for a {shape['seen']}, not what {text!r} names")
             if unknown:

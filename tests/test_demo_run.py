@@ -64,13 +64,12 @@ def test_bad_detection_setting_is_a_clear_error(option: str, value: str, message
 
 
 def test_detection_settings_reach_the_network():
-    from cgnet.shape import SHIPPED
     from demo.detectors import CGNetDetector
 
     shipped = CGNetDetector()  # the weights' own settings (docs/cgnet_network.md, "Session 31")
     assert shipped.settings == {"test_flips": list(FLIPS), "accept_mass": 0.55,
                                 "category_agree": SHIPPED_AGREE, "probe_margin": SHIPPED_MARGIN,
-                                "shape_check": SHIPPED_SHAPE, "shape_weights": str(SHIPPED)}
+                                "shape_check": SHIPPED_SHAPE, "shape_weights": "shipped"}
     paper = CGNetDetector(test_flips="none", accept_mass="none", category_agree="none",
                           probe_margin="none", shape_check="none")
     assert paper.settings == {"test_flips": [], "accept_mass": None, "category_agree": None,
@@ -80,7 +79,7 @@ def test_detection_settings_reach_the_network():
     tuned = CGNetDetector(test_flips="rot180", accept_mass="0.7", probe_margin="0.25")
     assert tuned.settings == {"test_flips": ["rot180"], "accept_mass": 0.7,
                               "category_agree": SHIPPED_AGREE, "probe_margin": 0.25,
-                              "shape_check": SHIPPED_SHAPE, "shape_weights": str(SHIPPED)}
+                              "shape_check": SHIPPED_SHAPE, "shape_weights": "shipped"}
     assert tuned.model.grasp_head.config.test_flips == ("rot180",)
     assert tuned.model.grasp_head.config.box_probe_margin == 0.25
 

@@ -126,9 +126,9 @@ def test_the_detector_drops_grasps_the_check_finds_on_another_category(tmp_path:
         assert checked.shape_note == {"dropped": len(free[1]), "seen": "pliers"}
         record = session.serve(texts[1], checked, target="wrench").to_dict()
         assert record["outcome"] == "not_found"
-        assert record["shape_check"] == {"dropped": len(free[1]), "seen": "pliers"}
+        assert record["shape_dropped"] == {"dropped": len(free[1]), "seen": "pliers"}
         assert session.serve(texts[0], checked, target="pliers").to_dict().get(
-            "shape_check") is None
+            "shape_dropped") is None
 
 
 FIXTURE = Path(__file__).parent / "data" / "shape_test6"  # 6 test scenes, unseen instances
