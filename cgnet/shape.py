@@ -309,12 +309,11 @@ def batch_windows(data: Samples, idx: np.ndarray, rng: np.random.Generator | Non
 
 # ------------------------------------------------------------------ training
 @torch.no_grad()
-def evaluate(net: ShapeNet, data: Samples, test_objects: Sequence[str],
-             batch: int = 256) -> dict:
-    """Accuracy on ``data`` (one view and the four ``VIEWS``), per role and category, and
-    per threshold: own objects refused (p(own) < threshold; of all objects, of the test
-    objects) and the test objects taken for another category (p >= threshold for some
-    other one)."""
+def evaluate(net: ShapeNet, data: Samples, test_objects: Sequence[str]) -> dict:
+    """Accuracy on ``data`` (the four ``VIEWS`` averaged, as at test), per role and
+    category, and per threshold: own grasps refused (p(own) < threshold; of all grasps,
+    of the test objects') and the test objects' grasps some other category would keep
+    (p >= threshold for another category)."""
     check = ShapeCheck(net, 0.5)
     probs = []
     for s in range(len(data.heights)):
