@@ -5,13 +5,15 @@ instances alone, asked for every category, as JSON and a matrix picture.
                                    [--categories all|test|NAME,NAME] [--phrasings P]
                                    [--checkpoint CKPT]
                                    [--test-flips LIST] [--accept-mass M] [--category-agree A]
+                                   [--shape-check T] [--shape-weights FILE]
                                    [--json FILE] [--png FILE] [--threads T]
 
 The ``single`` experiment asks 5 absent categories of each of its 8 test objects: 40
 commands a batch, too few to tell a 1% false acceptance from none. Here each category's
 object stands alone on the table (``DemoSession`` with the ``single`` scene, as the
 experiment builds it; ``--split unseen`` = the experiments' unseen instances) in ``--scenes``
-scenes, and CGNet is asked, in one pass a scene (``predict_many``), one test-template
+scenes, and CGNet is asked, in one pass a scene (``CGNetDetector.detect_many``: the network,
+then the shape check), one test-template
 command for each of the 31 categories: the own one is judged as a trial's detection stage
 (the grasp the robot would run on the object), every other one must get no grasp. Prints
 per category the found count and the commands accepted, the pairs most confused, and the

@@ -3,6 +3,7 @@ finds its target in, refuses, or points at another object.
 
     python -m benchmarks.detection --experiment multi|single [--seed S] [--checkpoint CKPT]
                                    [--test-flips LIST] [--accept-mass M] [--category-agree A]
+                                   [--shape-check T] [--shape-weights FILE]
                                    [--limit K] [--nudge-top K] [--compare BATCH_DIR]
                                    [--json FILE]
     python -m benchmarks.detection --experiment voice --transcripts BATCH_DIR [...]
