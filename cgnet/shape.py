@@ -44,6 +44,7 @@ from torch import Tensor, nn
 from torch.nn import functional
 from tqdm import tqdm
 
+from cgnet.data.records import DataError
 from cgnet.model.config import ConfigError
 
 FORMAT = 1
@@ -442,20 +443,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         figures = train(args.data, args.out, args.epochs, args.batch, args.lr, args.seed,
                         args.threshold, args.width, progress=not args.quiet)
-    except ShapeError as e:
+    except (ShapeError, DataError) as e:
         print(f"cgnet.shape: {e}", file=sys.stderr)
         return 2
-    except Exception as e:  # noqa: BLE001 - a missing set is a DataError from records
-        from cgnet.data.records import DataError
-
-        if isinstance(e, DataError):
-            print(f"cgnet.shape: {e}", file=sys.stderr)
-            return 2
-        raise
-    text = json.dumps(figures, indent=1)
     if args.json is not None:
-        args.json.write_text(text + "\n")
-    print(text)
+        args.json.write_text(json.dumps(figures, indent=1) + "\n")
+    test = figures["test_split"]
+    at = test["thresholds"].get(str(args.threshold), {})
+    print(json.dumps({"out": str(args.out), "steps": figures["steps"],
+                      "train_seconds": figures["train_seconds"],
+                      "test_accuracy": round(test["accuracy"], 4),
+                      "test_accuracy_by_role": {k: round(v, 4) for k, v in
+                                                test["accuracy_by_role"].items()},
+                      "threshold": args.threshold,
+                      "own_refused": at.get("own_refused"),
+                      "figures": str(args.json) if args.json else None}))
     return 0
 
 
