@@ -99,8 +99,8 @@ class CGNetDetector:
         self.model, self.vocab = load_model(checkpoint)
         self.checkpoint = checkpoint
         apply_test_options(self.model, **settings)
-        off = shape_check is not None and shape.parse_threshold(shape_check) is None
         threshold = None if shape_check is None else shape.parse_threshold(shape_check)
+        off = shape_check is not None and threshold is None  # "none"
         path = Path(shape_weights) if shape_weights is not None else shape.SHIPPED
         self.shape: shape.ShapeCheck | None = None
         if not off and (shape_weights is not None or path.is_file()):
@@ -180,7 +180,6 @@ class CGNetDetector:
         import numpy as np
 
         from cgnet.commands import mentions, registry_aliases
-        from robots.camera import CameraConfig
 
         aliases = registry_aliases()
         named = [mentions(t, aliases) for t in texts]
@@ -190,8 +189,7 @@ class CGNetDetector:
         spots = sorted({(g.x, g.y, g.theta) for k in todo for g in answers[k]})
         where = {s: i for i, s in enumerate(spots)}
         arr = np.array(spots)
-        p = self.shape.probabilities(CameraConfig.heights(frame.config, frame.depth),
-                                     arr[:, :2], arr[:, 2])
+        p = self.shape.probabilities(frame.config.heights(frame.depth), arr[:, :2], arr[:, 2])
         out = list(answers)
         for k in todo:
             rows = p[[where[(g.x, g.y, g.theta)] for g in answers[k]]]
