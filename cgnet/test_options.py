@@ -2,6 +2,8 @@
 ``--accept-mass``, ``--category-agree`` and ``--probe-margin`` (``CGNetConfig.test_flips``,
 ``box_accept_mass``, ``box_category_agree``, ``box_probe_margin``), one definition for
 demo.run, demo.trials, cgnet.evaluate, cgnet.ship, cgnet.mine and the benchmarks.
+The demo's detector also takes ``--shape-check`` and ``--shape-weights`` (the height-map
+check of ``cgnet.shape``, run after the network; ``add_test_options(p, shape=True)``).
 
 Importing this module does not import torch (demo.run parses its arguments first).
 """

@@ -245,8 +245,8 @@ class DemoSession:
             shape = getattr(detector, "shape_note", None)  # CGNetDetector's height-map check
             if shape is not None:
                 notes["shape_dropped"] = dict(shape)
-                self.say(f"shape check: dropped {shape['dropped']} grasp(s) on an object it "
-                         f"takes for a {shape['seen']}, not what {text!r} names")
+                self.say(f"shape check: dropped {shape['dropped']} grasp(s) on what the height "
+                         f"map reads as {shape['seen']!r}, not what {text!r} names")
             if unknown:
                 nothing = getattr(detector, "names_no_object", lambda _: False)(text)
                 self.say(f"command: {describe_unknown(unknown)}" + (
