@@ -69,20 +69,26 @@ class ShapeConfig:
     input_px: int = INPUT_PX
 
 
+def scaled(heights: np.ndarray) -> np.ndarray:
+    """Heights [m] as the network reads them: clipped at ``HEIGHT_CLIP``, in units of
+    ``HEIGHT_SCALE`` (float32)."""
+    return np.clip(np.asarray(heights, np.float32), 0.0, HEIGHT_CLIP) / HEIGHT_SCALE
+
+
 def crops(heights: np.ndarray, centres: np.ndarray, thetas: np.ndarray,
           crop_px: int = CROP_PX, input_px: int = INPUT_PX, scales: np.ndarray | None = None,
-          mirror: np.ndarray | None = None) -> np.ndarray:
+          mirror: np.ndarray | None = None, is_scaled: bool = False) -> np.ndarray:
     """Height-map windows [N, input_px, input_px] (float32, scaled) around ``centres``
     [N, 2] (x, y pixels), each turned by its grasp angle ``thetas`` [N] (degrees, the
     image convention) so that the grasp's w axis is the window's x axis; ``scales`` [N]
     widens (> 1) or narrows the window; ``mirror`` [N] flips a window's y axis. Outside
-    the frame counts as the table."""
+    the frame counts as the table. ``is_scaled``: ``heights`` is already ``scaled``."""
     centres = np.asarray(centres, np.float64).reshape(-1, 2)
     thetas = np.asarray(thetas, np.float64).reshape(-1)
     n = len(centres)
     scales = np.ones(n) if scales is None else np.asarray(scales, np.float64)
     mirror = np.zeros(n, bool) if mirror is None else np.asarray(mirror, bool)
-    h = np.clip(np.asarray(heights, np.float32), 0.0, HEIGHT_CLIP) / HEIGHT_SCALE
+    h = np.asarray(heights, np.float32) if is_scaled else scaled(heights)
     out = np.empty((n, input_px, input_px), np.float32)
     half = input_px / 2.0
     for k in range(n):
@@ -142,22 +148,24 @@ class ShapeCheck:
             raise ShapeError(f"a shape-check threshold is in (0, 1), got {threshold}")
         self.net = net.eval()
         self.threshold = float(threshold)
+        self.figures: dict = {}  # what the weights file says of them (``load``)
         self.categories = net.config.categories
         self.index = {c: i for i, c in enumerate(self.categories)}
 
     @torch.no_grad()
-    def probabilities(self, heights: np.ndarray, centres: np.ndarray,
-                      thetas: np.ndarray) -> np.ndarray:
+    def probabilities(self, heights: np.ndarray, centres: np.ndarray, thetas: np.ndarray,
+                      is_scaled: bool = False) -> np.ndarray:
         """Category probabilities [N, C] of the objects under N grasps (centres [N, 2]
-        in pixels, angles [N] in degrees), the mean over the four ``VIEWS``."""
+        in pixels, angles [N] in degrees), the mean over the four ``VIEWS``; ``heights``
+        in metres, or already ``scaled``."""
         n = len(np.asarray(thetas).reshape(-1))
         if n == 0:
             return np.zeros((0, len(self.categories)), np.float32)
         cfg = self.net.config
-        windows = []
-        for half_turn, mirror in VIEWS:
-            windows.append(crops(heights, centres, np.asarray(thetas) + (180.0 * half_turn),
-                                 cfg.crop_px, cfg.input_px, mirror=np.full(n, mirror)))
+        h = np.asarray(heights, np.float32) if is_scaled else scaled(heights)
+        windows = [crops(h, centres, np.asarray(thetas) + (180.0 * half_turn), cfg.crop_px,
+                         cfg.input_px, mirror=np.full(n, mirror), is_scaled=True)
+                   for half_turn, mirror in VIEWS]
         x = torch.from_numpy(np.concatenate(windows))[:, None]
         p = functional.softmax(self.net(x).float(), dim=1).reshape(len(VIEWS), n, -1)
         return p.mean(0).numpy()
@@ -167,9 +175,8 @@ class ShapeCheck:
         """Per grasp, whether the object under it may be of a ``named`` category: the
         probabilities of the named categories together at least ``threshold``. No named
         category this check knows: every grasp is kept (bool [N])."""
-        n = len(np.asarray(thetas).reshape(-1))
-        if not self.columns(named) or n == 0:
-            return np.ones(n, bool)
+        if not self.columns(named):
+            return np.ones(len(np.asarray(thetas).reshape(-1)), bool)
         return self.agrees(self.probabilities(heights, centres, thetas), named)
 
     def columns(self, named: Sequence[str]) -> list[int]:
@@ -190,9 +197,8 @@ def parse_threshold(text: str | float | None) -> float | None:
     try:
         value = float(text)
     except ValueError:
-        raise ShapeError(f"--shape-check takes a threshold in (0, 1) or 'none', "
-                         f"got {text!r}") from None
-    if not 0.0 < value < 1.0:
+        value = float("nan")
+    if not 0.0 < value < 1.0:  # nan too
         raise ShapeError(f"--shape-check takes a threshold in (0, 1) or 'none', got {text!r}")
     return value
 
@@ -227,7 +233,9 @@ def load(path: str | Path, threshold: float | None = None) -> ShapeCheck:
         raise
     except Exception as e:  # torn file, a pickle weights_only refuses, other keys
         raise ShapeError(f"{path}: not a shape-check weights file ({e})") from e
-    return ShapeCheck(net, payload["threshold"] if threshold is None else threshold)
+    check = ShapeCheck(net, payload["threshold"] if threshold is None else threshold)
+    check.figures = dict(payload.get("figures", {}))
+    return check
 
 
 # ------------------------------------------------------------------ training data
@@ -236,7 +244,7 @@ class Samples:
     """Every visible ground-truth grasp of a split: the scene's height map (index into
     ``heights``), its centre and angle, its object's category and the object's key."""
 
-    heights: list[np.ndarray]
+    heights: list[np.ndarray]  # ``scaled``, float16
     scene: np.ndarray  # [N]
     centre: np.ndarray  # [N, 2]
     theta: np.ndarray  # [N]
@@ -260,7 +268,7 @@ def read_samples(roots: Sequence[str | Path], split: str,
                 raise ShapeError(f"{root}: scene {r['scene_id']} has no height map; make "
                                  "the set again with this cgnet.data.generate")
             s = len(heights)
-            heights.append(read_heights(Path(root) / r["heights"]).astype(np.float16))
+            heights.append(scaled(read_heights(Path(root) / r["heights"])).astype(np.float16))
             owner = np.asarray(r["owner"], int)
             grasps = np.asarray(r["grasps"], float).reshape(-1, 5)
             for i, o in enumerate(r["objects"]):
@@ -301,9 +309,8 @@ def batch_windows(data: Samples, idx: np.ndarray, rng: np.random.Generator | Non
             t = t + rng.uniform(-12, 12) + 180.0 * rng.integers(2)
             scale, mirror, gain = rng.uniform(0.9, 1.1), bool(rng.integers(2)), rng.uniform(
                 0.92, 1.08)
-        h = data.heights[data.scene[i]].astype(np.float32)
-        w = crops(h, c[None], np.array([t]), cfg.crop_px, cfg.input_px, np.array([scale]),
-                  np.array([mirror]))
+        w = crops(data.heights[data.scene[i]], c[None], np.array([t]), cfg.crop_px,
+                  cfg.input_px, np.array([scale]), np.array([mirror]), is_scaled=True)
         out[k, 0] = w[0] * gain
     return out
 
@@ -320,8 +327,8 @@ def evaluate(net: ShapeNet, data: Samples, test_objects: Sequence[str]) -> dict:
     for s in range(len(data.heights)):
         sel = np.flatnonzero(data.scene == s)
         if len(sel):
-            probs.append((sel, check.probabilities(data.heights[s].astype(np.float32),
-                                                   data.centre[sel], data.theta[sel])))
+            probs.append((sel, check.probabilities(data.heights[s], data.centre[sel],
+                                                   data.theta[sel], is_scaled=True)))
     p = np.zeros((len(data.label), len(net.config.categories)), np.float32)
     for sel, q in probs:
         p[sel] = q
@@ -427,16 +434,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = p.parse_args(argv)
     if (args.source is None) == (args.data is None):
         p.error("give --data DIR (train) or --from FILE (rewrite), not both")
+    if not 0.0 < args.threshold < 1.0:
+        p.error(f"--threshold is in (0, 1), got {args.threshold}")
     torch.set_num_threads(args.threads)
     if args.source is not None:
         try:
             check = load(args.source)
-            figures = torch.load(args.source, map_location="cpu", weights_only=True)["figures"]
-            parse_threshold(args.threshold)
         except ShapeError as e:
             print(f"cgnet.shape: {e}", file=sys.stderr)
             return 2
-        save(args.out, check.net, args.threshold, {**figures, "from": str(args.source)})
+        save(args.out, check.net, args.threshold, {**check.figures, "from": str(args.source)})
         print(json.dumps({"from": str(args.source), "out": str(args.out),
                           "threshold": args.threshold}))
         return 0
