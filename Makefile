@@ -2,30 +2,38 @@
 PY ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
+# The project is installed (editable) once; again only when pyproject.toml changes.
+STAMP := $(VENV)/.installed
 
-.PHONY: setup demo test lint gallery clean
+.PHONY: setup demo test lint gallery weights clean
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install --upgrade pip
 
-setup: $(BIN)/python
+$(STAMP): pyproject.toml | $(BIN)/python
 	# torch first and pinned, so pip takes the on-disk CPU build.
 	$(BIN)/pip install torch==2.13.0
 	$(BIN)/pip install -e '.[speech,test]'
+	touch $@
 
-demo: setup
+setup: $(STAMP)
+
+demo: $(STAMP)
 	$(BIN)/python -m demo.run --text "pass me the pliers" --out out/demo
 
-test: setup
+test: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/python -m pytest
 
-lint:
+lint: $(STAMP)
 	$(BIN)/ruff check .
 
-gallery:
+gallery: $(STAMP)
 	$(BIN)/python -m objects.gallery --out out/gallery
+
+weights: $(STAMP)
+	$(BIN)/python -m cgnet.recipe --recipe cgnet/recipe.json
 
 clean:
 	rm -rf $(VENV) out

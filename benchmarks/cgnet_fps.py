@@ -1,8 +1,7 @@
 """CGNet inference speed on this machine: FPS of the small and the ResNet-50 configs, as JSON.
 
     python -m benchmarks.cgnet_fps [--configs small,resnet50] [--threads 2] [--iters 20]
-        [--resnet50-iters 2] [--checkpoint PATH [--test-flips LIST] [--accept-mass M]
-        [--category-agree A] [--probe-margin D]]
+        [--resnet50-iters 2] [--checkpoint PATH [--test-flips LIST] [--accept-mass M]]
 
 FPS = 1 / median time of the whole ``model.predict`` (tokenising, resizing,
 normalising, backbone, command encoder, RPN, the head on the test ROIs
@@ -32,8 +31,8 @@ from cgnet.evaluate import measure_fps
 from cgnet.model import CGNet, CGNetConfig
 from cgnet.model.backbone import rpn_features
 from cgnet.model.threads import torch_threads
+from cgnet.settings import add_inference_options, inference_options
 from cgnet.synthetic import draw_scene, synthetic_vocabulary
-from cgnet.test_options import add_test_options, apply_test_options, test_settings
 
 
 def rois_seen(model: CGNet, image: np.ndarray) -> int:
@@ -51,9 +50,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--iters", type=int, default=20, help="timed runs of the small config")
     p.add_argument("--resnet50-iters", type=int, default=2, help="timed runs of resnet50")
     p.add_argument("--checkpoint", default=None, help="weights for the small config")
-    add_test_options(p)
+    add_inference_options(p)
     args = p.parse_args(argv)
-    settings = {k: v for k, v in test_settings(args).items() if v is not None}
+    settings = {k: v for k, v in inference_options(args).items() if v is not None}
     if settings and not args.checkpoint:
         p.error("the test-time options set a checkpoint's settings: give --checkpoint")
     torch.manual_seed(0)
@@ -64,7 +63,7 @@ def main(argv: list[str] | None = None) -> int:
         if name == "small" and args.checkpoint:
             ckpt = load_checkpoint(args.checkpoint)
             model, vocab = ckpt.model, ckpt.vocab
-            apply_test_options(model, **settings)
+            model.settings = model.settings.with_text(**settings)
         else:
             vocab = synthetic_vocabulary()
             model = CGNet(CGNetConfig.named(name), len(vocab)).eval()

@@ -4,7 +4,7 @@ instances alone, asked for every category, as JSON and a matrix picture.
     python -m benchmarks.confusion [--split unseen|train] [--scenes K] [--seed S]
                                    [--categories all|test|NAME,NAME] [--phrasings P]
                                    [--checkpoint CKPT]
-                                   [--test-flips LIST] [--accept-mass M] [--category-agree A]
+                                   [--test-flips LIST] [--accept-mass M]
                                    [--shape-check T] [--shape-weights FILE]
                                    [--json FILE] [--png FILE] [--threads T]
 
@@ -44,7 +44,7 @@ from tqdm import tqdm
 
 from benchmarks.report import emit
 from cgnet.commands import registry_aliases, sample_command
-from cgnet.test_options import add_test_options, test_settings
+from cgnet.settings import add_inference_options, inference_options
 from demo.detectors import CGNetDetector
 from demo.experiments import TEST_OBJECTS, TrialSpec
 from demo.session import DemoSession
@@ -188,7 +188,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--json", type=Path, default=None, help="also write the JSON here")
     p.add_argument("--png", type=Path, default=None, help="draw the rate matrix here")
     p.add_argument("--no-progress", action="store_true")
-    add_test_options(p, shape=True)
+    add_inference_options(p, shape=True)
     args = p.parse_args(argv)
     known = sorted(registry_aliases())
     if args.categories == "all":
@@ -203,7 +203,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                     f"known: {', '.join(known)}")
     if args.scenes < 1 or args.phrasings < 1:
         p.error(f"--scenes and --phrasings must be >= 1, got {args.scenes}, {args.phrasings}")
-    detector = CGNetDetector(args.checkpoint, threads=args.threads, **test_settings(args))
+    detector = CGNetDetector(args.checkpoint, threads=args.threads, **inference_options(args))
     result = {"checkpoint": str(args.checkpoint or "shipped"), **detector.settings,
               **confusion(cats, args.split, args.scenes, args.seed, detector,
                           progress=not args.no_progress, phrasings=args.phrasings)}

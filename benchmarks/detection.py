@@ -2,7 +2,7 @@
 finds its target in, refuses, or points at another object.
 
     python -m benchmarks.detection --experiment multi|single [--seed S] [--checkpoint CKPT]
-                                   [--test-flips LIST] [--accept-mass M] [--category-agree A]
+                                   [--test-flips LIST] [--accept-mass M]
                                    [--shape-check T] [--shape-weights FILE]
                                    [--limit K] [--nudge-top K] [--compare BATCH_DIR]
                                    [--json FILE]
@@ -40,7 +40,7 @@ from typing import Any
 from tqdm import tqdm
 
 from benchmarks.report import emit
-from cgnet.test_options import add_test_options, test_settings
+from cgnet.settings import add_inference_options, inference_options
 from demo.detectors import CGNetDetector
 from demo.experiments import TrialSpec, experiment_specs
 from demo.session import NUDGE_TOP, DemoSession, Detector
@@ -57,7 +57,7 @@ def verdict(spec: TrialSpec, detector: Detector, nudge_top: int = NUDGE_TOP) -> 
     with contextlib.redirect_stdout(io.StringIO()), \
             DemoSession(spec.scene_config(), spec.seed, nudge_top=nudge_top) as session:
         frame = session.capture()
-        grasps = detector.detect(frame, spec.text, session)
+        grasps = detector.detect(frame, spec.text, session).grasps
         target_body = session.target_body(spec.target)
         if not grasps:
             kind = "refused" if target_body is None else "not_found"
@@ -103,7 +103,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--transcripts", type=Path, default=None, metavar="BATCH_DIR",
                    help="voice only (and needed there): a finished voice batch whose "
                         "records' transcripts are the trials' texts")
-    add_test_options(p, shape=True)
+    add_inference_options(p, shape=True)
     args = p.parse_args(argv)
     for batch in (args.compare, args.transcripts):
         if batch is not None and not (batch / "trials.jsonl").is_file():
@@ -115,7 +115,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.transcripts is not None:
         specs = heard(specs, args.transcripts)
     specs = specs[:args.limit]
-    detector = CGNetDetector(args.checkpoint, threads=args.threads, **test_settings(args))
+    detector = CGNetDetector(args.checkpoint, threads=args.threads, **inference_options(args))
     verdicts = [verdict(s, detector, args.nudge_top)
                 for s in tqdm(specs, desc=f"{args.experiment} seed {args.seed}", unit="trial",
                               file=sys.stderr)]

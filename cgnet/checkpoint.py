@@ -3,14 +3,16 @@
 A checkpoint is a plain dict that ``torch.load(weights_only=True)`` reads
 (nothing is unpickled but tensors and plain Python values)::
 
-    {"format": "cgnet", "version": 1,
-     "config": CGNetConfig.to_dict(), "vocab": Vocabulary.to_dict(),
+    {"format": "cgnet", "version": 2,
+     "config": CGNetConfig.to_dict(), "settings": InferenceSettings.to_dict(),
+     "vocab": Vocabulary.to_dict(),
      "model": state dict (float16 when saved with half=True, loaded back as float32),
      "train": {...}  # only in a training checkpoint: step, optimizer, rng states, run args
     }
 
 ``load_model()`` with no path loads the shipped weights
-``cgnet/weights/cgnet_small.pt``.
+``cgnet/weights/cgnet_small.pt``. A version-1 file (test-time settings inside the config)
+is read as well: ``split_settings`` moves them out.
 """
 
 from __future__ import annotations
@@ -20,12 +22,18 @@ from pathlib import Path
 
 import torch
 
-from cgnet.commands import probe_commands
 from cgnet.model import CGNet, CGNetConfig, ConfigError
+from cgnet.settings import InferenceSettings, SettingsError
 from cgnet.vocab import Vocabulary, VocabularyError
 
 FORMAT = "cgnet"
-VERSION = 1
+VERSION = 2
+# version 1 kept the test-time settings in the config: config key -> settings key
+V1_SETTINGS = {"test_flips": "test_flips", "box_accept_mass": "accept_mass",
+               "box_score": "score"}
+# version-1 config keys of test-time checks that were never shipped (off in every file
+# shipped; docs/decisions.md): read where off, refused where on
+V1_REMOVED = ("cmd_category", "box_category_agree", "box_probe_margin")
 DEFAULT_WEIGHTS = Path(__file__).with_name("weights") / "cgnet_small.pt"
 
 
@@ -54,7 +62,8 @@ def save_checkpoint(path: str | Path, model: CGNet, vocab: Vocabulary, half: boo
     state = {k: (v.half() if half and v.is_floating_point() else v).detach().cpu().clone()
              for k, v in model.state_dict().items()}
     payload = {"format": FORMAT, "version": VERSION, "config": model.config.to_dict(),
-               "vocab": vocab.to_dict(), "model": state}
+               "settings": model.settings.to_dict(), "vocab": vocab.to_dict(),
+               "model": state}
     if train is not None:
         payload["train"] = train
     path = Path(path)
@@ -85,6 +94,19 @@ def read_checkpoint(path: str | Path) -> dict:
     return payload
 
 
+def split_settings(payload: dict) -> tuple[dict, dict]:
+    """(config dict, settings dict) of a checkpoint dict of either version."""
+    config = dict(payload["config"])
+    if payload.get("version", 1) >= 2:
+        return config, dict(payload.get("settings", {}))
+    settings = {new: config.pop(old) for old, new in V1_SETTINGS.items() if old in config}
+    for key in V1_REMOVED:
+        if config.pop(key, None):
+            raise CheckpointError(f"this checkpoint uses {key!r}, a test-time check that "
+                                  "was removed (docs/decisions.md); rewrite it without")
+    return config, settings
+
+
 def load_weights(model: CGNet, payload: dict, misfit: str) -> None:
     """Load a checkpoint dict's weights into ``model`` as float32 (the shipped file is
     float16); a state dict that does not fit is a ``CheckpointError`` starting ``misfit``."""
@@ -99,14 +121,14 @@ def load_checkpoint(path: str | Path, device: str | torch.device = "cpu") -> Che
     """Build the model the checkpoint describes and load its weights (float32, eval)."""
     payload = read_checkpoint(path)
     try:
-        config = CGNetConfig.from_dict(payload["config"])
+        config_dict, settings_dict = split_settings(payload)
+        config = CGNetConfig.from_dict(config_dict)
+        settings = InferenceSettings.from_dict(settings_dict)
         vocab = Vocabulary.from_dict(payload["vocab"])
-    except (ConfigError, VocabularyError, TypeError) as e:
+    except (ConfigError, SettingsError, VocabularyError, TypeError) as e:
         raise CheckpointError(f"checkpoint {path}: {e}") from e
-    model = CGNet(config, len(vocab))
+    model = CGNet(config, len(vocab), settings)
     load_weights(model, payload, f"checkpoint {path} does not fit its config")
-    # the probes of box_probe_margin, tokenised only when the check is first used
-    model.set_probe_source(lambda: vocab.encode_batch(probe_commands()))
     return Checkpoint(model.to(device).eval(), vocab, payload.get("train", {}))
 
 

@@ -49,7 +49,7 @@ DETERMINERS = frozenset({"the", "that", "this", "a", "my", "your", "one"})
 Aliases = Mapping[str, Sequence[str]]  # category name -> aliases (the name first)
 
 
-class CommandError(ValueError):
+class TemplateError(ValueError):
     """Bad template file, unknown split or category, or no category to choose from."""
 
 
@@ -105,14 +105,14 @@ def load_templates(path: Path = TEMPLATES_FILE) -> tuple[Template, ...]:
         if "{" in rest or "}" in rest:
             problems.append(f"{t.id}: unknown placeholder in {t.text!r}; use {PLACEHOLDERS}")
     if problems:
-        raise CommandError(f"{path}: " + "; ".join(problems))
+        raise TemplateError(f"{path}: " + "; ".join(problems))
     return out
 
 
 def templates(split: str | None = None) -> tuple[Template, ...]:
     """The templates of one split ("train" or "test"), or all with ``split=None``."""
     if split is not None and split not in TEMPLATE_SPLITS:
-        raise CommandError(f"unknown template split {split!r}; use one of {TEMPLATE_SPLITS}")
+        raise TemplateError(f"unknown template split {split!r}; use one of {TEMPLATE_SPLITS}")
     return tuple(t for t in load_templates() if split is None or t.split == split)
 
 
@@ -120,7 +120,7 @@ def template_by_id(template_id: str) -> Template:
     for t in load_templates():
         if t.id == template_id:
             return t
-    raise CommandError(f"unknown template id {template_id!r}")
+    raise TemplateError(f"unknown template id {template_id!r}")
 
 
 def registry_aliases() -> dict[str, tuple[str, ...]]:
@@ -130,22 +130,11 @@ def registry_aliases() -> dict[str, tuple[str, ...]]:
     return {name: tuple(cat.aliases) for name, cat in sorted(categories().items())}
 
 
-PROBE_TEMPLATE = "vo00"  # "Pass me the {obj}.": the probes of CGNetConfig.box_probe_margin
-
-
-def probe_commands(aliases: Aliases | None = None) -> list[str]:
-    """One plain command per alias of every category ("Pass me the pliers."): the probes
-    ``CGNetConfig.box_probe_margin`` weighs a command's grasps against."""
-    aliases = registry_aliases() if aliases is None else aliases
-    template = template_by_id(PROBE_TEMPLATE)
-    return [template.fill(a) for cat in sorted(aliases) for a in aliases[cat]]
-
-
 def sample_command(rng: np.random.Generator, category: str, aliases: Aliases,
                    split: str = "train") -> Command:
     """A command naming ``category``: a random template of ``split`` and a random alias."""
     if category not in aliases:
-        raise CommandError(f"unknown category {category!r}; known: {', '.join(sorted(aliases))}")
+        raise TemplateError(f"unknown category {category!r}; known: {', '.join(sorted(aliases))}")
     pool = templates(split)
     template = pool[int(rng.integers(len(pool)))]
     names = aliases[category]
@@ -157,7 +146,7 @@ def sample_absent(rng: np.random.Generator, present: Sequence[str], aliases: Ali
     """A category of ``aliases`` that is not in ``present``."""
     pool = sorted(set(aliases) - set(present))
     if not pool:
-        raise CommandError("every category is present; no absent one to name")
+        raise TemplateError("every category is present; no absent one to name")
     return pool[int(rng.integers(len(pool)))]
 
 

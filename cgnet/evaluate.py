@@ -33,9 +33,14 @@ from cgnet.checkpoint import DEFAULT_WEIGHTS, CheckpointError, load_checkpoint
 from cgnet.data.records import STACKED
 from cgnet.metrics import KS, grasp_metrics
 from cgnet.model import CGNet
-from cgnet.model.config import SCORES, ConfigError
 from cgnet.model.threads import torch_threads
-from cgnet.test_options import add_test_options, apply_test_options, test_settings
+from cgnet.settings import (
+    SCORES,
+    SettingsError,
+    add_inference_options,
+    check_inference_options,
+    inference_options,
+)
 from cgnet.vocab import Vocabulary
 from objects.grasps import angle_diff, draw_grasps, is_correct
 
@@ -262,10 +267,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--threads", type=int, default=2, help="torch threads (FPS and the run)")
     p.add_argument("--fps-iters", type=int, default=20)
     p.add_argument("--box-score", choices=SCORES, default=None,
-                   help="what ranks the kept grasps (default: the checkpoint's config; "
+                   help="what ranks the kept grasps (default: the checkpoint's setting; "
                         "'orientation' = the paper)")
-    add_test_options(p)
+    add_inference_options(p)
     args = p.parse_args(argv)
+    try:
+        check_inference_options(args)
+    except SettingsError as e:
+        print(f"cgnet.evaluate: {e}", file=sys.stderr)
+        return 2
     from cgnet.data.dataset import CommandGraspDataset
     from cgnet.data.records import DataError
 
@@ -280,13 +290,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"cgnet.evaluate: no {args.split} scenes in {args.data}", file=sys.stderr)
         return 2
     model = ckpt.model
-    if args.box_score is not None:
-        model.set_box_score(args.box_score)
-    try:
-        apply_test_options(model, **test_settings(args))
-    except ConfigError as e:
-        print(f"cgnet.evaluate: {e}", file=sys.stderr)
-        return 2
+    model.settings = model.settings.with_text(score=args.box_score, **inference_options(args))
     records = predict_scenes(model, (data[i] for i in range(len(data))), args.max_samples,
                              keep_images=args.n_images)
     metrics = record_metrics(records)

@@ -374,7 +374,7 @@ def train(roots: Sequence[str | Path], out: str | Path, epochs: int = 12, batch:
     splits (unseen instances), write it with ``threshold`` to ``out``; returns the
     figures (also stored in the file)."""
     from cgnet.commands import registry_aliases
-    from objects.categories.test_objects import TEST_OBJECTS
+    from objects.categories.paper_objects import TEST_OBJECTS
 
     cats = tuple(sorted(registry_aliases()))
     cfg = ShapeConfig(categories=cats, width=width)

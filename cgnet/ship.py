@@ -10,8 +10,7 @@ whole test split of ``--data`` and on the 20-sample fixture the tests use
 (``tests/data/cgnet_test20``: the first test scenes of the default dataset), and
 writes both sets of metrics next to the weights (``cgnet_small.json``).
 ``--test-flips`` / ``--accept-mass`` write those test-time settings into the shipped
-config (``--category-agree`` too; ``CGNetConfig.test_flips``, ``box_accept_mass``,
-``box_category_agree``; default: the checkpoint's).
+file (``cgnet.settings.InferenceSettings``; default: the checkpoint's).
 ``tests/test_cgnet_shipped.py`` checks that the shipped file still scores its
 fixture figures, so weights and card cannot drift apart.
 """
@@ -28,7 +27,7 @@ from cgnet.checkpoint import DEFAULT_WEIGHTS, CheckpointError, load_checkpoint, 
 from cgnet.evaluate import DEFAULT_DATA_DIR, failure_breakdown, predict_scenes, record_metrics
 from cgnet.model import CGNet
 from cgnet.model.threads import torch_threads
-from cgnet.test_options import add_test_options, apply_test_options, test_settings
+from cgnet.settings import SettingsError, add_inference_options, inference_options
 from cgnet.vocab import Vocabulary
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -52,10 +51,10 @@ def evaluate_dir(model: CGNet, vocab: Vocabulary, data: Path) -> dict:
 def ship(checkpoint: Path, data: Path, out: Path = DEFAULT_WEIGHTS, threads: int = 2,
          **settings: str | None) -> dict:
     """Write ``checkpoint`` as float16 weights at ``out`` and its figures beside it;
-    ``settings``: the test-time settings of ``apply_test_options`` (text, as
-    ``--test-flips``), written into its config; None or absent = the checkpoint's."""
+    ``settings``: test-time settings as text (``InferenceSettings.with_text``: as
+    ``--test-flips``), written into the file; None or absent = the checkpoint's."""
     source = load_checkpoint(checkpoint)
-    apply_test_options(source.model, **settings)
+    source.model.settings = source.model.settings.with_text(**settings)
     save_checkpoint(out, source.model, source.vocab, half=True)
     shipped = load_checkpoint(out)  # measure what was written, float16 rounding included
     with torch_threads(threads):
@@ -74,15 +73,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--data", type=Path, default=DEFAULT_DATA_DIR, help="dataset directory")
     p.add_argument("--out", type=Path, default=DEFAULT_WEIGHTS, help="weights file to write")
     p.add_argument("--threads", type=int, default=2)
-    add_test_options(p)
+    add_inference_options(p)
     args = p.parse_args(argv)
     from cgnet.data.records import DataError
     from cgnet.model.config import ConfigError
 
     try:
         card = ship(args.checkpoint, args.data, args.out, args.threads,
-                    **test_settings(args))
-    except (CheckpointError, DataError, ConfigError) as e:
+                    **inference_options(args))
+    except (CheckpointError, DataError, ConfigError, SettingsError) as e:
         print(f"cgnet.ship: {e}", file=sys.stderr)
         return 2
     m = card["test"]["metrics"]

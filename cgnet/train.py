@@ -1,7 +1,9 @@
 """Train CGNet on a generated command-grasp dataset (or tiny synthetic scenes).
 
-    python -m cgnet.train --data DIR --out RUN_DIR [--config small|resnet50] [--steps N]
-                          [--resume] [--seed S] [--tiny] [--lr LR] [--batch B] [--threads T]
+    python -m cgnet.train --data DIR --out RUN_DIR [--config small|resnet50] [--set KEY=VALUE]
+                          [--steps N] [--resume] [--seed S] [--tiny] [--lr LR] [--batch B]
+                          [--threads T] [--device cpu|cuda|auto]
+    torchrun --nproc_per_node N -m cgnet.train ...   # DistributedDataParallel, N processes
 
 A step is one Adam update on ``--batch`` scenes (default 1, the paper's batch),
 each scene with all its commands (one backbone pass per scene). The loss is
@@ -24,8 +26,7 @@ to 1/50 of it over the run (after the warm-up); ``constant`` (the default)
 keeps it. ``--target-weight W`` weighs the on-target orientation labels of the
 classification loss (``CGNetConfig.box_target_weight``; 1 = the paper).
 ``--object-hue P`` turns each object's hue at random with probability P in
-augmentation (``cgnet.data.augment.turn_object_hues``; 0 = off); ``--scale S``
-zooms each scene by a factor in 1 +- S (``cgnet.data.augment.zoom``; 0 = off);
+augmentation (``cgnet.data.augment.turn_object_hues``; 0 = off);
 ``--object-tone A`` scales each object's saturation and value by factors in 1 +- A
 (``cgnet.data.augment.scale_object_tones``; 0 = off); ``--support P`` draws a flat
 support under each object with probability P (``cgnet.data.augment.lay_on_supports``;
@@ -34,6 +35,25 @@ support under each object with probability P (``cgnet.data.augment.lay_on_suppor
 ``--data`` given more than once trains on the train splits of all those datasets
 together (one vocabulary; e.g. the default set plus one generated with
 ``--stacked-share 1``).
+
+The network is ``CGNetConfig.named(--config)`` with ``--set KEY=VALUE`` overrides of its
+fields (repeatable; a tuple as ``16,32,64,128,64``, ``none`` for None): e.g. the shipped
+network is ``--config small --set backbone_widths=16,32,64,128,64 --set backbone_blocks16=4
+--set roi_stride=8`` (``cgnet/recipe.json``). With ``--init`` the network is the
+checkpoint's, so ``--set`` is an error there.
+
+``--device`` (default cpu; ``auto`` = cuda where there is one) is where the network
+trains. Under ``torchrun`` (RANK, WORLD_SIZE, LOCAL_RANK in the environment) every
+process trains a DistributedDataParallel replica (gloo on CPU, nccl on CUDA, one GPU a
+process by LOCAL_RANK): each step every rank takes ``--batch`` scenes of its own, the
+ranks' shares interleaved in the one seeded scene order (DistributedSampler's split), so
+a step sees ``--batch`` x WORLD_SIZE scenes, and the averaged gradients make one update.
+Only rank 0 validates and writes the log, the plot and the checkpoints (the losses it logs
+are its own); the same seed and world size give the same run, and ``--resume`` restores
+every rank's random state. The ResNet-50 network on GPUs::
+
+    torchrun --nproc_per_node 4 -m cgnet.train --config resnet50 --device cuda \
+        --imagenet resnet50.pth --data data/cgnet_v3 --out runs/r50
 
 ``--resume`` continues from RUN_DIR/last.pt (same data order, augmentation and
 random state); without it an existing run is an error. Validation: R@1 and
@@ -48,17 +68,25 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 import time
-from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, replace
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager, nullcontext
+from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 
-import numpy as np
 import torch
+from torch import nn
 from tqdm import tqdm
 
-from cgnet.checkpoint import CheckpointError, load_weights, read_checkpoint, save_checkpoint
+from cgnet.checkpoint import (
+    CheckpointError,
+    load_weights,
+    read_checkpoint,
+    save_checkpoint,
+    split_settings,
+)
 from cgnet.data.records import STACKED, DataError
 from cgnet.evaluate import evaluate_scenes
 from cgnet.model import CGNet, CGNetConfig, ConfigError
@@ -70,7 +98,7 @@ DEFAULT_LR = {"resnet50": 1e-4, "small": 1e-3}  # paper; the small net learns fr
 # collapse to a constant without it (see docs/cgnet_network.md).
 DEFAULT_CATEGORY_WEIGHT = {"resnet50": 0.0, "small": 1.0}
 LAST, FINAL, LOG, PLOT = "last.pt", "model.pt", "log.jsonl", "loss.png"
-NEGATIVE_STREAM = 19  # the mined negatives' random stream, apart from augmentation's
+DEVICES = ("cpu", "cuda", "auto")
 
 
 @dataclass(frozen=True)
@@ -79,9 +107,7 @@ class TrainConfig:
 
     ``lr`` None = ``DEFAULT_LR`` of the network; ``warmup`` steps ramp the lr linearly
     from 0; ``clip_norm`` caps the gradient norm (0 = off); ``category_weight`` None =
-    ``DEFAULT_CATEGORY_WEIGHT`` of the network (0 = no auxiliary category loss);
-    ``negatives``: ``cgnet.mine`` files whose no-target samples join their scenes, at most
-    ``negatives_per_scene`` of them a scene each epoch (drawn anew every epoch)."""
+    ``DEFAULT_CATEGORY_WEIGHT`` of the network (0 = no auxiliary category loss)."""
 
     steps: int = 20000
     lr: float | None = None
@@ -101,11 +127,8 @@ class TrainConfig:
     object_hue: float = 0.0
     object_tone: float = 0.0
     support: float = 0.0
-    scale: float = 0.0
     val_data: str | None = None
     stacked_repeat: int = 1
-    negatives: tuple[str, ...] = ()
-    negatives_per_scene: int = 2
 
     def learning_rate(self, config: CGNetConfig) -> float:
         return self.lr if self.lr is not None else DEFAULT_LR[config.backbone]
@@ -148,10 +171,14 @@ def scene_order(n: int, seed: int, epoch: int) -> list[int]:
     return torch.randperm(n, generator=g).tolist()
 
 
-def batch_at(scenes: Scenes, step: int, batch: int, seed: int) -> list[dict]:
-    """The scenes of training step ``step`` (0-based)."""
+def batch_at(scenes: Scenes, step: int, batch: int, seed: int, rank: int = 0,
+             world: int = 1) -> list[dict]:
+    """The scenes of training step ``step`` (0-based) for process ``rank`` of ``world``:
+    a step takes ``batch`` x ``world`` positions of the seeded order, rank r every
+    world-th of them from the r-th (one process: positions step x batch on)."""
     out = []
-    for j in range(step * batch, (step + 1) * batch):
+    first = step * batch * world
+    for j in range(first + rank, first + batch * world, world):
         epoch, pos = divmod(j, len(scenes))
         scenes.set_epoch(epoch)
         out.append(scenes.get(scene_order(len(scenes), seed, epoch)[pos]))
@@ -203,8 +230,8 @@ def open_data(data: Path | Sequence[Path] | None, tiny: bool, cfg: TrainConfig
     from cgnet.data.dataset import CommandGraspDataset
 
     roots = data_roots(data)
-    augment = AugmentConfig(object_hue=cfg.object_hue, scale=cfg.scale,
-                            object_tone=cfg.object_tone, support=cfg.support)
+    augment = AugmentConfig(object_hue=cfg.object_hue, object_tone=cfg.object_tone,
+                            support=cfg.support)
     sets = [CommandGraspDataset(roots[0], "train", seed=cfg.seed, augment_config=augment)]
     for root in roots[1:]:
         ds = CommandGraspDataset(root, "train", seed=cfg.seed, augment_config=augment)
@@ -225,58 +252,20 @@ def open_data(data: Path | Sequence[Path] | None, tiny: bool, cfg: TrainConfig
     categories = (sorted({o["category"] for r in records for o in r["objects"]})
                   if with_categories else [])
     index = {c: k for k, c in enumerate(categories)}
-    mined = read_mined(cfg.negatives, roots)
-    epoch_now = [0]
 
     def get(k: int) -> dict:
         d, i = order[k]
         item = sets[d][i]
-        extra = mined.get((roots[d].name, sets[d].records[i]["scene_id"]), [])
-        if extra:
-            rng = np.random.default_rng([cfg.seed, epoch_now[0], k, NEGATIVE_STREAM])
-            pick = rng.permutation(len(extra))[:cfg.negatives_per_scene]
-            item = with_samples(item, [extra[j]["text"] for j in sorted(pick)], sets[d].vocab)
         if not with_categories:
             return item
         cats = [index[o["category"]] for o in sets[d].records[i]["objects"]]
         return {**item, "category": torch.tensor(cats, dtype=torch.int64)}
 
     def set_epoch(epoch: int) -> None:
-        epoch_now[0] = epoch
         for ds in sets:
             ds.set_epoch(epoch)
 
     return Scenes(get, len(order), set_epoch), test, sets[0].vocab, categories
-
-
-def read_mined(files: Sequence[str], roots: Sequence[Path]
-               ) -> dict[tuple[str, str], list[dict]]:
-    """(dataset dir name, scene_id) -> mined no-target samples of ``cgnet.mine`` files;
-    a line naming a dataset that is not trained on is a ``DataError`` (a mix-up)."""
-    from cgnet.mine import read_negatives
-
-    names = {r.name for r in roots}
-    out: dict[tuple[str, str], list[dict]] = {}
-    for f in files:
-        try:
-            for (data, scene), samples in read_negatives(f).items():
-                if data not in names:
-                    raise DataError(f"{f}: mined on dataset {data!r}, which is not among "
-                                    f"--data {sorted(names)}")
-                out.setdefault((data, scene), []).extend(samples)
-        except (OSError, ValueError) as e:
-            raise DataError(f"negatives {f}: {e}") from e
-    return out
-
-
-def with_samples(item: dict, texts: Sequence[str], vocab: Vocabulary) -> dict:
-    """``item`` with no-target commands ``texts`` added after its own samples (all its
-    commands encoded again together: ``encode_batch`` pads them to one width)."""
-    every = [*item["texts"], *texts]
-    ids, lengths = vocab.encode_batch(every)
-    return {**item, "commands": torch.from_numpy(ids), "lengths": torch.from_numpy(lengths),
-            "target": torch.cat([item["target"], torch.full((len(texts),), -1)]),
-            "texts": every}
 
 
 def read_log(path: Path) -> list[dict]:
@@ -382,7 +371,7 @@ def train(out: Path, config: CGNetConfig, cfg: TrainConfig,
                               "another --out")
     payload = read_checkpoint(last) if last.exists() else None
     if payload is not None:
-        config = CGNetConfig.from_dict(payload["config"])
+        config = CGNetConfig.from_dict(split_settings(payload)[0])
         if Vocabulary.from_dict(payload["vocab"]) != vocab:
             raise CheckpointError(f"{last} was trained with another vocabulary than {data_name}")
     init = None
@@ -391,7 +380,7 @@ def train(out: Path, config: CGNetConfig, cfg: TrainConfig,
         if Vocabulary.from_dict(init["vocab"]) != vocab:
             raise CheckpointError(f"--init {cfg.init} was trained with another vocabulary "
                                   f"than {data_name}")
-        config = CGNetConfig.from_dict(init["config"])
+        config = CGNetConfig.from_dict(split_settings(init)[0])
         if cfg.category_weight is None and config.box_category_classes:
             cfg = replace(cfg, category_weight=config.box_category_weight)
     if payload is None:

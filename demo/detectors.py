@@ -1,10 +1,27 @@
 """Grasp detectors a ``DemoSession`` can serve commands with.
 
-- ``CGNetDetector``: the network (the shipped weights by default) on the RGB
-  frame and the command text, then the height-map shape check (``cgnet.shape``)
-  where its weights are shipped or given.
-- ``OracleDetector``: the best visible ground-truth grasps on the target
-  object, as if the detector were perfect; it proves the robot side.
+Every detector returns a ``Detection``: the ranked grasps and, stage by stage, what each
+stage of the detector did (``Stage``: how many grasps it passed on, the line the user is
+told, the fields the trial record keeps).
+
+- ``CGNetDetector``: the stages of ``CGNET_STAGES``, in order:
+
+  1. ``read``: the words of the command the network does not know are named, each with
+     the object word closest to it ("stanner" -> "spanner"); a command with such a word
+     and no object name ("pass me the spander") stops here with no grasp: the network
+     was trained only on commands naming an object and would guess.
+  2. ``network``: CGNet on the RGB frame and the command at the weights' inference
+     settings (``cgnet.settings``: the frame's eight views, acceptance mass 0.55).
+  3. ``shape_check``: the height-map check (``cgnet.shape``) drops grasps whose object
+     reads as another category than the command names (on where its weights are shipped
+     or given).
+
+- ``OracleDetector``: the best visible ground-truth grasps on the target object, as if
+  the detector were perfect; it proves the robot side.
+- ``FixedDetector``: given grasps whatever the command (tests, replays).
+
+An empty command, or one with no word the network knows, is a ``CommandError`` from
+``CGNetDetector.check`` before any work.
 """
 
 from __future__ import annotations
@@ -12,8 +29,9 @@ from __future__ import annotations
 import difflib
 import functools
 from collections.abc import Iterable
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from cgnet.vocab import UNK_ID, Vocabulary, tokenize
 from objects.grasps import Grasp
@@ -24,7 +42,44 @@ if TYPE_CHECKING:
 
 
 class CommandError(ValueError):
-    """A command the detector cannot act on (empty, or no word it knows)."""
+    """A command that cannot be acted on: empty, no word the network knows, or (in
+    ``demo.run``) naming no object on the table; the message says what to do."""
+
+
+@dataclass(frozen=True)
+class Stage:
+    """What one stage of a detector did: the ``grasps`` it passed on, the ``note`` the user
+    is told (None: nothing worth saying) and the ``fields`` the trial record keeps."""
+
+    name: str
+    grasps: int
+    note: str | None = None
+    fields: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Detection:
+    """A detector's answer to one command: ranked ``grasps`` (empty: the object was not
+    found) and its ``stages`` in the order they ran."""
+
+    grasps: list[Grasp]
+    stages: tuple[Stage, ...] = ()
+
+    @property
+    def fields(self) -> dict[str, Any]:
+        """Every stage's record fields (``unknown_words``, ``shape_dropped``)."""
+        out: dict[str, Any] = {}
+        for stage in self.stages:
+            out.update(stage.fields)
+        return out
+
+    @property
+    def notes(self) -> list[str]:
+        """The stages' lines for the user, in order."""
+        return [s.note for s in self.stages if s.note]
+
+
+CGNET_STAGES = ("read", "network", "shape_check")  # CGNetDetector's, in order
 
 
 HINT_CUTOFF = 0.75  # difflib ratio an object word needs to be offered for an unknown word
@@ -75,30 +130,30 @@ def describe_unknown(unknown: dict[str, str | None]) -> str:
 
 
 class CGNetDetector:
-    """CGNet on the frame's RGB image and the command."""
+    """CGNet on the frame's RGB image and the command, then the shape check
+    (``CGNET_STAGES``; the module docstring says what each does)."""
 
     name = "cgnet"
 
     def __init__(self, checkpoint: str | Path | None = None, threads: int = 2,
                  shape_check: str | None = None, shape_weights: str | Path | None = None,
-                 **settings: str | None) -> None:
-        """``settings``: the test-time settings of ``cgnet.test_options.apply_test_options``
-        (``test_flips``, ``accept_mass``, ``category_agree``, ``probe_margin``) as text
-        ("hflip,rot180", "none"; "0.6", "none"; ...), None or absent = the checkpoint's; a
-        bad one is a ``ConfigError``. ``shape_check`` ("0.05", "none") and
-        ``shape_weights``: the height-map check run after the network (``cgnet.shape``; by
-        default the shipped ``cgnet/weights/shape_check.pt`` with its own threshold, none
-        where that file is not shipped); a bad one is a ``cgnet.shape.ShapeError``."""
+                 test_flips: str | None = None, accept_mass: str | None = None) -> None:
+        """``test_flips`` / ``accept_mass``: the network's inference settings as text
+        ("hflip,rot180", "none"; "0.6", "none"; ``cgnet.settings``), None = the
+        checkpoint's; a bad one is a ``SettingsError``. ``shape_check`` ("0.05", "none")
+        and ``shape_weights``: the height-map check run after the network (by default the
+        shipped ``cgnet/weights/shape_check.pt`` with its own threshold, none where that
+        file is not shipped); a bad one is a ``cgnet.shape.ShapeError``."""
         import torch
 
         from cgnet import shape
         from cgnet.checkpoint import load_model
-        from cgnet.test_options import apply_test_options
 
         torch.set_num_threads(threads)
         self.model, self.vocab = load_model(checkpoint)
         self.checkpoint = checkpoint
-        apply_test_options(self.model, **settings)
+        self.model.settings = self.model.settings.with_text(test_flips=test_flips,
+                                                            accept_mass=accept_mass)
         threshold = None if shape_check is None else shape.parse_threshold(shape_check)
         off = shape_check is not None and threshold is None  # "none"
         path = Path(shape_weights) if shape_weights is not None else shape.SHIPPED
@@ -107,16 +162,11 @@ class CGNetDetector:
             self.shape = shape.load(path, threshold)
         self.shape_weights = (None if self.shape is None else
                               "shipped" if shape_weights is None else str(path))
-        # what the check did on the last ``detect``: {"dropped": n, "seen": the category
-        # it names under the first dropped grasp}, or None (nothing dropped or no check)
-        self.shape_note: dict[str, object] | None = None
 
     @property
     def settings(self) -> dict[str, object]:
-        """The test-time settings detections are made with (for trial records)."""
-        from cgnet.test_options import current_settings
-
-        return {**current_settings(self.model.config),
+        """The settings detections are made with (for trial records)."""
+        return {**self.model.settings.to_dict(),
                 "shape_check": None if self.shape is None else self.shape.threshold,
                 "shape_weights": self.shape_weights}
 
@@ -143,8 +193,7 @@ class CGNetDetector:
         of one (``object_words``: "combination mange" keeps "combination"). The unknown
         word is then the object asked for ("pass me the spander"). Every command the
         network was trained on names an object, so on such a one it would guess (it handed
-        over an apple for "spander" in a ``voice`` batch, docs/results.md "Session 25");
-        ``detect`` answers no grasp instead."""
+        over an apple for "spander"); ``detect`` answers no grasp instead."""
         from cgnet.commands import mentions, registry_aliases
 
         words = tokenize(text)
@@ -152,31 +201,32 @@ class CGNetDetector:
                 and not any(w in object_words() for w in words)
                 and not mentions(text, registry_aliases()))
 
-    def detect(self, frame: Frame, text: str, session: DemoSession | None = None) -> list[Grasp]:
+    # ------------------------------------------------------------------ the stages
+    def read(self, text: str) -> tuple[Stage, bool]:
+        """Stage 1: (what reading ``text`` found, whether detection goes on)."""
         self.check(text)
-        if self.names_no_object(text):
-            return []
-        return self._shape_keep(frame, [text], [self.model.predict(frame.rgb, text, self.vocab)],
-                                note=True)[0]
+        unknown = self.unknown_words(text)
+        if not unknown:
+            return Stage("read", 0, None, {"unknown_words": []}), True
+        go_on = not self.names_no_object(text)
+        note = f"command: {describe_unknown(unknown)}" + (
+            "" if go_on else ", and it names no object the model knows: none is looked for")
+        return Stage("read", 0, note, {"unknown_words": list(unknown)}), go_on
 
-    def detect_many(self, frame: Frame, texts: list[str]) -> list[list[Grasp]]:
-        """``detect`` of several commands on one frame, the image encoded once and every
-        distinct grasp shape-checked once (commands are not checked: see ``check``)."""
-        answers = [[] if self.names_no_object(t) else g for t, g in
-                   zip(texts, self.model.predict_many(frame.rgb, texts, self.vocab),
-                       strict=True)]
-        return self._shape_keep(frame, texts, answers)
+    def network(self, frame: Frame, texts: list[str]) -> list[list[Grasp]]:
+        """Stage 2: CGNet's ranked grasps per command (the image encoded once)."""
+        return self.model.predict_many(frame.rgb, texts, self.vocab)
 
-    def _shape_keep(self, frame: Frame, texts: list[str], answers: list[list[Grasp]],
-                    note: bool = False) -> list[list[Grasp]]:
-        """``answers`` without the grasps the shape check (``cgnet.shape``) finds on an
-        object of another category than their text names (all of them without the check,
-        or where a text names no category it knows), in their order; ``note``: keep what
-        was dropped in ``shape_note``."""
-        if note:
-            self.shape_note = None
+    def shape_keep(self, frame: Frame, texts: list[str], answers: list[list[Grasp]]
+                   ) -> tuple[list[list[Grasp]], list[dict[str, Any] | None]]:
+        """Stage 3: ``answers`` without the grasps the shape check (``cgnet.shape``) finds
+        on an object of another category than their text names (all of them without the
+        check, or where a text names no category it knows), in their order; per text what
+        was dropped ({"dropped": n, "seen": the category read under the first}) or None.
+        Every distinct grasp is checked once."""
+        dropped: list[dict[str, Any] | None] = [None] * len(texts)
         if self.shape is None:
-            return answers
+            return answers, dropped
         import numpy as np
 
         from cgnet.commands import mentions, registry_aliases
@@ -185,7 +235,7 @@ class CGNetDetector:
         named = [mentions(t, aliases) for t in texts]
         todo = [k for k, g in enumerate(answers) if g and self.shape.columns(named[k])]
         if not todo:
-            return answers
+            return answers, dropped
         spots = sorted({(g.x, g.y, g.theta) for k in todo for g in answers[k]})
         where = {s: i for i, s in enumerate(spots)}
         arr = np.array(spots)
@@ -195,11 +245,41 @@ class CGNetDetector:
             rows = p[[where[(g.x, g.y, g.theta)] for g in answers[k]]]
             keep = self.shape.agrees(rows, named[k])
             out[k] = [g for g, yes in zip(answers[k], keep, strict=True) if yes]
-            if note and not keep.all():
+            if not keep.all():
                 first = int(np.flatnonzero(~keep)[0])
-                self.shape_note = {"dropped": int((~keep).sum()),
-                                   "seen": self.shape.categories[int(rows[first].argmax())]}
-        return out
+                dropped[k] = {"dropped": int((~keep).sum()),
+                              "seen": self.shape.categories[int(rows[first].argmax())]}
+        return out, dropped
+
+    # ------------------------------------------------------------------ the pipeline
+    def detect(self, frame: Frame, text: str, session: DemoSession | None = None
+               ) -> Detection:
+        """The stages of ``CGNET_STAGES`` on one command; a ``CommandError`` for a command
+        the network cannot read (``check``)."""
+        read, go_on = self.read(text)
+        if not go_on:
+            return Detection([], (read,))
+        found = self.network(frame, [text])
+        net = Stage("network", len(found[0]))
+        kept, dropped = self.shape_keep(frame, [text], found)
+        if self.shape is None:
+            return Detection(found[0], (read, net))
+        note = fields = None
+        if dropped[0] is not None:
+            d = dropped[0]
+            note = (f"shape check: dropped {d['dropped']} grasp(s) on what the height map "
+                    f"reads as {d['seen']!r}, not what {text!r} names")
+            fields = {"shape_dropped": d}
+        return Detection(kept[0], (read, net, Stage("shape_check", len(kept[0]), note,
+                                                    fields or {})))
+
+    def detect_many(self, frame: Frame, texts: list[str]) -> list[list[Grasp]]:
+        """The grasps ``detect`` gives each of several commands on one frame, the image
+        encoded once and every distinct grasp shape-checked once (commands are not
+        checked: see ``check``)."""
+        answers = [[] if self.names_no_object(t) else g
+                   for t, g in zip(texts, self.network(frame, texts), strict=True)]
+        return self.shape_keep(frame, texts, answers)[0]
 
 
 class OracleDetector:
@@ -212,7 +292,7 @@ class OracleDetector:
     def __init__(self, target: str | None = None) -> None:
         self.target = target
 
-    def detect(self, frame: Frame, text: str, session: DemoSession) -> list[Grasp]:
+    def detect(self, frame: Frame, text: str, session: DemoSession) -> Detection:
         from cgnet.commands import mentions, registry_aliases
 
         wanted = [self.target] if self.target else mentions(text, registry_aliases())
@@ -220,8 +300,8 @@ class OracleDetector:
         for category in wanted:
             for obj in session.scene.objects:
                 if obj.category == category and obj.name in gts:
-                    return gts[obj.name]
-        return []
+                    return Detection(gts[obj.name], (Stage("oracle", len(gts[obj.name])),))
+        return Detection([], (Stage("oracle", 0),))
 
 
 class FixedDetector:
@@ -232,5 +312,6 @@ class FixedDetector:
     def __init__(self, grasps: list[Grasp]) -> None:
         self.grasps = list(grasps)
 
-    def detect(self, frame: Frame, text: str, session: DemoSession | None = None) -> list[Grasp]:
-        return list(self.grasps)
+    def detect(self, frame: Frame, text: str, session: DemoSession | None = None
+               ) -> Detection:
+        return Detection(list(self.grasps), (Stage("fixed", len(self.grasps)),))

@@ -44,7 +44,7 @@ import numpy as np
 
 from cgnet.commands import registry_aliases, templates
 from demo.run import named_categories
-from objects.categories.test_objects import TEST_OBJECTS
+from objects.categories.paper_objects import TEST_OBJECTS
 from objects.model import ObjectError, categories, get_category
 from objects.scene import ARRANGEMENTS, KINDS, SceneConfig, flat_lead
 

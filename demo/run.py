@@ -26,7 +26,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from cgnet.test_options import add_test_options, test_settings
+from cgnet.settings import add_inference_options, inference_options
 from cgnet.vocab import Vocabulary
 from demo.detectors import CGNetDetector, CommandError, OracleDetector
 from demo.hearing import hear
@@ -234,7 +234,7 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     p.add_argument("--oracle", action="store_true",
                    help="ground-truth grasps instead of CGNet (the robot's upper bound)")
     p.add_argument("--checkpoint", type=Path, default=None, help="CGNet weights (default: shipped)")
-    add_test_options(p, shape=True)
+    add_inference_options(p, shape=True)
     p.add_argument("--nudge-top", type=int, default=NUDGE_TOP, metavar="K",
                    help="when no ranked grasp comes down clear, search nudges of the first K "
                         f"(default {NUDGE_TOP}; 0: execute the first as it is)")
@@ -259,10 +259,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     except Exception as e:  # speech / checkpoint errors: a message, never a traceback
         from cgnet.checkpoint import CheckpointError
-        from cgnet.model.config import ConfigError
+        from cgnet.settings import SettingsError
         from demo.speech import SpeechError
 
-        if isinstance(e, SpeechError | CheckpointError | ConfigError):
+        if isinstance(e, SpeechError | CheckpointError | SettingsError):
             print(f"error: {e}", file=sys.stderr)
             return 2
         raise
@@ -271,7 +271,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _main(args: argparse.Namespace) -> int:
     # the detector first: the network's words decide what speech listens for again
     detector: Detector = OracleDetector() if args.oracle else \
-        CGNetDetector(args.checkpoint, **test_settings(args))
+        CGNetDetector(args.checkpoint, **inference_options(args))
     vocab = getattr(detector, "vocab", None)
     phrases: list[str] = []
     heard, command = Heard(), args.text

@@ -21,29 +21,24 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from demo.detectors import describe_unknown
+from demo.detectors import Detection
 from demo.record import TrialRecord
 from objects.grasps import Grasp, is_correct
 from objects.ground_truth import visible_grasps
 from objects.scene import Scene, SceneConfig, build_scene
 from robots.camera import Camera, CameraConfig, Frame
+from robots.grasp_pose import MIN_GRIP, GraspPose, grasp_poses, rectangle_mask
 from robots.grasping import (
-    MIN_GRIP,
     ExecutionResult,
-    GraspPose,
     HandoverPose,
-    Nudge,
     PickConfig,
     ReceiverZone,
-    SimSense,
-    grasp_poses,
-    nudge_to_clear,
     pick_and_handover,
-    rectangle_mask,
-    sim_motion,
 )
+from robots.nudge import Nudge, nudge_to_clear
 from robots.panda import Panda
 from robots.sim import Sim
+from robots.sim_adapters import SimSense, sim_motion
 from robots.video import VideoRecorder
 
 Report = Callable[[str], None]
@@ -58,15 +53,13 @@ BALANCE_GAIN = 0.04  # [m]
 
 
 class Detector(Protocol):
-    """Ranked image grasps on the object a command asks for; empty = not there.
-
-    A detector that reads words may also have ``unknown_words(text)`` and
-    ``names_no_object(text)`` (``CGNetDetector``): ``serve`` then names the words it does
-    not know and logs them (``unknown_words`` in the record)."""
+    """Ranked image grasps on the object a command asks for (empty = not there), with
+    what each of the detector's stages did (``demo.detectors.Detection``): ``serve``
+    tells the stages' notes and keeps their record fields."""
 
     name: str
 
-    def detect(self, frame: Frame, text: str, session: DemoSession) -> list[Grasp]: ...
+    def detect(self, frame: Frame, text: str, session: DemoSession) -> Detection: ...
 
 
 @dataclass(frozen=True)
@@ -231,27 +224,18 @@ class DemoSession:
         try:
             t0 = time.perf_counter()
             frame = self.capture()
-            grasps = detector.detect(frame, text, self)
+            detection = detector.detect(frame, text, self)
+            grasps = detection.grasps
             timings["grasp_detection"] = round(time.perf_counter() - t0, 4)
             target_body = self.target_body(target)
             record = dict(base, objects=objects, grasps=tuple(g.to_dict() for g in grasps),
                           timings=timings)
-            words = getattr(detector, "unknown_words", None)  # the network's detectors only
-            unknown = words(text) if words is not None else None
-            notes: dict[str, Any] = {} if unknown is None else {"unknown_words": list(unknown)}
+            notes: dict[str, Any] = dict(detection.fields)
             for second in ("relisten", "look_alike", "renamed"):  # demo.hearing's
                 if getattr(heard, second) is not None:
                     notes[second] = getattr(heard, second)
-            shape = getattr(detector, "shape_note", None)  # CGNetDetector's height-map check
-            if shape is not None:
-                notes["shape_dropped"] = dict(shape)
-                self.say(f"shape check: dropped {shape['dropped']} grasp(s) on what the height "
-                         f"map reads as {shape['seen']!r}, not what {text!r} names")
-            if unknown:
-                nothing = getattr(detector, "names_no_object", lambda _: False)(text)
-                self.say(f"command: {describe_unknown(unknown)}" + (
-                    ", and it names no object the model knows: none is looked for"
-                    if nothing else ""))
+            for line in detection.notes:
+                self.say(line)
             if not grasps:
                 stages["grasp_detection"] = target_body is None
                 self.say(f"grasp detection: no grasp for {text!r}: the object was not found"

@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from cgnet.test_options import add_test_options, test_settings
+from cgnet.settings import add_inference_options, inference_options
 from demo.detectors import CGNetDetector, OracleDetector
 from demo.experiments import (
     EXPERIMENTS,
@@ -313,7 +313,7 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     p.add_argument("--detector", choices=DETECTORS, default="cgnet")
     p.add_argument("--checkpoint", type=Path, default=None,
                    help="CGNet weights (default: the shipped ones)")
-    add_test_options(p, shape=True)
+    add_inference_options(p, shape=True)
     p.add_argument("--workers", type=int, default=1, help="trials in parallel processes")
     p.add_argument("--stt", choices=STT_ENGINES, default="auto", help="speech recogniser")
     p.add_argument("--vosk-model", default=None, help="vosk model directory")
@@ -340,10 +340,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
     except Exception as e:  # bad input, missing weights or recogniser: a message
         from cgnet.checkpoint import CheckpointError
-        from cgnet.model.config import ConfigError
+        from cgnet.settings import SettingsError
         from demo.speech import SpeechError
 
-        if isinstance(e, SpecError | CheckpointError | SpeechError | OSError | ConfigError):
+        if isinstance(e, SpecError | CheckpointError | SpeechError | OSError | SettingsError):
             print(f"error: {e}", file=sys.stderr)
             return 2
         raise
@@ -368,7 +368,7 @@ def _main(args: argparse.Namespace) -> int:
     options = RunOptions(out=args.out, detector=args.detector, checkpoint=args.checkpoint,
                          stt=args.stt, vosk_model=args.vosk_model,
                          threads=max(1, (os.cpu_count() or 2) // args.workers),
-                         nudge_top=args.nudge_top, settings=test_settings(args))
+                         nudge_top=args.nudge_top, settings=inference_options(args))
     records = run_batch(entries, options, args.workers, args.limit, args.retry_errors)
     summary = write_summary(args.out)
     errors = sum(r.outcome == "error" for r in records)

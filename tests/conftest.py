@@ -1,6 +1,10 @@
-"""Shared fixtures: headless simulations only (PyBullet DIRECT)."""
+"""Shared fixtures: headless simulations only (PyBullet DIRECT); the
+``system_package`` marker for tests that need a Debian package."""
 
 from __future__ import annotations
+
+import ctypes.util
+import shutil
 
 import numpy as np
 import pytest
@@ -8,6 +12,41 @@ import pytest
 from cgnet.model.threads import torch_threads
 from robots.camera import Camera
 from robots.sim import Sim
+
+# What pip cannot install: Debian package -> (is it here?, what it is). A test marked
+# ``@pytest.mark.system_package("espeak-ng")`` is skipped without it, the reason
+# saying how to get it; ``make test`` passes on a fresh machine without any of them.
+SYSTEM_PACKAGES = {
+    "espeak-ng": (lambda: shutil.which("espeak-ng"), "espeak-ng"),
+    "sox": (lambda: shutil.which("sox"), "sox"),
+    "libportaudio2": (lambda: ctypes.util.find_library("portaudio"), "PortAudio"),
+}
+
+
+def missing_system_package(package: str) -> str | None:
+    """None if the Debian ``package`` is installed, else a skip reason that says how to
+    get it ("espeak-ng not installed: apt-get install espeak-ng")."""
+    try:
+        found, what = SYSTEM_PACKAGES[package]
+    except KeyError:
+        raise pytest.UsageError(
+            f"system_package({package!r}): known packages are {', '.join(SYSTEM_PACKAGES)}"
+        ) from None
+    return None if found() else f"{what} not installed: apt-get install {package}"
+
+
+def pytest_configure(config):
+    config.addinivalue_line(
+        "markers", "system_package(name, ...): needs these Debian packages "
+        f"({', '.join(SYSTEM_PACKAGES)}); skipped, saying how to get them, without them")
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        for mark in item.iter_markers("system_package"):
+            reasons = [r for r in map(missing_system_package, mark.args) if r is not None]
+            if reasons:
+                item.add_marker(pytest.mark.skip(reason="; ".join(reasons)))
 
 
 @pytest.fixture

@@ -7,7 +7,7 @@ import torch
 
 from cgnet.model import CGNetConfig
 from cgnet.model.backbone import build_backbone
-from cgnet.model.config import BG_CLASS, N_CLASSES, N_ORIENT, NT_CLASS
+from cgnet.model.config import BG_CLASS, N_CLASSES, N_ORIENT, NT_CLASS, ConfigError
 from cgnet.model.grasp_head import (
     GraspHead,
     assign_grasp_labels,
@@ -15,7 +15,7 @@ from cgnet.model.grasp_head import (
     orientation_class,
     reject,
 )
-from cgnet.model.views import class_map
+from cgnet.settings import InferenceSettings, SettingsError
 from objects import grasps as geometry
 
 BG, NT = BG_CLASS, NT_CLASS
@@ -84,9 +84,9 @@ def test_head_rejects_everything_when_nt_dominates():
 
 @pytest.mark.parametrize("box_score", ["target", "orientation"])
 def test_ranking_by_on_target_or_best_orientation_probability(box_score: str):
-    config = CGNetConfig.small(image_size=64, box_score=box_score)
+    config = CGNetConfig.small(image_size=64)
     _, roi_features = build_backbone(config)
-    head = GraspHead(roi_features, config).eval()
+    head = GraspHead(roi_features, config, InferenceSettings(score=box_score)).eval()
     props = torch.tensor([[4.0, 4, 20, 14], [40.0, 40, 56, 50], [4.0, 40, 20, 50]])
     probs = torch.zeros(3, N_CLASSES)
     probs[0, 4], probs[0, BG], probs[0, NT] = 0.5, 0.49, 0.01  # peaked: best = on target 0.5
@@ -103,11 +103,11 @@ def test_ranking_by_on_target_or_best_orientation_probability(box_score: str):
         assert g[0, 2] == pytest.approx(float(class_theta(torch.tensor([4]))[0]))
 
 
-def test_unknown_box_score_is_a_config_error():
-    from cgnet.model.config import ConfigError
-
-    with pytest.raises(ConfigError, match="box_score"):
-        CGNetConfig.small(box_score="max")
+def test_unknown_score_is_a_settings_error():
+    with pytest.raises(SettingsError, match="score"):
+        InferenceSettings(score="max")
+    with pytest.raises(ConfigError, match="unknown config keys"):
+        CGNetConfig.from_dict({**CGNetConfig.small().to_dict(), "box_score": "target"})
 
 
 def test_auxiliary_category_loss():
@@ -146,13 +146,17 @@ def test_target_weight_changes_only_the_classifier_loss():
         CGNetConfig.small(box_target_weight=0.0)
 
 
-def test_set_box_score_switches_the_ranking_of_a_built_model():
+def test_configure_switches_the_ranking_of_a_built_model():
     from cgnet.model import CGNet
 
     model = CGNet(CGNetConfig.small(image_size=64), 10)
-    assert model.config.box_score == "target"
-    model.set_box_score("orientation")
-    assert model.config.box_score == model.grasp_head.config.box_score == "orientation"
+    assert model.settings.score == "target"
+    model.configure(score="orientation")
+    assert model.settings.score == model.grasp_head.settings.score == "orientation"
+    model.settings = model.settings.with_text(score="target", accept_mass="0.6")
+    assert model.grasp_head.settings == InferenceSettings(accept_mass=0.6)
+    with pytest.raises(TypeError, match="InferenceSettings"):
+        model.settings = {"score": "target"}
 
 
 def test_accept_by_mass_keeps_a_spread_target_the_paper_rejects():
@@ -163,61 +167,13 @@ def test_accept_by_mass_keeps_a_spread_target_the_paper_rejects():
     probs[0, BG], probs[0, NT] = 0.05, 0.25
     probs[1, 6], probs[1, BG], probs[1, NT] = 0.3, 0.1, 0.6  # mass 0.3: refused either way
     for mass, kept in ((None, 0), (0.6, 1), (0.75, 0)):
-        config = CGNetConfig.small(image_size=64, box_accept_mass=mass)
+        config = CGNetConfig.small(image_size=64)
         _, roi_features = build_backbone(config)
-        head = GraspHead(roi_features, config).eval()
+        head = GraspHead(roi_features, config, InferenceSettings(accept_mass=mass)).eval()
         g = head._select(probs, torch.zeros(2, N_ORIENT, 4), props)
         assert g.shape[0] == kept
         if kept:
             assert g[0, 5] == pytest.approx(0.7)
-    from cgnet.model.config import ConfigError
-
     for bad in (0.0, 1.0, -0.2):
-        with pytest.raises(ConfigError, match="box_accept_mass"):
-            CGNetConfig.small(box_accept_mass=bad)
-
-
-def test_probe_margin_drops_what_a_probe_explains_better_than_the_command():
-    """Three candidates, masses 0.9 / 0.7 / 0.5; the best probe's mass on each 0.95 / 0.99 /
-    0.5: with D = 0.2 the second is dropped (0.7 < 0.99 - 0.2), the others kept."""
-    props = torch.tensor([[4.0, 4, 20, 14], [40.0, 40, 56, 50], [4.0, 40, 20, 50]])
-    probs = torch.zeros(3, N_CLASSES)
-    for i, mass in enumerate((0.9, 0.7, 0.5)):
-        probs[i, 3], probs[i, BG] = mass, 1.0 - mass
-    probe = torch.tensor([0.95, 0.99, 0.5])
-    deltas = torch.zeros(3, N_ORIENT, 4)
-    for margin, kept in ((None, [0.9, 0.7, 0.5]), (0.2, [0.9, 0.5]), (0.04, [0.5]),
-                         (0.3, [0.9, 0.7, 0.5])):
-        config = CGNetConfig.small(image_size=64, box_probe_margin=margin)
-        _, roi_features = build_backbone(config)
-        head = GraspHead(roi_features, config).eval()
-        g = head._select(probs, deltas, props, probe=probe if margin else None)
-        assert g[:, 5].tolist() == pytest.approx(kept), margin
-    from cgnet.model.config import ConfigError, parse_probe_margin
-
-    assert parse_probe_margin("0.2") == 0.2 and parse_probe_margin("none") is None
-    for bad in ("0", "1", "-0.1", "wide"):
-        with pytest.raises(ConfigError, match="probe margin"):
-            parse_probe_margin(bad)
-    with pytest.raises(ConfigError, match="box_probe_margin"):
-        CGNetConfig.small(box_probe_margin=1.5)
-    old = CGNetConfig.small().to_dict()
-    del old["box_probe_margin"]  # a checkpoint written before the field existed
-    assert CGNetConfig.from_dict(old).box_probe_margin is None
-
-
-def test_probe_mass_is_the_mean_mass_of_the_best_probe():
-    """The one-product form of the probes' masses equals the fusion's own probabilities,
-    averaged over the views and summed over the orientations."""
-    torch.manual_seed(0)
-    config = CGNetConfig.small(image_size=64)
-    _, roi_features = build_backbone(config)
-    head = GraspHead(roi_features, config).eval()
-    d_i = head.f_red.in_features
-    y = torch.randn(7, d_i)
-    views = [(torch.randn(7, d_i), class_map(v)) for v in ("hflip", "rot180", "rot90")]
-    probes = torch.randn(5, head.f_red.out_features)
-    with torch.no_grad():
-        want = head._mean_probs(y, views, probes)[..., :N_ORIENT].sum(-1).max(dim=0).values
-        got = head._probe_mass(y, [v for v, _ in views], probes)
-    assert torch.allclose(got, want, atol=1e-5)
+        with pytest.raises(SettingsError, match="accept mass"):
+            InferenceSettings(accept_mass=bad)

@@ -1,5 +1,5 @@
-"""Test-time views (``CGNetConfig.test_flips``: mirrors, turns, transposes) and the mass
-acceptance's parsing: the config, the pixel and class maps, and that the averaged
+"""Test-time views (``InferenceSettings.test_flips``: mirrors, turns, transposes) and the
+mass acceptance's parsing: the settings, the pixel and class maps, and that the averaged
 probabilities are the same whichever view of the frame is given."""
 
 from __future__ import annotations
@@ -7,10 +7,10 @@ from __future__ import annotations
 import pytest
 import torch
 
-from cgnet.model import CGNet, CGNetConfig, ConfigError
-from cgnet.model.config import FLIPS, parse_accept_mass, parse_flips
+from cgnet.model import CGNet, CGNetConfig
 from cgnet.model.grasp_head import class_theta
 from cgnet.model.views import QUARTER, class_map, view_affine, view_boxes, view_image
+from cgnet.settings import FLIPS, InferenceSettings, SettingsError, parse_flips
 from cgnet.synthetic import synthetic_scenes, synthetic_vocabulary
 from objects.grasps import BIN_DEG
 
@@ -24,19 +24,21 @@ def test_parse_and_validate():
     assert parse_flips("hflip, rot180") == ("hflip", "rot180")
     assert parse_flips("none") == () == parse_flips("")
     for bad in ("hflip,hflip", "turn90", "none,hflip"):
-        with pytest.raises(ConfigError, match="flips"):
+        with pytest.raises(SettingsError, match="flips"):
             parse_flips(bad)
-    assert parse_accept_mass("0.6") == 0.6 and parse_accept_mass("None") is None
+    base = InferenceSettings()
+    assert base.with_text(accept_mass="0.6").accept_mass == 0.6
+    assert base.with_text(accept_mass="None").accept_mass is None
     for bad in ("0", "1", "1.5", "much"):
-        with pytest.raises(ConfigError, match="accept mass"):
-            parse_accept_mass(bad)
-    with pytest.raises(ConfigError, match="test_flips"):
-        CGNetConfig.small(test_flips=("turn90",))
-    config = CGNetConfig.small(test_flips=FLIPS)
-    assert CGNetConfig.from_dict(config.to_dict()) == config
-    old = config.to_dict()
-    del old["test_flips"]  # a checkpoint written before the field existed
-    assert CGNetConfig.from_dict(old).test_flips == ()
+        with pytest.raises(SettingsError, match="accept mass"):
+            base.with_text(accept_mass=bad)
+    with pytest.raises(SettingsError, match="flips"):
+        InferenceSettings(test_flips=("turn90",))
+    settings = InferenceSettings(test_flips=FLIPS, accept_mass=0.55)
+    assert InferenceSettings.from_dict(settings.to_dict()) == settings
+    assert InferenceSettings.from_dict({}) == base  # every setting has the paper's default
+    with pytest.raises(SettingsError, match="unknown"):
+        InferenceSettings.from_dict({"views": []})
 
 
 def test_mirror_maps_each_class_to_the_negated_angle():
@@ -96,8 +98,9 @@ def _answers(model: CGNet, image: torch.Tensor, boxes: torch.Tensor, item: dict,
 def _model(flips: tuple[str, ...]) -> CGNet:
     """A random small network whose head answers, and answers differently per ROI."""
     torch.manual_seed(0)
-    config = CGNetConfig.small(image_size=SIZE, box_nms_thresh=1.0, test_flips=flips)
-    model = CGNet(config, len(synthetic_vocabulary())).eval()
+    config = CGNetConfig.small(image_size=SIZE, box_nms_thresh=1.0)
+    model = CGNet(config, len(synthetic_vocabulary()),
+                  InferenceSettings(test_flips=flips)).eval()
     with torch.no_grad():
         model.grasp_head.cls.bias[:19] += 1.0  # untrained, it would reject everything
         model.grasp_head.cls.weight.mul_(300.0)  # and score every ROI alike
@@ -131,7 +134,7 @@ def test_views_average_the_same_whichever_view_is_given(view: str,
         want = torch.rad2deg(torch.atan2(d[:, 1], d[:, 0]))
         gap = ((xb[:, 1] - want + 90) % 180 - 90).abs()
         assert (gap <= 1e-3).all(), gap
-    model.set_test_flips(())  # one view: the two frames are different inputs
+    model.configure(test_flips=())  # one view: the two frames are different inputs
     a1 = _answers(model, image, boxes, item, monkeypatch)
     b1 = _answers(model, view_image(image, view), moved, item, monkeypatch)
     assert any(xa[:, 0].tolist() != pytest.approx(xb[:, 0].tolist(), abs=1e-4)
@@ -146,7 +149,7 @@ def test_off_is_the_single_view(monkeypatch: pytest.MonkeyPatch):
     monkeypatch.setattr(model.backbone, "forward", lambda x: calls.append(1) or real(x))
     model.detect([item["image"]], [item["commands"]], [item["lengths"]])
     assert len(calls) == 1
-    model.set_test_flips(FLIPS)
+    model.configure(test_flips=FLIPS)
     model.detect([item["image"]], [item["commands"]], [item["lengths"]])
     assert len(calls) == 1 + 1 + len(FLIPS)  # the one-view pass, then the frame, 7 views
 

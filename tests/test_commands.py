@@ -4,8 +4,8 @@ import pytest
 from cgnet import commands
 from cgnet.commands import (
     STRUCTURES,
-    CommandError,
     Template,
+    TemplateError,
     ambiguities,
     is_plural,
     mentions,
@@ -87,11 +87,11 @@ def test_sample_absent():
     rng = np.random.default_rng(0)
     for _ in range(20):
         assert sample_absent(rng, ["pliers", "cans"], FAKE) not in ("pliers", "cans")
-    with pytest.raises(CommandError):
+    with pytest.raises(TemplateError):
         sample_absent(rng, list(FAKE), FAKE)
-    with pytest.raises(CommandError):
+    with pytest.raises(TemplateError):
         sample_command(rng, "zebra", FAKE)
-    with pytest.raises(CommandError):
+    with pytest.raises(TemplateError):
         templates("val")
 
 

@@ -401,62 +401,6 @@ def test_stacked_targets_draw_the_stacked_target_from_the_list_and_are_kept(tmp_
                           stacked_targets=["apple"], progress=False)
 
 
-def _confusion_report(path: Path, split: str, accepted: dict[str, dict[str, int]]) -> Path:
-    """A benchmarks.confusion report's fields that --confusable reads."""
-    per = {c: {"scenes": 5, "found": 5, "accepted": accepted.get(c, {}), "examples": []}
-           for c in sorted(registry_aliases())}
-    path.write_text(json.dumps({"split": split, "per_category": per}))
-    return path
-
-
-def test_confusable_pairs_put_each_pair_in_the_scene_or_ask_for_the_absent_one(tmp_path: Path):
-    report = _confusion_report(tmp_path / "train.json", "train",
-                               {"watch": {"knife": 3}, "towel": {"bottle": 1}})
-    pairs = generate.confusable_pairs(report)
-    assert pairs == (("towel", "bottle"),) + (("watch", "knife"),) * 3  # as often as confused
-    generate.generate(tmp_path / "d", 12, seed=SEED, split="train", confusable=report,
-                      progress=False)
-    meta = json.loads((tmp_path / "d" / "meta.json").read_text())
-    assert [tuple(p) for p in meta["pairs"]] == list(pairs)
-    assert meta["confusable"] == str(report)
-    records = read_index(tmp_path / "d")
-    assert {r["pair"]["together"] for r in records} == {True, False}
-    for r in records:
-        pair, cats = r["pair"], [o["category"] for o in r["objects"]]
-        assert (pair["object"], pair["asked"]) in pairs and pair["object"] in cats
-        assert sum(s["target"] < 0 for s in r["samples"]) == 1  # one no-target a scene
-        absent = next(s for s in r["samples"] if s["target"] < 0)
-        if pair["together"]:  # both present, each asked for by its own command
-            assert pair["asked"] in cats
-            asked = {s["category"] for s in r["samples"] if s["target"] >= 0}
-            assert {pair["object"], pair["asked"]} <= asked
-        else:  # the asked category is the scene's no-target command
-            assert pair["asked"] not in cats and absent["category"] == pair["asked"]
-    card = write_card(tmp_path / "d", tmp_path / "card.md", tmp_path / "img").read_text()
-    assert f"--confusable {report}`" in card
-    with pytest.raises(DataError, match="no confusable pairs"):
-        generate.generate(tmp_path / "plain", 1, seed=SEED, split="train", progress=False)
-        generate.generate(tmp_path / "plain", 1, seed=SEED, split="train",
-                          confusable=report, progress=False)
-    with pytest.raises(DataError, match="other confusable pairs"):
-        generate.generate(tmp_path / "d", 12, seed=SEED, split="train", progress=False)
-
-
-def test_confusable_refuses_an_unseen_split_report_and_a_broken_one(tmp_path: Path):
-    unseen = _confusion_report(tmp_path / "unseen.json", "unseen", {"watch": {"knife": 1}})
-    with pytest.raises(DataError, match="'unseen' split.*--split train"):
-        generate.generate(tmp_path / "d", 1, seed=SEED, confusable=unseen, progress=False)
-    none = _confusion_report(tmp_path / "none.json", "train", {})
-    with pytest.raises(DataError, match="no confused pair"):
-        generate.confusable_pairs(none)
-    (tmp_path / "broken.json").write_text("{")
-    assert generate.main(["--out", str(tmp_path / "d"), "--scenes", "1", "--quiet",
-                          "--confusable", str(tmp_path / "broken.json")]) == 2
-    assert generate.main(["--out", str(tmp_path / "d"), "--scenes", "1", "--quiet",
-                          "--confusable", str(tmp_path / "missing.json")]) == 2
-    assert not (tmp_path / "d").exists()
-
-
 def test_object_tones_scale_each_object_alone_and_keep_its_hue():
     from cgnet.data.augment import scale_object_tones
 

@@ -10,16 +10,14 @@ import cv2
 import numpy as np
 import pytest
 
-from cgnet.model.config import FLIPS
+from cgnet.settings import FLIPS
 from demo import run
 from demo.detectors import FixedDetector
 from demo.session import DemoSession
 from objects.scene import SceneConfig
 from robots.video import read_frames
 
-SHIPPED_AGREE = None  # the shipped weights' category agreement (docs/results.md, session 20)
-SHIPPED_MARGIN = None  # the shipped weights' probe margin (docs/results.md, session 21)
-SHIPPED_SHAPE = 0.02  # the shipped shape check's threshold (docs/results.md, session 34)
+SHIPPED_SHAPE = 0.02  # the shipped shape check's threshold (docs/results.md)
 
 
 def installed(*modules: str) -> bool:
@@ -53,9 +51,7 @@ def test_typed_command_on_the_shipped_weights(tmp_path: Path, capsys):
 
 @pytest.mark.parametrize(("option", "value", "message"), [
     ("--test-flips", "hflip,turn", "test flips"), ("--accept-mass", "1.5", "accept mass"),
-    ("--category-agree", "2", "category agreement"),
-    ("--category-agree", "0.3", "python -m cgnet.agree"),  # no layer in the shipped weights
-    ("--probe-margin", "1", "probe margin")])
+    ("--shape-check", "2", "shape check")])
 def test_bad_detection_setting_is_a_clear_error(option: str, value: str, message: str,
                                                 capsys):
     assert run.main(["--text", "pass me the apple", option, value]) == 2
@@ -66,22 +62,18 @@ def test_bad_detection_setting_is_a_clear_error(option: str, value: str, message
 def test_detection_settings_reach_the_network():
     from demo.detectors import CGNetDetector
 
-    shipped = CGNetDetector()  # the weights' own settings (docs/cgnet_network.md, "Session 31")
+    shipped = CGNetDetector()  # the weights' own settings (docs/results.md)
     assert shipped.settings == {"test_flips": list(FLIPS), "accept_mass": 0.55,
-                                "category_agree": SHIPPED_AGREE, "probe_margin": SHIPPED_MARGIN,
-                                "shape_check": SHIPPED_SHAPE, "shape_weights": "shipped"}
-    paper = CGNetDetector(test_flips="none", accept_mass="none", category_agree="none",
-                          probe_margin="none", shape_check="none")
-    assert paper.settings == {"test_flips": [], "accept_mass": None, "category_agree": None,
-                              "probe_margin": None, "shape_check": None, "shape_weights": None}
-    assert paper.model.grasp_head.config.box_accept_mass is None  # what the head reads
-    assert paper.model.grasp_head.config.box_category_agree is None
-    tuned = CGNetDetector(test_flips="rot180", accept_mass="0.7", probe_margin="0.25")
-    assert tuned.settings == {"test_flips": ["rot180"], "accept_mass": 0.7,
-                              "category_agree": SHIPPED_AGREE, "probe_margin": 0.25,
+                                "score": "target", "shape_check": SHIPPED_SHAPE,
+                                "shape_weights": "shipped"}
+    paper = CGNetDetector(test_flips="none", accept_mass="none", shape_check="none")
+    assert paper.settings == {"test_flips": [], "accept_mass": None, "score": "target",
+                              "shape_check": None, "shape_weights": None}
+    assert paper.model.grasp_head.settings.accept_mass is None  # what the head reads
+    tuned = CGNetDetector(test_flips="rot180", accept_mass="0.7")
+    assert tuned.settings == {"test_flips": ["rot180"], "accept_mass": 0.7, "score": "target",
                               "shape_check": SHIPPED_SHAPE, "shape_weights": "shipped"}
-    assert tuned.model.grasp_head.config.test_flips == ("rot180",)
-    assert tuned.model.grasp_head.config.box_probe_margin == 0.25
+    assert tuned.model.grasp_head.settings.test_flips == ("rot180",)
 
 
 def test_oracle_run_writes_an_mp4_of_the_execution(tmp_path: Path):

@@ -11,36 +11,41 @@ import pytest
 
 from objects.grasps import Grasp
 from robots.camera import Camera
-from robots.grasping import (
+from robots.grasp_pose import (
     GRASP_DEPTH,
     HAND_LENGTH,
     HAND_WIDTH,
     LAYER_EDGE,
     MIN_GRIP,
-    NUDGE_TOP_TOLERANCE,
-    NUDGES,
     OPENING_MARGIN,
-    OUTCOMES,
-    PALM_ABOVE_TCP,
     TIP_CLEARANCE,
     GraspPose,
+    finger_footprints,
+    grasp_to_pose,
+    lower_layer,
+    rectangle_mask,
+)
+from robots.grasping import (
+    OUTCOMES,
     HandoverPose,
     Motion,
     PickConfig,
     ReceiverZone,
     Sense,
-    SimSense,
-    finger_footprints,
-    grasp_to_pose,
-    lower_layer,
-    nudge_to_clear,
     pick_and_handover,
-    rectangle_mask,
-    sim_motion,
-    sim_sense,
 )
-from robots.panda import FINGERTIP_BELOW_TCP, HOME, MAX_OPENING, Panda, RobotError, Unreachable
+from robots.nudge import NUDGE_TOP_TOLERANCE, NUDGES, nudge_to_clear
+from robots.panda import (
+    FINGERTIP_BELOW_TCP,
+    HOME,
+    MAX_OPENING,
+    PALM_ABOVE_TCP,
+    Panda,
+    RobotError,
+    Unreachable,
+)
 from robots.sim import Shape, Sim
+from robots.sim_adapters import SimSense, sim_motion, sim_sense
 
 CAM = Camera()
 
@@ -114,7 +119,7 @@ def test_grasp_outside_the_image_is_refused() -> None:
 def test_pose_reads_the_same_pixels_as_the_rectangle_mask() -> None:
     """The pose's heights come from each rectangle's bounding box: the same pixels as the
     whole-image mask, rotated or partly off the image."""
-    from robots.grasping import _values_in
+    from robots.grasp_pose import _values_in
 
     rng = np.random.default_rng(0)
     heights = rng.uniform(0.0, 0.1, (CAM.config.height, CAM.config.width))
@@ -169,7 +174,7 @@ def test_no_nudge_when_the_object_is_blocked_all_round() -> None:
 
 def heights_at(heights: np.ndarray) -> np.ndarray:
     """The world heights ``grasp_to_pose`` reads back from ``depth_of(heights)``."""
-    from robots.grasping import _heights
+    from robots.grasp_pose import _heights
 
     return _heights(depth_of(heights), CAM)
 
@@ -782,7 +787,7 @@ def test_choice_keeps_a_grasp_stopped_by_the_support_that_still_holds() -> None:
     depth (not clear), but 8 mm below the bar's top: executed as it is, not nudged
     (a nudge off the slab's edge would close the fingers on the slab)."""
     from demo.session import choose_grasp
-    from robots.grasping import MIN_GRIP
+    from robots.grasp_pose import MIN_GRIP
 
     heights = block(flat(), 100, 220, 100, 200, 0.02)  # the support
     heights = block(heights, 154, 166, 110, 190, 0.03)  # the target on it

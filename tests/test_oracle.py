@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 
+from demo.detectors import FixedDetector
 from demo.oracle import main, run_trial
 from demo.record import TrialRecord
 from objects.grasps import Grasp
@@ -102,13 +103,7 @@ def test_a_grasp_matching_the_targets_counts_on_it_with_its_support_under_the_ce
                       and is_correct(g.as_array(), [t.as_array() for t in gts])]
         assert straddling, "no correct grasp with the support under its centre"
 
-        class Fixed:
-            name = "fixed"
-
-            def detect(self, frame, text, session):  # noqa: ANN001, ANN201
-                return [straddling[0]]
-
-        record = session.serve(spec.text, Fixed(), target=spec.target)
+        record = session.serve(spec.text, FixedDetector([straddling[0]]), target=spec.target)
     assert record.stages["grasp_detection"] is True
     assert record.extra["grasp_correct"] is True
     # the fingers close on the pliers' handles and lift the pliers, not the wallet
@@ -121,7 +116,6 @@ def test_a_grasp_that_does_not_come_down_clear_is_nudged(nudge_top: int) -> None
     """A wrist developer on a box (multi seed 11): the shipped network's one grasp has a
     fingertip on the box, above the grip. Nudged, the fingers come down clear and the
     developer is handed over; executed as it is (``nudge_top=0``) the grip is empty."""
-    from demo.detectors import FixedDetector
     from demo.experiments import multi_specs
     from demo.session import DemoSession
     from objects.grasps import Grasp

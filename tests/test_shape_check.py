@@ -103,7 +103,7 @@ def test_the_cli_trains_on_a_generated_set_and_reports_the_unseen_split(tmp_path
 def test_the_detector_drops_grasps_the_check_finds_on_another_category(tmp_path: Path):
     """A check that sees pliers everywhere: a command for the pliers keeps the network's
     grasps, one for the wrench loses them all; with the check off both are answered."""
-    from demo.detectors import CGNetDetector
+    from demo.detectors import CGNET_STAGES, CGNetDetector
     from demo.session import DemoSession
     from objects.scene import SceneConfig
 
@@ -122,8 +122,15 @@ def test_the_detector_drops_grasps_the_check_finds_on_another_category(tmp_path:
         assert free[0] and free[1]
         kept = checked.detect_many(frame, texts)
         assert kept[0] == free[0] and kept[1] == []
-        assert checked.detect(frame, texts[1], session) == []
-        assert checked.shape_note == {"dropped": len(free[1]), "seen": "pliers"}
+        detection = checked.detect(frame, texts[1], session)
+        assert detection.grasps == []
+        assert [s.name for s in detection.stages] == list(CGNET_STAGES)
+        assert [s.grasps for s in detection.stages] == [0, len(free[1]), 0]
+        assert detection.fields == {"unknown_words": [],
+                                    "shape_dropped": {"dropped": len(free[1]), "seen": "pliers"}}
+        assert detection.notes == [f"shape check: dropped {len(free[1])} grasp(s) on what the "
+                                   "height map reads as 'pliers', not what 'pass me the "
+                                   "spanner' names"]
         record = session.serve(texts[1], checked, target="wrench").to_dict()
         assert record["outcome"] == "not_found"
         assert record["shape_dropped"] == {"dropped": len(free[1]), "seen": "pliers"}
@@ -135,10 +142,11 @@ FIXTURE = Path(__file__).parent / "data" / "shape_test6"  # 6 test scenes, unsee
 
 
 def test_the_shipped_check_loads_safely_and_names_unseen_objects():
-    """cgnet/weights/shape_check.pt: read with weights_only, its threshold the one of the
-    session-34 rule, and on 6 scenes it was not trained on (unseen instances, seed 81) it
-    names every object under its own grasps and refuses none of them at its threshold."""
-    from objects.categories.test_objects import TEST_OBJECTS
+    """cgnet/weights/shape_check.pt: read with weights_only, its threshold the one its
+    screening rule picked (docs/results.md), and on 6 scenes it was not trained on (unseen
+    instances, seed 81) it names every object under its own grasps and refuses none of them
+    at its threshold."""
+    from objects.categories.paper_objects import TEST_OBJECTS
 
     raw = torch.load(shape.SHIPPED, weights_only=True)
     assert raw["format"] == shape.FORMAT and raw["threshold"] == 0.02

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import importlib.util
-import shutil
 from pathlib import Path
 
 import numpy as np
@@ -112,7 +111,7 @@ def test_sphinx_with_a_word_vocabulary_or_many_phrases(pliers, monkeypatch):
     assert transcriber.transcribe(*pliers).text == "pass me the pliers"
 
 
-@pytest.mark.skipif(shutil.which("espeak-ng") is None, reason="no espeak-ng")
+@pytest.mark.system_package("espeak-ng")  # the Korean voice is espeak-ng's
 def test_vosk_korean_model_hears_korean(korean_model):
     audio, rate = tts.synthesize("펜치 좀 주세요", "espeak-ko")
     transcriber = stt.make_transcriber("vosk", vosk_model=korean_model)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import ast
 import json
+import os
 import re
 import subprocess
 from collections import Counter
@@ -89,9 +90,13 @@ def test_workers_run_trials_in_spawned_processes(tmp_path: Path):
     assert by_id["0002"]["outcome"] == "error" and "line 3" in by_id["0002"]["error"]
 
 
-def test_spoken_trial_text_never_reaches_a_shell(tmp_path: Path, monkeypatch):
-    """espeak-ng synthesizes the text (an argument list, the text on stdin); a fake
-    recogniser hears it; the oracle serves it."""
+@pytest.mark.parametrize("voice", [
+    "piper-joe",  # from PyPI (the speech extra): runs on a fresh machine
+    pytest.param("espeak-en-us", marks=pytest.mark.system_package("espeak-ng")),
+])
+def test_spoken_trial_text_never_reaches_a_shell(tmp_path: Path, monkeypatch, voice: str):
+    """A voice synthesizes the text (piper in-process; espeak-ng as an argument list, the
+    text on stdin); a fake recogniser hears it; the oracle serves it. No shell runs it."""
     calls = []
     real_run, real_popen = subprocess.run, subprocess.Popen
 
@@ -104,8 +109,13 @@ def test_spoken_trial_text_never_reaches_a_shell(tmp_path: Path, monkeypatch):
             calls.append((a, k))
             super().__init__(*a, **k)
 
+    def no_shell(*a, **k):
+        raise AssertionError(f"a shell was asked to run {a!r}")
+
     monkeypatch.setattr(subprocess, "run", spy_run)
     monkeypatch.setattr(subprocess, "Popen", SpyPopen)
+    monkeypatch.setattr(os, "system", no_shell)
+    monkeypatch.setattr(os, "popen", no_shell)
     marker = tmp_path / "owned"
     text = f"pass me the pliers; touch {marker} $(touch {marker}) `touch {marker}`"
 
@@ -115,13 +125,14 @@ def test_spoken_trial_text_never_reaches_a_shell(tmp_path: Path, monkeypatch):
 
     monkeypatch.setattr(hearing, "transcriber", lambda *a, **k: Echo())
     spec = spec_from_dict({"text": text, "objects": ["pliers"], "scene": "single", "seed": 1,
-                           "voice": "espeak-en-us", "snr_db": 30, "id": "spoken"})
+                           "voice": voice, "snr_db": 30, "id": "spoken"})
     record = run_trial(SpecEntry(0, "spoken", spec), RunOptions(tmp_path), OracleDetector())
     assert record.outcome != "error", record.error
     assert record.transcript == text and record.stages["voice"] is True
-    assert record.extra["stt"] == "fake" and record.extra["voice"] == "espeak-en-us"
+    assert record.extra["stt"] == "fake" and record.extra["voice"] == voice
     assert record.timings["tts"] > 0
-    assert calls and all(not k.get("shell") and isinstance(a[0], list) for a, k in calls)
+    assert calls or voice == "piper-joe"  # espeak-ng is a program; piper is not
+    assert all(not k.get("shell") and isinstance(a[0], list) for a, k in calls)
     assert not marker.exists()
 
 

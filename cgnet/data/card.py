@@ -25,7 +25,6 @@ from cgnet.data.generate import (
     DEFAULT_SCENES,
     DEFAULT_STACKED_SHARE,
     flat_share_of,
-    pairs_of,
     plan,
     stacked_share_of,
     stacked_targets_of,
@@ -243,8 +242,6 @@ def write_card(root: str | Path, out: str | Path = "docs/data_card.md",
         options += f" --flat-share {flat_share_of(meta):g}"
     if stacked_targets_of(meta):
         options += f" --stacked-targets {','.join(stacked_targets_of(meta))}"
-    if pairs_of(meta):
-        options += f" --confusable {meta.get('confusable', 'REPORT')}"
     lines = [
         "# Data card: the command-grasp dataset (VMRD+C reproduced in simulation)", "",
         f"Written by `python -m cgnet.data.card --data {root}` from the dataset made with"

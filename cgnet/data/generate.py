@@ -3,7 +3,6 @@
     python -m cgnet.data.generate --out DIR [--scenes N] [--workers W] [--seed S]
                                   [--split train|test|both] [--test-share F]
                                   [--stacked-share F] [--flat-share F]
-                                  [--confusable CONFUSION_JSON]
 
 Each scene: 1 to 8 objects of the 31 categories on the table (scattered, or
 with one object on top of / partly covered by another), rendered by the
@@ -23,16 +22,6 @@ phone... (``objects.scene.SUPPORTS``, ``COVERS``), as in the multi experiment.
 partly covered) from these categories instead of all 31, a name given twice twice as
 often: a set aimed at the targets a network misses (the other objects, the scattered
 scenes and the commands are drawn as before).
-``--confusable FILE`` (a ``python -m benchmarks.confusion --split train --json FILE``
-report) makes every scene hold a pair the network confused on train instances, drawn
-as often as it was confused: the object (``watch``) and the category asked for it
-(``knife``). Half the scenes hold both, each with its own command (each the other's
-not-target); in the other half the asked category is absent and is the scene's
-no-target command. Scenes keep one no-target sample each, as in VMRD+C, so the share of
-no-target samples stays a quarter (mined negatives, ``cgnet.train --negatives``, add
-no-target samples on top). Only a train-split report is taken: pairs picked from the
-unseen instances' confusions would tune the training data to the test objects.
-
 Deterministic per seed: scene ``i`` of a split draws everything from
 ``numpy.random.default_rng([seed, split_id, i])`` in a fresh simulation, so
 the files do not depend on the worker count. An interrupted run resumes:
@@ -118,7 +107,6 @@ class SceneTask:
     stacked_share: float = DEFAULT_STACKED_SHARE
     flat_share: float = DEFAULT_FLAT_SHARE
     stacked_targets: tuple[str, ...] | None = None
-    pairs: tuple[tuple[str, str], ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -191,30 +179,6 @@ def pairs_of(meta: dict) -> tuple[tuple[str, str], ...] | None:
     return None if pairs is None else tuple((str(o), str(a)) for o, a in pairs)
 
 
-def confusable_pairs(report: str | Path) -> tuple[tuple[str, str], ...]:
-    """(object, asked) pairs of a ``benchmarks.confusion`` train-split report, each
-    repeated as often as the absent category was accepted on the object."""
-    path = Path(report)
-    try:
-        data = json.loads(path.read_text())
-        split, per_category = data["split"], data["per_category"]
-    except (OSError, ValueError, KeyError, TypeError) as e:
-        raise DataError(f"--confusable {path}: not a benchmarks.confusion report ({e})") from e
-    if split != "train":
-        raise DataError(f"--confusable {path}: a report of the {split!r} split; take one of "
-                        "the train instances (python -m benchmarks.confusion --split train), "
-                        "or the training data would be tuned to the test objects")
-    known = registry_aliases()
-    pairs = [(obj, asked) for obj, row in sorted(per_category.items())
-             for asked, n in sorted(row.get("accepted", {}).items()) for _ in range(int(n))]
-    unknown = sorted({c for pair in pairs for c in pair if c not in known})
-    if unknown:
-        raise DataError(f"--confusable {path}: unknown categories {unknown}")
-    if not pairs:
-        raise DataError(f"--confusable {path}: the report has no confused pair")
-    return tuple(pairs)
-
-
 def _check_share(name: str, value: float) -> None:
     if not 0.0 <= value <= 1.0:
         raise DataError(f"--{name} must be in [0, 1], got {value}")
@@ -230,11 +194,10 @@ def arrangement_p(stacked_share: float = DEFAULT_STACKED_SHARE) -> dict[str, flo
 def sample_config(rng: np.random.Generator, split: str, names: Sequence[str],
                   stacked_share: float = DEFAULT_STACKED_SHARE,
                   flat_share: float = DEFAULT_FLAT_SHARE,
-                  stacked_targets: Sequence[str] | None = None,
-                  must: Sequence[str] = ()) -> SceneConfig:
+                  stacked_targets: Sequence[str] | None = None) -> SceneConfig:
     """The scene's object count, arrangement and (for stacked arrangements) target, drawn
     from ``stacked_targets`` if given, and with probability ``flat_share`` the flat object
-    it lies on or under; ``must``: categories the scene holds besides."""
+    it lies on or under."""
     n = int(rng.choice(len(N_OBJECTS_P), p=N_OBJECTS_P)) + 1
     arrangement = "scatter"
     if n >= 2:
@@ -247,9 +210,6 @@ def sample_config(rng: np.random.Generator, split: str, names: Sequence[str],
     # drawn only with a flat share, so that sets made without one keep their scenes
     if target is not None and flat_share > 0.0 and rng.random() < flat_share:
         objects = (target, flat_lead(rng, target, arrangement))  # the second: under / over
-    if must:  # after the flat one: the first object after the target supports or covers it
-        objects = tuple(dict.fromkeys((*(objects or ()), *must)))
-        n = max(n, len(objects) + (target is not None and target not in objects))
     return SceneConfig(kind="clutter", n_objects=n, objects=objects, target=target,
                        split=INSTANCE_SPLIT[split], arrangement=arrangement)
 
@@ -264,8 +224,7 @@ def _round_grasp(g: Grasp) -> list[float]:
 def render_scene(sim: Sim, camera: Camera, rng: np.random.Generator, split: str,
                  aliases: Aliases, stacked_share: float = DEFAULT_STACKED_SHARE,
                  flat_share: float = DEFAULT_FLAT_SHARE,
-                 stacked_targets: Sequence[str] | None = None,
-                 pairs: Sequence[tuple[str, str]] | None = None
+                 stacked_targets: Sequence[str] | None = None
                  ) -> tuple[dict, np.ndarray, np.ndarray, np.ndarray]:
     """Build, render and label one scene in ``sim``.
 
@@ -273,13 +232,8 @@ def render_scene(sim: Sim, camera: Camera, rng: np.random.Generator, split: str,
     samples, arrangement), the RGB image [H, W, 3], the object mask [H, W]
     (uint8, 0 = background, i + 1 = object i) and the heights above the table [H, W] [m].
     """
-    pair, together = None, False
-    if pairs:
-        pair = pairs[int(rng.integers(len(pairs)))]
-        together = bool(rng.random() < 0.5)
-    must = () if pair is None else pair if together else pair[:1]
     config = sample_config(rng, split, sorted(aliases), stacked_share, flat_share,
-                           stacked_targets, must)
+                           stacked_targets)
     scene = build_scene(sim, rng, config, max_attempts=LAYOUT_ATTEMPTS)
     frame = camera.capture(sim)
     gts = visible_grasps(sim, camera, frame, scene)
@@ -301,17 +255,13 @@ def render_scene(sim: Sim, camera: Camera, rng: np.random.Generator, split: str,
             samples.append({"text": cmd.text, "target": i, "category": obj.category,
                             "alias": cmd.alias, "template_id": cmd.template_id})
     absent = sample_absent(rng, scene.categories, aliases)
-    if pair is not None and not together and pair[1] not in scene.categories:
-        absent = pair[1]
     cmd = sample_command(rng, absent, aliases, TEMPLATE_SPLIT[split])
     samples.append({"text": cmd.text, "target": -1, "category": absent, "alias": cmd.alias,
                     "template_id": cmd.template_id})
     stacked = -1 if scene.target is None else scene.objects.index(scene.target)
     fields = {"arrangement": config.arrangement, "arrangement_target": stacked,
               "objects": objects, "grasps": grasps,
-              "owner": owner, "samples": samples,
-              **({"pair": {"object": pair[0], "asked": pair[1], "together": together}}
-                 if pair is not None else {})}
+              "owner": owner, "samples": samples}
     return fields, frame.rgb, mask, camera.config.heights(frame.depth)
 
 
@@ -345,7 +295,7 @@ def make_scene(task: SceneTask) -> dict:
             try:
                 fields, rgb, mask, heights = render_scene(sim, camera, rng, task.split, aliases,
                                                   task.stacked_share, task.flat_share,
-                                                  task.stacked_targets, task.pairs)
+                                                  task.stacked_targets)
             except SceneError as e:
                 problem = e
                 continue
@@ -401,8 +351,7 @@ def code_sha() -> str:
 
 def _prepare(root: Path, seed: int, stacked_share: float = DEFAULT_STACKED_SHARE,
              flat_share: float = DEFAULT_FLAT_SHARE,
-             stacked_targets: tuple[str, ...] | None = None,
-             pairs: tuple[tuple[str, str], ...] | None = None) -> dict[str, dict]:
+             stacked_targets: tuple[str, ...] | None = None) -> dict[str, dict]:
     """Create ``root``, check/write meta and vocab, and return the finished records by id
     (a journal with a torn last line is rewritten without it)."""
     root.mkdir(parents=True, exist_ok=True)
@@ -424,15 +373,10 @@ def _prepare(root: Path, seed: int, stacked_share: float = DEFAULT_STACKED_SHARE
         made = stacked_targets_of(meta)
         what = f"--stacked-targets {','.join(made)}" if made else "all stacked targets"
         raise DataError(f"{root} holds a dataset of {what}; use that or a new --out")
-    if meta and pairs_of(meta) != pairs:
-        what = "other confusable pairs" if pairs_of(meta) else "no confusable pairs"
-        raise DataError(f"{root} holds a dataset of {what} (--confusable); use the same "
-                        "report or a new --out")
     if not meta:
         meta = {"format": FORMAT_VERSION, "seed": seed, "code_sha": code_sha(),
                 "stacked_share": stacked_share, "flat_share": flat_share,
                 **({"stacked_targets": list(stacked_targets)} if stacked_targets else {}),
-                **({"pairs": [list(pr) for pr in pairs]} if pairs else {}),
                 "camera": asdict(Camera().config)}
         write_atomic(root / META, (json.dumps(meta, indent=1) + "\n").encode())
         vocab = training_vocabulary(registry_aliases())
@@ -456,17 +400,15 @@ def generate(root: str | Path, n_scenes: int = DEFAULT_SCENES, workers: int = 1,
              seed: int = 0, split: str = "both", test_share: float = DEFAULT_TEST_SHARE,
              progress: bool = True, stacked_share: float = DEFAULT_STACKED_SHARE,
              flat_share: float = DEFAULT_FLAT_SHARE,
-             stacked_targets: Sequence[str] | None = None,
-             confusable: str | Path | None = None) -> Report:
+             stacked_targets: Sequence[str] | None = None) -> Report:
     """Generate (or finish) the dataset in ``root``; see the module docstring."""
     root = Path(root)
     counts = plan(n_scenes, split, test_share)
     _check_share("stacked-share", stacked_share)  # both checked before anything is written
     _check_share("flat-share", flat_share)
     targets = check_stacked_targets(stacked_targets)
-    pairs = None if confusable is None else confusable_pairs(confusable)
-    done = _prepare(root, seed, stacked_share, flat_share, targets, pairs)
-    tasks = [SceneTask(str(root), s, i, seed, stacked_share, flat_share, targets, pairs)
+    done = _prepare(root, seed, stacked_share, flat_share, targets)
+    tasks = [SceneTask(str(root), s, i, seed, stacked_share, flat_share, targets)
              for s, n in counts.items()
              for i in range(n) if scene_id(s, i) not in done]
     t0 = time.perf_counter()
@@ -485,8 +427,6 @@ def generate(root: str | Path, n_scenes: int = DEFAULT_SCENES, workers: int = 1,
     meta = read_meta(root)
     meta["counts"] = {"scenes": report.scenes, "samples": report.samples,
                       "no_target": report.no_target}
-    if confusable is not None:
-        meta["confusable"] = str(confusable)  # the report the pairs came from
     write_atomic(root / META, (json.dumps(meta, indent=1) + "\n").encode())
     return report
 
@@ -523,16 +463,13 @@ def main(argv: Sequence[str] | None = None) -> int:
                    type=lambda v: [t for t in v.split(",") if t.strip()],
                    help="draw the stacked scenes' targets from these categories (comma-"
                         "separated; repeat one to weight it; default: all)")
-    p.add_argument("--confusable", metavar="CONFUSION_JSON", default=None,
-                   help="every scene holds a pair confused on train instances, drawn from "
-                        "this benchmarks.confusion --split train report (see above)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     args = p.parse_args(argv)
     try:
         report = generate(args.out, args.scenes, args.workers, args.seed, args.split,
                           args.test_share, progress=not args.quiet,
                           stacked_share=args.stacked_share, flat_share=args.flat_share,
-                          stacked_targets=args.stacked_targets, confusable=args.confusable)
+                          stacked_targets=args.stacked_targets)
     except DataError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

@@ -14,7 +14,7 @@ them the ranked grasps per image per command (and no losses).
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 import torch
@@ -28,6 +28,7 @@ from cgnet.model.grasp_head import GraspHead
 from cgnet.model.rpn import GraspRPN
 from cgnet.model.transform import GraspTransform, scale_grasps
 from cgnet.model.views import class_map, fits, view_boxes, view_image
+from cgnet.settings import InferenceSettings
 from cgnet.vocab import Vocabulary
 from objects.grasps import Grasp
 
@@ -46,10 +47,12 @@ def scene_inputs(items: Sequence[dict]) -> tuple[list[Tensor], list[Tensor], lis
 class CGNet(nn.Module):
     """Language-conditioned grasp detector (Chen, Xu, Lin, Vela 2021).
 
-    ``vocab_size`` = ``len(vocabulary)`` (ids 0 = ``<pad>``, 1 = ``<unk>``).
+    ``vocab_size`` = ``len(vocabulary)`` (ids 0 = ``<pad>``, 1 = ``<unk>``); ``settings``
+    how it answers at test time (``cgnet.settings``; default the paper's rule).
     """
 
     def __init__(self, config: CGNetConfig, vocab_size: int,
+                 settings: InferenceSettings | None = None,
                  transform: nn.Module | None = None, backbone: nn.Module | None = None,
                  command_encoder: nn.Module | None = None, rpn: nn.Module | None = None,
                  grasp_head: nn.Module | None = None) -> None:
@@ -73,10 +76,18 @@ class CGNet(nn.Module):
         self.command_encoder = command_encoder
         self.rpn = GraspRPN(backbone.out_channels, config) if rpn is None else rpn
         self.grasp_head = grasp_head
-        # set_probes: the ids move with the model (not saved); the lengths stay on the CPU
-        self.register_buffer("probe_ids", None, persistent=False)
-        self.probe_lengths: Tensor | None = None
-        self._probe_source: Callable[[], tuple[np.ndarray, np.ndarray]] | None = None
+        self.settings = InferenceSettings() if settings is None else settings
+
+    @property
+    def settings(self) -> InferenceSettings:
+        """The test-time settings (shared with the grasp head, which applies them)."""
+        return self.grasp_head.settings
+
+    @settings.setter
+    def settings(self, settings: InferenceSettings) -> None:
+        if not isinstance(settings, InferenceSettings):
+            raise TypeError(f"settings must be InferenceSettings, got {type(settings).__name__}")
+        self.grasp_head.settings = settings
 
     def forward(self, images: list[Tensor], tokens: list[Tensor], lengths: list[Tensor],
                 targets: list[dict[str, Tensor]] | None = None
@@ -101,15 +112,10 @@ class CGNet(nn.Module):
         if targets is not None:
             head_targets = [{**t, "grasps": g} for g, t in zip(gt, targets, strict=True)]
         views = [] if targets is not None else [
-            self._view(images, proposals, batch.sizes, flip) for flip in self.config.test_flips
+            self._view(images, proposals, batch.sizes, flip) for flip in self.settings.test_flips
             if all(fits(flip, im.shape[-1], im.shape[-2]) for im in images)]
-        probes = None  # without them the head refuses the check
-        if targets is None and self.config.box_probe_margin is not None:
-            tokens = self.probe_tokens()
-            if tokens is not None:
-                probes = self.command_encoder(*tokens)
         detections, head_losses = self.grasp_head(features, proposals, y_cmd, head_targets,
-                                                  views, probes)
+                                                  views)
         detections = [[scale_grasps(d, 1.0 / s) for d in per_image]
                       for per_image, s in zip(detections, batch.scales, strict=False)]
         return detections, {**rpn_losses, **head_losses}
@@ -117,7 +123,7 @@ class CGNet(nn.Module):
     def _view(self, images: list[Tensor], proposals: list[Tensor],
               sizes: list[tuple[int, int]], view: str) -> tuple[Tensor, list[Tensor], Tensor]:
         """(features, proposals in its px, class map) of the images seen through ``view``
-        (``CGNetConfig.test_flips``, ``cgnet.model.views``) for ``GraspHead``: the same
+        (``InferenceSettings.test_flips``, ``cgnet.model.views``) for ``GraspHead``: the same
         boxes, moved with the pixels; the class map gives the frame's class probabilities
         from the view's."""
         batch, _ = self.transform([view_image(im, view) for im in images], None)
@@ -163,56 +169,10 @@ class CGNet(nn.Module):
         the empty list = the object is not there."""
         return self.predict_many(image, [text], vocab)[0]
 
-    def set_box_score(self, box_score: str) -> None:
-        """Rank test grasps by ``box_score`` ("target" or "orientation", the paper's; see
-        ``CGNetConfig``): a test-time setting, the weights are the same."""
-        self._set_config(box_score=box_score)
-
-    def set_test_flips(self, flips: Sequence[str]) -> None:
-        """Average the class probabilities over these views at test (see
-        ``CGNetConfig.test_flips``; () = off): a test-time setting, the weights are the same."""
-        self._set_config(test_flips=tuple(flips))
-
-    def set_accept_mass(self, mass: float | None) -> None:
-        """Also keep candidates whose on-target mass is above ``mass`` (see
-        ``CGNetConfig.box_accept_mass``; None = the paper's rule alone): test-time only."""
-        self._set_config(box_accept_mass=mass)
-
-    def set_category_agree(self, agree: float | None) -> None:
-        """Drop candidates whose ROI category agrees with the command's below ``agree`` (see
-        ``CGNetConfig.box_category_agree``; None = off): test-time only."""
-        self._set_config(box_category_agree=agree)
-
-    def set_probe_margin(self, margin: float | None) -> None:
-        """Drop candidates that a probe command explains better than the command by more
-        than ``margin`` (see ``CGNetConfig.box_probe_margin``; None = off): test-time only."""
-        self._set_config(box_probe_margin=margin)
-
-    def set_probes(self, ids: Tensor, lengths: Tensor) -> None:
-        """The probe commands of ``box_probe_margin``: token ids [P, L] and lengths [P]
-        (``cgnet.commands.probe_commands`` encoded by the model's vocabulary)."""
-        if ids.ndim != 2 or lengths.shape != (ids.shape[0],) or ids.shape[0] == 0:
-            raise ValueError(f"probe ids [P, L] and lengths [P], got {tuple(ids.shape)} and "
-                             f"{tuple(lengths.shape)}")
-        self.probe_ids = ids.long().to(next(self.parameters()).device)
-        self.probe_lengths = lengths.long().cpu()
-
-    def set_probe_source(self, source: Callable[[], tuple[np.ndarray, np.ndarray]]) -> None:
-        """Where the probes come from when first needed: (ids [P, L], lengths [P]) arrays
-        (``load_checkpoint``: ``probe_commands`` through the checkpoint's vocabulary)."""
-        self._probe_source = source
-
-    def probe_tokens(self) -> tuple[Tensor, Tensor] | None:
-        """The probe commands' (ids, lengths), from the source on first use; None: none."""
-        if self.probe_ids is None and self._probe_source is not None:
-            ids, lengths = self._probe_source()
-            self.set_probes(torch.from_numpy(ids), torch.from_numpy(lengths))
-        return None if self.probe_ids is None else (self.probe_ids, self.probe_lengths)
-
-    def _set_config(self, **changes: object) -> None:
-        """The config with test-time ``changes`` (validated), shared with the head."""
-        self.config = dataclasses.replace(self.config, **changes)
-        self.grasp_head.config = self.config
+    def configure(self, **changes: object) -> None:
+        """Replace test-time settings (``InferenceSettings`` fields: ``test_flips``,
+        ``accept_mass``, ``score``), validated; the weights are the same."""
+        self.settings = dataclasses.replace(self.settings, **changes)
 
     def load_imagenet(self, weights: dict[str, Tensor] | str) -> list[str]:
         """Load torchvision ResNet-50 ImageNet weights (resnet50 config); the unused keys."""

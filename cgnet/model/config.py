@@ -21,56 +21,10 @@ N_CLASSES = N_ORIENT + 2  # 21 logits of the classification branch
 
 BACKBONES = ("resnet50", "small")
 NORMS = ("frozen_bn", "group")
-SCORES = ("target", "orientation")
-# test-time views (``test_flips``): the mirrors and the half turn, and the quarter turns
-# and transposes (square frames only), which the training augmentation covers as well
-FLIPS = ("hflip", "vflip", "rot180", "rot90", "rot270", "transpose", "antitranspose")
 
 
 class ConfigError(ValueError):
     """A configuration that cannot build a network (the message lists what is allowed)."""
-
-
-def _valid_flips(flips: tuple[str, ...]) -> bool:
-    return all(f in FLIPS for f in flips) and len(set(flips)) == len(flips)
-
-
-def parse_flips(text: str) -> tuple[str, ...]:
-    """``test_flips`` from a comma-separated list ("hflip,vflip,rot180"; "none" or "" = ())."""
-    flips = tuple(f.strip() for f in text.split(",") if f.strip())
-    if flips in ((), ("none",)):
-        return ()
-    if not _valid_flips(flips):
-        raise ConfigError(f"test flips {text!r}: each at most once, of {', '.join(FLIPS)} "
-                          "(or 'none')")
-    return flips
-
-
-def parse_accept_mass(text: str) -> float | None:
-    """``box_accept_mass`` from text: a number in (0, 1), or "none" (the paper's rule)."""
-    return _parse_fraction(text, "accept mass", "the paper's rule")
-
-
-def parse_category_agree(text: str) -> float | None:
-    """``box_category_agree`` from text: a number in (0, 1), or "none" (no check)."""
-    return _parse_fraction(text, "category agreement", "no check")
-
-
-def parse_probe_margin(text: str) -> float | None:
-    """``box_probe_margin`` from text: a number in (0, 1), or "none" (no check)."""
-    return _parse_fraction(text, "probe margin", "no check")
-
-
-def _parse_fraction(text: str, what: str, off: str) -> float | None:
-    if text.strip().lower() == "none":
-        return None
-    try:
-        value = float(text)
-    except ValueError:
-        value = float("nan")
-    if not 0.0 < value < 1.0:
-        raise ConfigError(f"{what} {text!r}: a number in (0, 1), or 'none' ({off})")
-    return value
 
 
 @dataclass(frozen=True)
@@ -119,42 +73,8 @@ class CGNetConfig:
     against BG and NT, a training-only setting that is not in the paper (1 = the
     paper's plain cross-entropy); > 1 counters the few on-target ROIs among many NT
     and BG ones, which otherwise teach the head to reject (docs/cgnet_network.md).
-    ``box_score`` is what ranks the kept grasps of a command at test: ``"target"``
-    the ROI's probability of lying on the commanded object (the sum of its 19
-    orientation probabilities; the default, 4-5 points of R@1 better on the
-    simulated test scenes) or ``"orientation"`` that of its best orientation class
-    alone (the paper). Either way the paper's rule rejects a candidate and the
-    best class gives the angle. ``test_flips`` (test only, not in the paper; ()
-    = off) adds views of the image (``FLIPS``: mirrors, turns and transposes, which the
-    training augmentation covers): the proposals of the image as it is are also
-    pooled from each view's features, and each ROI's class probabilities are the
-    mean over the views (a view's orientation classes mapped back: a mirror's
-    k <-> 18 - k; a quarter turn's angle lands half-way between two classes, which
-    share it) before the rejection rule and the ranking (a frame that is not square
-    gets only the views that keep its shape: the mirrors and the half turn); the boxes
-    regress from the image as it is (docs/cgnet_network.md "Session 15", "Session 31").
-    ``box_accept_mass`` (test only, not in the paper; None = off) keeps as well a
-    candidate the paper's rule rejects when its on-target probability (the sum of the 19)
-    is above it: a round target spreads its mass over several angles, so that no single
-    one beats NT.
-
-    ``cmd_category`` (not in the paper) adds a command-category layer: the category a
-    command names, predicted from y_cmd over the ``box_category_classes`` categories of
-    the auxiliary ROI head (``python -m cgnet.agree`` fits it). ``box_category_agree``
-    (test only, not in the paper; None = off; needs ``cmd_category``) then drops a
-    candidate whose ROI is unlikely to be of the commanded category: the agreement
-    sum_c p_cmd(c) p_roi(c) (both heads' softmax, the ROI's mean over the test views) must
-    be above it. It catches grasps the fusion accepts on an object of another category
-    (docs/cgnet_network.md "Session 20").
-
-    ``box_probe_margin`` D (test only, not in the paper; None = off) asks the fusion the
-    other way round: each candidate ROI's on-target mass is also computed under a plain
-    probe command for every alias of every category ("Pass me the {alias}.", set by
-    ``CGNet.set_probes``; ``load_checkpoint`` sets them from the vocabulary), and the
-    candidate is dropped when some probe's mass exceeds the command's by more than D: an
-    object that another category's name explains far better than the command is that
-    other object (docs/cgnet_network.md "Session 21"). Mass as for the score: the mean
-    over the test views.
+    How the trained network answers at test time (the views, the acceptance mass, the
+    ranking score) is not architecture: ``cgnet.settings.InferenceSettings``.
     """
 
     image_size: int = 320
@@ -201,12 +121,6 @@ class CGNetConfig:
     box_category_classes: int = 0
     box_category_weight: float = 1.0
     box_target_weight: float = 1.0
-    box_score: str = "target"
-    test_flips: tuple[str, ...] = ()
-    box_accept_mass: float | None = None
-    cmd_category: bool = False
-    box_category_agree: float | None = None
-    box_probe_margin: float | None = None
 
     def __post_init__(self) -> None:
         if self.backbone not in BACKBONES:
@@ -230,26 +144,6 @@ class CGNetConfig:
                               f"got {self.image_size}")
         if not 0.0 <= self.cmd_word_dropout < 1.0:
             raise ConfigError(f"cmd_word_dropout must be in [0, 1), got {self.cmd_word_dropout}")
-        if self.box_score not in SCORES:
-            raise ConfigError(f"box_score {self.box_score!r} unknown; use one of {SCORES}")
-        if not _valid_flips(self.test_flips):
-            raise ConfigError(f"test_flips {self.test_flips!r}: each at most once, of {FLIPS}")
-        if self.box_accept_mass is not None and not 0.0 < self.box_accept_mass < 1.0:
-            raise ConfigError(f"box_accept_mass must be in (0, 1) or None, "
-                              f"got {self.box_accept_mass}")
-        if self.cmd_category and self.box_category_classes <= 0:
-            raise ConfigError("cmd_category needs the auxiliary ROI category head "
-                              "(box_category_classes > 0)")
-        if self.box_category_agree is not None:
-            if not 0.0 < self.box_category_agree < 1.0:
-                raise ConfigError(f"box_category_agree must be in (0, 1) or None, "
-                                  f"got {self.box_category_agree}")
-            if not self.cmd_category:
-                raise ConfigError("box_category_agree needs the command-category layer "
-                                  "(cmd_category; fit it with python -m cgnet.agree)")
-        if self.box_probe_margin is not None and not 0.0 < self.box_probe_margin < 1.0:
-            raise ConfigError(f"box_probe_margin must be in (0, 1) or None, "
-                              f"got {self.box_probe_margin}")
         if self.box_target_weight <= 0:
             raise ConfigError(f"box_target_weight must be > 0, got {self.box_target_weight}")
         if self.roi_sampling_ratio < 1:

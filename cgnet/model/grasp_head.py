@@ -18,11 +18,12 @@ command's target, else the matched grasp's orientation class.
 Test: for each command and ROI the winning orientation class k* gives the
 grasp (its deltas, theta = the class centre); a candidate is rejected when
 max(p(BG), p(NT)) > p(k*); the score is the ROI's on-target probability, the
-sum of its orientation probabilities (``box_score="target"``, the default) or
+sum of its orientation probabilities (``score="target"``, the default) or
 p(k*) (``"orientation"``, the paper); NMS on the grasps' bounds; ranked by
-score. ``box_accept_mass`` also keeps a candidate whose on-target mass is above it.
+score. ``accept_mass`` also keeps a candidate whose on-target mass is above it.
 With ``test_flips`` the class probabilities are first averaged over views of
-the image (mirrors, turns: ``CGNet``, ``cgnet.model.views``).
+the image (mirrors, turns: ``CGNet``, ``cgnet.model.views``). These three are the
+head's ``settings`` (``cgnet.settings.InferenceSettings``), not its config.
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ from torch.nn import functional
 from cgnet.model import box_ops
 from cgnet.model.config import BG_CLASS, N_CLASSES, N_ORIENT, NT_CLASS, CGNetConfig
 from cgnet.model.sampling import BalancedPositiveNegativeSampler, Matcher
+from cgnet.settings import InferenceSettings
 from objects import grasps as geometry
 
 
@@ -79,18 +81,18 @@ def reject(probs: Tensor) -> Tensor:
 class GraspHead(nn.Module):
     """ROI features + commands -> per-command ranked grasps (and losses given targets)."""
 
-    def __init__(self, roi_features: nn.Module, config: CGNetConfig) -> None:
+    def __init__(self, roi_features: nn.Module, config: CGNetConfig,
+                 settings: InferenceSettings | None = None) -> None:
         super().__init__()
         d_i, d_m = config.roi_feature_dim, config.cmd_dim
         self.config = config
+        self.settings = InferenceSettings() if settings is None else settings
         self.roi_features = roi_features
         self.loc = nn.Linear(d_i, 4 * N_ORIENT)
         self.f_red = nn.Linear(d_i, d_m)
         self.cls = nn.Linear(d_m, N_CLASSES)
         self.category = (nn.Linear(d_i, config.box_category_classes)
                          if config.box_category_classes > 0 else None)
-        self.command_category = (nn.Linear(d_m, config.box_category_classes)
-                                 if config.cmd_category else None)
         nn.init.normal_(self.loc.weight, std=0.001)
         nn.init.zeros_(self.loc.bias)
         class_weight = torch.ones(N_CLASSES)
@@ -103,8 +105,7 @@ class GraspHead(nn.Module):
 
     def forward(self, features: Tensor, proposals: list[Tensor], commands: list[Tensor],
                 targets: list[dict[str, Tensor]] | None = None,
-                views: Sequence[tuple[Tensor, list[Tensor], Tensor]] = (),
-                probes: Tensor | None = None
+                views: Sequence[tuple[Tensor, list[Tensor], Tensor]] = ()
                 ) -> tuple[list[list[Tensor]], dict[str, Tensor]]:
         """``features`` [B, C_f, h, w]; ``proposals`` [K_i, 4] per image; ``commands`` y_cmd
         [C_i, 512] per image; ``targets`` per image {"grasps": [N, 5] (network px), "owner":
@@ -118,10 +119,9 @@ class GraspHead(nn.Module):
         class map [21, 21]: ``cgnet.model.views.class_map``): each ROI's class
         probabilities are averaged over the image and its views (each view's mapped
         back to the image's orientation classes) before selection; the deltas
-        come from ``features``. ``probes`` (test only, with ``box_probe_margin``): y_cmd
-        [P, 512] of the probe commands."""
+        come from ``features``."""
         if targets is None:
-            return self._detect(features, proposals, commands, views, probes), {}
+            return self._detect(features, proposals, commands, views), {}
         return [], self._losses(features, proposals, commands, targets)
 
     def _roi_feats(self, features: Tensor, boxes: list[Tensor]) -> Tensor:
@@ -130,14 +130,10 @@ class GraspHead(nn.Module):
         return self.roi_features(features, rois)
 
     def _detect(self, features: Tensor, proposals: list[Tensor], commands: list[Tensor],
-                views: Sequence[tuple[Tensor, list[Tensor], Tensor]] = (),
-                probes: Tensor | None = None) -> list[list[Tensor]]:
+                views: Sequence[tuple[Tensor, list[Tensor], Tensor]] = ()
+                ) -> list[list[Tensor]]:
         y_img = self._roi_feats(features, proposals)
         y_views = [(self._roi_feats(f, p), m) for f, p, m in views]
-        check = self.config.box_category_agree is not None
-        if self.config.box_probe_margin is not None and probes is None:
-            raise ValueError("box_probe_margin needs the probe commands: CGNet.set_probes "
-                             "(cgnet.checkpoint.load_checkpoint provides them)")
         out, start = [], 0
         for props, y_cmd in zip(proposals, commands, strict=True):
             rows = slice(start, start + props.shape[0])
@@ -145,27 +141,8 @@ class GraspHead(nn.Module):
             deltas = self.loc(y_img[rows]).view(-1, N_ORIENT, 4)
             views_k = [(y[rows], m) for y, m in y_views]
             probs = self._mean_probs(y_img[rows], views_k, y_cmd)  # [C, K, 21]
-            agree = (self._agreement(y_img[rows], [y for y, _ in views_k], y_cmd)
-                     if check else [None] * len(probs))
-            probe = None
-            if self.config.box_probe_margin is not None:
-                probe = self._probe_mass(y_img[rows], [y for y, _ in views_k], probes)
-            out.append([self._select(p, deltas, props, a, probe)
-                        for p, a in zip(probs, agree, strict=True)])
+            out.append([self._select(p, deltas, props) for p in probs])
         return out
-
-    def _probe_mass(self, y: Tensor, views: Sequence[Tensor], probes: Tensor) -> Tensor:
-        """The best probe's on-target mass [K] of ROI features y [K, D_I] under probe y_cmd
-        [P, 512], each probe's mass the mean over y and ``views``. The same numbers as
-        ``_mean_probs`` (the mass sums over orientations, so a mirror needs no mapping),
-        in one matrix product per view: cls(f (.) c) = f @ (W (.) c)^T + b."""
-        w = (probes[:, None, :] * self.cls.weight[None]).reshape(-1, probes.shape[1])
-        b = self.cls.bias.repeat(probes.shape[0])
-        mass = y.new_zeros(y.shape[0], probes.shape[0])
-        for f in (y, *views):
-            logits = (self.f_red(f) @ w.T + b).view(f.shape[0], probes.shape[0], N_CLASSES)
-            mass = mass + functional.softmax(logits, dim=-1)[..., :N_ORIENT].sum(dim=-1)
-        return (mass / (1 + len(views))).max(dim=1).values
 
     def _mean_probs(self, y: Tensor, views: Sequence[tuple[Tensor, Tensor]], y_cmd: Tensor
                     ) -> Tensor:
@@ -176,43 +153,20 @@ class GraspHead(nn.Module):
             probs = probs + self._class_probs(y_v, y_cmd) @ mapping
         return probs / (1 + len(views))
 
-    def command_categories(self, y_cmd: Tensor) -> Tensor:
-        """Logits [C, box_category_classes] of the category each command names, from y_cmd
-        [C, 512] (``cmd_category``)."""
-        if self.command_category is None:
-            raise ValueError("this network has no command-category layer (cmd_category)")
-        return self.command_category(y_cmd)
-
-    def _agreement(self, y: Tensor, y_views: Sequence[Tensor], y_cmd: Tensor) -> Tensor:
-        """[C, K]: the probability that ROI k is of the category command c names, the ROI
-        category softmax averaged over the image and its views ([K, D_I] each)."""
-        roi = functional.softmax(self.category(y), dim=-1)
-        for y_v in y_views:
-            roi = roi + functional.softmax(self.category(y_v), dim=-1)
-        roi = roi / (1 + len(y_views))
-        return functional.softmax(self.command_categories(y_cmd), dim=-1) @ roi.T
-
     def _class_probs(self, y: Tensor, y_cmd: Tensor) -> Tensor:
         """Class probabilities [C, K, 21] of ROI features y_img [K, D_I] under y_cmd [C, 512]."""
         fused = self.f_red(y)[None] * y_cmd[:, None]  # y_M [C, K, 512]
         return functional.softmax(self.cls(fused), dim=-1)
 
-    def _select(self, probs: Tensor, deltas: Tensor, props: Tensor,
-                agree: Tensor | None = None, probe: Tensor | None = None) -> Tensor:
-        """Grasps [G, 6] of one command from class probabilities [K, 21] (and, with
-        ``box_category_agree``, the ROIs' category agreement [K] with the command; with
-        ``box_probe_margin``, the ROIs' best probe mass [K])."""
+    def _select(self, probs: Tensor, deltas: Tensor, props: Tensor) -> Tensor:
+        """Grasps [G, 6] of one command from class probabilities [K, 21]."""
         orient = probs[:, :N_ORIENT]
         best, k = orient.max(dim=1)
         mass = orient.sum(dim=1)
-        score = mass if self.config.box_score == "target" else best
+        score = mass if self.settings.score == "target" else best
         accept = ~reject(probs)
-        if self.config.box_accept_mass is not None:
-            accept |= mass > self.config.box_accept_mass
-        if agree is not None:
-            accept &= agree > self.config.box_category_agree
-        if probe is not None:
-            accept &= mass >= probe - self.config.box_probe_margin
+        if self.settings.accept_mass is not None:
+            accept |= mass > self.settings.accept_mass
         keep = torch.where(accept & (score > self.config.box_score_thresh))[0]
         d = deltas[keep, k[keep]]
         grasps = self.coder.decode(d, props[keep], class_theta(k[keep]))

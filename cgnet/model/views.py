@@ -1,4 +1,4 @@
-"""Test-time views of a frame (``CGNetConfig.test_flips``): how each one turns the image,
+"""Test-time views of a frame (``InferenceSettings.test_flips``): how each one turns the image,
 its pixels and its grasps' orientation classes.
 
 Each view is one of the eight symmetries of a square (``FLIPS``): the two mirrors and the
@@ -20,7 +20,8 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from cgnet.model.config import BG_CLASS, FLIPS, N_CLASSES, N_ORIENT, NT_CLASS
+from cgnet.model.config import BG_CLASS, N_CLASSES, N_ORIENT, NT_CLASS
+from cgnet.settings import FLIPS
 from objects.grasps import BIN_DEG, class_theta
 
 QUARTER = frozenset({"rot90", "rot270", "transpose", "antitranspose"})  # swap the sides

@@ -1,3 +1,3 @@
 """Definitions of the 31 VMRD categories; importing this package registers them."""
 
-from objects.categories import household, test_objects  # noqa: F401
+from objects.categories import household, paper_objects  # noqa: F401

@@ -1,4 +1,4 @@
-"""23 of the 31 VMRD categories: the household objects (the other 8 are in ``test_objects``).
+"""23 of the 31 VMRD categories: the household objects (the other 8 are in ``paper_objects``).
 
 Each ``_make_<name>(sampler) -> Body`` builds one instance from primitives and
 faceted meshes, sized like the real thing [m, kg] and detailed so that it is

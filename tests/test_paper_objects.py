@@ -1,11 +1,11 @@
-"""The paper's 8 test objects (objects.categories.test_objects): frame, grasps, physics."""
+"""The paper's 8 test objects (objects.categories.paper_objects): frame, grasps, physics."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from objects.categories.test_objects import body_bounds, shape_half_extents
+from objects.categories.paper_objects import body_bounds, shape_half_extents
 from objects.model import MAX_OPENING, ObjectInstance, get_category, quat_z
 from robots.sim import Shape, Sim
 
