@@ -24,8 +24,8 @@ category asked for; the diagonal is the found rate).
 P - 1 more random test templates and aliases): ``accepted`` still counts scenes (some
 phrasing got a grasp), ``phrasings_accepted`` the phrasings, ``cells_all_phrasings`` the
 scene-category cells where every phrasing got one, ``aliases_most_accepted`` the aliases
-by rate. Whether a look-alike is answered turns on the scene far more than on the words:
-docs/results.md, "Session 25".
+by rate. Whether a look-alike is answered turns on the scene far more than on the words
+(docs/decisions.md).
 """
 
 from __future__ import annotations

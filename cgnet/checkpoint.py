@@ -82,7 +82,18 @@ def read_checkpoint(path: str | Path) -> dict:
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as e:  # a torn file, a pickle that weights_only refuses, not torch
-        raise CheckpointError(f"cannot read checkpoint {path}: {e}") from e
+        # torch's own message advises weights_only=False, which would run whatever the
+        # file holds: say what the file is instead
+        unsafe = "weights only" in str(e).lower() or "weights_only" in str(e)
+        why = ("it holds Python objects besides tensors and plain values, and those are "
+               "never unpickled: they could run code" if unsafe else
+               e.strerror or str(e) if isinstance(e, OSError) else
+               "the file is empty" if path.stat().st_size == 0 else
+               "it is not a file torch.save wrote, or it is torn")
+        raise CheckpointError(f"cannot read checkpoint {path}: it is not a CGNet checkpoint "
+                              f"or cannot be read safely ({why}); give a file written by "
+                              "cgnet.checkpoint.save_checkpoint (python -m cgnet.train "
+                              "writes RUN/model.pt)") from e
     if not isinstance(payload, dict) or payload.get("format") != FORMAT:
         raise CheckpointError(f"{path} is not a CGNet checkpoint (no format={FORMAT!r}); "
                               "write one with cgnet.checkpoint.save_checkpoint")

@@ -303,10 +303,109 @@ def plot_log(records: Sequence[dict], path: Path) -> None:
     plt.close(fig)
 
 
-def validate(model: CGNet, test: Scenes | None, max_samples: int) -> dict | None:
+@dataclass(frozen=True)
+class Distributed:
+    """Where this process stands in a ``torchrun`` job (one process: rank 0 of 1)."""
+
+    rank: int = 0
+    world: int = 1
+    local_rank: int = 0
+
+    @property
+    def main(self) -> bool:
+        """Rank 0: the process that validates and writes the run directory."""
+        return self.rank == 0
+
+    @classmethod
+    def from_env(cls, env: dict[str, str] | None = None) -> Distributed:
+        """RANK, WORLD_SIZE and LOCAL_RANK of ``env`` (default ``os.environ``), as
+        ``torchrun`` sets them; absent = one process."""
+        env = os.environ if env is None else env
+        try:
+            world = int(env.get("WORLD_SIZE", "1"))
+            rank = int(env.get("RANK", "0"))
+            local = int(env.get("LOCAL_RANK", str(rank)))
+        except ValueError as e:
+            raise ConfigError(f"RANK / WORLD_SIZE / LOCAL_RANK are not integers: {e}") from e
+        if world < 1 or not 0 <= rank < world:
+            raise ConfigError(f"RANK {rank} of WORLD_SIZE {world}: need 0 <= RANK < WORLD_SIZE")
+        return cls(rank, world, local)
+
+
+def pick_device(name: str, local_rank: int = 0) -> torch.device:
+    """``cpu``, ``cuda`` (GPU ``local_rank``) or ``auto`` (cuda where there is one)."""
+    if name not in DEVICES:
+        raise ConfigError(f"device {name!r} unknown; use one of {DEVICES}")
+    if name == "auto":
+        name = "cuda" if torch.cuda.is_available() else "cpu"
+    if name == "cpu":
+        return torch.device("cpu")
+    if not torch.cuda.is_available():
+        raise ConfigError("--device cuda but torch sees no CUDA device (a CPU build of torch, "
+                          "or no GPU); use --device cpu or auto")
+    if local_rank >= torch.cuda.device_count():
+        raise ConfigError(f"LOCAL_RANK {local_rank} but only {torch.cuda.device_count()} "
+                          "CUDA devices")
+    return torch.device("cuda", local_rank)
+
+
+@contextmanager
+def process_group(dist: Distributed, device: torch.device) -> Iterator[None]:
+    """The ``torch.distributed`` group of a multi-process run (gloo on CPU, nccl on CUDA;
+    rendezvous by torchrun's MASTER_ADDR / MASTER_PORT); nothing for one process."""
+    if dist.world == 1:
+        yield
+        return
+    import torch.distributed as td
+
+    if device.type == "cuda":
+        torch.cuda.set_device(device)
+    td.init_process_group("nccl" if device.type == "cuda" else "gloo", rank=dist.rank,
+                          world_size=dist.world)
+    try:
+        yield
+    finally:
+        td.destroy_process_group()
+
+
+def to_device(items: list[dict], device: torch.device) -> list[dict]:
+    """Scene items with their tensors on ``device`` (as they are on the CPU)."""
+    if device.type == "cpu":
+        return items
+    return [{k: v.to(device) if isinstance(v, torch.Tensor) else v for k, v in it.items()}
+            for it in items]
+
+
+class OnDevice:
+    """``detect`` of a model on another device for ``cgnet.evaluate`` (inputs moved there,
+    grasps back on the CPU)."""
+
+    def __init__(self, model: CGNet, device: torch.device) -> None:
+        self.model, self.device = model, device
+
+    def detect(self, images: list[torch.Tensor], tokens: list[torch.Tensor],
+               lengths: list[torch.Tensor]) -> list[list[torch.Tensor]]:
+        move = [[t.to(self.device) for t in ts] for ts in (images, tokens, lengths)]
+        return [[d.cpu() for d in per_image] for per_image in self.model.detect(*move)]
+
+
+class SceneLosses(nn.Module):
+    """``CGNet.losses`` as a module's forward, for DistributedDataParallel to wrap."""
+
+    def __init__(self, model: CGNet) -> None:
+        super().__init__()
+        self.model = model
+
+    def forward(self, items: list[dict]) -> dict[str, torch.Tensor]:
+        return self.model.losses(items)
+
+
+def validate(model: CGNet, test: Scenes | None, max_samples: int,
+             device: torch.device | None = None) -> dict | None:
     if test is None:
         return None
-    metrics = evaluate_scenes(model, test.head(max_samples))
+    on = model if device is None or device.type == "cpu" else OnDevice(model, device)
+    metrics = evaluate_scenes(on, test.head(max_samples))
     return {k: metrics[k] for k in ("R@1", "R@5", "P@1", "no_target_success", "n_samples")}
 
 
@@ -327,25 +426,86 @@ def network_config(config: CGNetConfig, cfg: TrainConfig, categories: list[str]
     return replace(config, box_category_classes=len(categories), box_category_weight=weight)
 
 
-def restore(payload: dict, model: CGNet, opt: torch.optim.Optimizer, log_path: Path) -> int:
-    """Load a training checkpoint's weights, optimizer and RNG state, cut the log back to
-    its step; returns the step."""
+def config_value(name: str, text: str, current: object) -> object:
+    """The value of ``--set NAME=TEXT`` for a config field now ``current``: a tuple as
+    comma-separated items of the current items' type, ``none`` for None, true / false."""
+    low = text.strip().lower()
+    if low == "none":
+        return None
+    if isinstance(current, bool):
+        if low not in ("true", "false"):
+            raise ConfigError(f"--set {name}={text}: true or false")
+        return low == "true"
+    try:
+        if isinstance(current, tuple):
+            kind = type(current[0]) if current else (float if "." in text else int)
+            return tuple(kind(v.strip()) for v in text.split(",") if v.strip())
+        if isinstance(current, (int, float, str)):
+            return type(current)(text)
+        return json.loads(text)
+    except (ValueError, TypeError) as e:
+        raise ConfigError(f"--set {name}={text}: not a value for {name} "
+                          f"(now {current!r})") from e
+
+
+def named_config(name: str, sets: Sequence[str] = (), **overrides: object) -> CGNetConfig:
+    """``CGNetConfig.named(name)`` with ``overrides`` and ``--set KEY=VALUE`` texts."""
+    base = CGNetConfig.named(name, **overrides)
+    known = {f.name for f in fields(CGNetConfig)}
+    changes: dict[str, object] = {}
+    for item in sets:
+        key, eq, text = item.partition("=")
+        key = key.strip()
+        if not eq or key not in known:
+            raise ConfigError(f"--set {item!r}: KEY=VALUE with KEY a CGNetConfig field, one "
+                              f"of {', '.join(sorted(known))}")
+        changes[key] = config_value(key, text, getattr(base, key))
+    return CGNetConfig.named(name, **{**overrides, **changes}) if changes else base
+
+
+def rng_states(dist: Distributed, device: torch.device) -> dict:
+    """The random state of a training checkpoint: this process's torch (and CUDA) state,
+    with every rank's in a multi-process run (a collective: every rank calls it)."""
+    state = {"torch_rng": torch.get_rng_state()}
+    if device.type == "cuda":
+        state["cuda_rng"] = torch.cuda.get_rng_state(device)
+    if dist.world > 1:
+        import torch.distributed as td
+
+        every: list[object] = [None] * dist.world
+        td.all_gather_object(every, state)
+        state["ranks"] = every
+    return state
+
+
+def restore(payload: dict, model: CGNet, opt: torch.optim.Optimizer, log_path: Path,
+            dist: Distributed = Distributed(), device: torch.device | None = None) -> int:
+    """Load a training checkpoint's weights, optimizer and RNG state (this rank's where
+    the checkpoint has every rank's), cut the log back to its step (rank 0); returns the
+    step."""
     state = payload["train"]
     load_weights(model, payload, f"{log_path.parent / LAST} does not fit its config")
     opt.load_state_dict(state["optimizer"])
-    torch.set_rng_state(state["torch_rng"])
+    ranks = state.get("ranks")
+    own = ranks[dist.rank] if ranks is not None and len(ranks) == dist.world else state
+    torch.set_rng_state(own["torch_rng"])
+    if device is not None and device.type == "cuda" and "cuda_rng" in own:
+        torch.cuda.set_rng_state(own["cuda_rng"], device)
     step = int(state["step"])
-    log = [r for r in read_log(log_path) if r["step"] <= step]
-    log_path.write_text("".join(json.dumps(r) + "\n" for r in log))
+    if dist.main:
+        log = [r for r in read_log(log_path) if r["step"] <= step]
+        log_path.write_text("".join(json.dumps(r) + "\n" for r in log))
     return step
 
 
 def train_step(model: CGNet, opt: torch.optim.Optimizer, items: list[dict], lr: float,
-               clip_norm: float) -> dict[str, float]:
-    """One Adam update on scene items; the losses (and their sum, "loss") as floats."""
+               clip_norm: float, losses_of: nn.Module | None = None) -> dict[str, float]:
+    """One Adam update on scene items; the losses (and their sum, "loss") as floats.
+    ``losses_of`` computes the losses instead of ``model.losses`` (a DistributedDataParallel
+    ``SceneLosses``, which averages the gradients over the processes)."""
     for group in opt.param_groups:
         group["lr"] = lr
-    losses = model.losses(items)
+    losses = model.losses(items) if losses_of is None else losses_of(items)
     loss = sum(losses.values())
     opt.zero_grad(set_to_none=True)
     loss.backward()
@@ -358,10 +518,22 @@ def train_step(model: CGNet, opt: torch.optim.Optimizer, items: list[dict], lr: 
 def train(out: Path, config: CGNetConfig, cfg: TrainConfig,
           data: Path | Sequence[Path] | None = None,
           tiny: bool = False, resume: bool = False, imagenet: Path | None = None,
-          progress: bool = True) -> Path:
-    """Run (or resume) training into ``out``; returns the final weights path."""
+          progress: bool = True, device: str = "cpu",
+          dist: Distributed | None = None) -> Path:
+    """Run (or resume) training into ``out``; returns the final weights path. ``device``:
+    ``pick_device``'s name; ``dist``: this process's place in a torchrun job (default
+    from the environment; one process without torchrun)."""
+    dist = Distributed.from_env() if dist is None else dist
+    where = pick_device(device, dist.local_rank)
     torch.set_num_threads(cfg.threads)
-    out.mkdir(parents=True, exist_ok=True)
+    with process_group(dist, where):
+        return _train(out, config, cfg, data, tiny, resume, imagenet, progress, where, dist)
+
+
+def _train(out: Path, config: CGNetConfig, cfg: TrainConfig,
+           data: Path | Sequence[Path] | None, tiny: bool, resume: bool,
+           imagenet: Path | None, progress: bool, device: torch.device,
+           dist: Distributed) -> Path:
     last, log_path = out / LAST, out / LOG
     train_scenes, test_scenes, vocab, categories = open_data(data, tiny, cfg)
     roots = data_roots(data)
@@ -369,6 +541,8 @@ def train(out: Path, config: CGNetConfig, cfg: TrainConfig,
     if last.exists() and not resume:
         raise CheckpointError(f"{out} already holds a run ({LAST}); pass --resume or use "
                               "another --out")
+    if dist.main:
+        out.mkdir(parents=True, exist_ok=True)
     payload = read_checkpoint(last) if last.exists() else None
     if payload is not None:
         config = CGNetConfig.from_dict(split_settings(payload)[0])
@@ -390,33 +564,47 @@ def train(out: Path, config: CGNetConfig, cfg: TrainConfig,
     if init is not None:
         load_weights(model, init, f"--init {cfg.init} does not fit this network "
                                   "(other categories or config?)")
+    if payload is None and imagenet is not None and init is None:
+        model.load_imagenet(str(imagenet))
+    elif payload is None and init is None and config.backbone_norm == "frozen_bn":
+        print("cgnet.train: warning: ResNet-50 with frozen BatchNorm but no --imagenet weights;"
+              " it trains from scratch without normalisation", file=sys.stderr)
+    if dist.world > 1:  # the same weights everywhere, each rank its own random stream
+        torch.manual_seed(cfg.seed * 1_000_003 + 7919 * dist.rank)
+    model.to(device)
     base_lr = cfg.learning_rate(config)
     opt = torch.optim.Adam(model.parameters(), lr=base_lr)
     start = 0
     if payload is not None:
-        start = restore(payload, model, opt, log_path)
-    elif imagenet is not None and init is None:
-        model.load_imagenet(str(imagenet))
-    elif config.backbone_norm == "frozen_bn":
-        print("cgnet.train: warning: ResNet-50 with frozen BatchNorm but no --imagenet weights;"
-              " it trains from scratch without normalisation", file=sys.stderr)
+        start = restore(payload, model, opt, log_path, dist, device)
     model.train()
+    losses_of = None
+    if dist.world > 1:
+        from torch.nn.parallel import DistributedDataParallel
+
+        # find_unused: a step whose scenes have no positive ROI leaves heads unused
+        losses_of = DistributedDataParallel(
+            SceneLosses(model), device_ids=[device.index] if device.type == "cuda" else None,
+            find_unused_parameters=True)
     run_args = {"train": asdict(cfg),
                 "data": None if roots is None else (
                     str(roots[0]) if len(roots) == 1 else [str(r) for r in roots]),
-                "tiny": tiny, "categories": categories}
-    (out / "config.json").write_text(json.dumps({"model": config.to_dict(), **run_args},
-                                                indent=2) + "\n")
+                "tiny": tiny, "categories": categories,
+                "device": device.type, "world_size": dist.world}
+    if dist.main:
+        (out / "config.json").write_text(json.dumps({"model": config.to_dict(), **run_args},
+                                                    indent=2) + "\n")
 
     sums: dict[str, float] = {}
     t_last, n_last = time.perf_counter(), 0
-    bar = tqdm(range(start, cfg.steps), initial=start, total=cfg.steps, disable=not progress,
-               desc="train", dynamic_ncols=True)
-    with log_path.open("a") as log:
+    bar = tqdm(range(start, cfg.steps), initial=start, total=cfg.steps,
+               disable=not (progress and dist.main), desc="train", dynamic_ncols=True)
+    with log_path.open("a") if dist.main else nullcontext() as log:
         for step in bar:
             lr = lr_at(step, base_lr, cfg.warmup, cfg.steps, cfg.schedule)
-            items = batch_at(train_scenes, step, cfg.batch, cfg.seed)
-            for k, v in train_step(model, opt, items, lr, cfg.clip_norm).items():
+            items = to_device(batch_at(train_scenes, step, cfg.batch, cfg.seed, dist.rank,
+                                       dist.world), device)
+            for k, v in train_step(model, opt, items, lr, cfg.clip_norm, losses_of).items():
                 sums[k] = sums.get(k, 0.0) + v
             n_last += 1
             done = step + 1
@@ -424,23 +612,32 @@ def train(out: Path, config: CGNetConfig, cfg: TrainConfig,
                 now = time.perf_counter()
                 rec = {"step": done, **{k: v / n_last for k, v in sums.items()}, "lr": lr,
                        "steps_per_s": n_last / (now - t_last)}
-                log.write(json.dumps(rec) + "\n")
-                log.flush()
+                if log is not None:
+                    log.write(json.dumps(rec) + "\n")
+                    log.flush()
                 bar.set_postfix(loss=f"{rec['loss']:.3f}")
                 sums, t_last, n_last = {}, now, 0
-            if done % cfg.val_every == 0 or done == cfg.steps:
-                val = validate(model, test_scenes, cfg.val_samples)
+            if (done % cfg.val_every == 0 or done == cfg.steps) and log is not None:
+                val = validate(model, test_scenes, cfg.val_samples, device)
                 if val is not None:
                     log.write(json.dumps({"step": done, "val": val}) + "\n")
                     log.flush()
                     bar.set_postfix(r1=f"{val['R@1']}")
             if done % cfg.ckpt_every == 0 or done == cfg.steps:
-                save_checkpoint(last, model, vocab, train={
-                    "step": done, "optimizer": opt.state_dict(),
-                    "torch_rng": torch.get_rng_state(), "args": json.dumps(run_args)})
-                plot_log(read_log(log_path), out / PLOT)
-    final = save_checkpoint(out / FINAL, model, vocab, half=True)
-    plot_log(read_log(log_path), out / PLOT)
+                rng = rng_states(dist, device)  # every rank: a collective
+                if dist.main:
+                    save_checkpoint(last, model, vocab, train={
+                        "step": done, "optimizer": opt.state_dict(), **rng,
+                        "args": json.dumps(run_args)})
+                    plot_log(read_log(log_path), out / PLOT)
+    final = out / FINAL
+    if dist.main:
+        save_checkpoint(final, model, vocab, half=True)
+        plot_log(read_log(log_path), out / PLOT)
+    if dist.world > 1:  # no rank leaves before the files are written
+        import torch.distributed as td
+
+        td.barrier()
     return final
 
 
@@ -451,6 +648,9 @@ def main(argv: list[str] | None = None) -> int:
                         "splits are trained on together")
     p.add_argument("--out", type=Path, required=True, help="run directory")
     p.add_argument("--config", choices=("small", "resnet50"), default="small")
+    p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a CGNetConfig field of --config (repeatable; a tuple as "
+                        "16,32,64,128,64; not with --init)")
     p.add_argument("--steps", type=int, default=None, help="total steps (default 20000; "
                    "--tiny: 30)")
     p.add_argument("--resume", action="store_true")
@@ -459,9 +659,12 @@ def main(argv: list[str] | None = None) -> int:
                    help="small net at 128 px on synthetic scenes unless --data is given")
     p.add_argument("--lr", type=float, default=None,
                    help=f"Adam learning rate (default {DEFAULT_LR})")
-    p.add_argument("--batch", type=int, default=1, help="scenes per step")
+    p.add_argument("--batch", type=int, default=1,
+                   help="scenes per step (per process under torchrun)")
     p.add_argument("--warmup", type=int, default=None, help="linear lr warm-up steps")
-    p.add_argument("--threads", type=int, default=2, help="torch threads")
+    p.add_argument("--threads", type=int, default=2, help="torch threads (per process)")
+    p.add_argument("--device", choices=DEVICES, default="cpu",
+                   help="where to train (default cpu; auto = cuda where there is one)")
     p.add_argument("--log-every", type=int, default=None)
     p.add_argument("--ckpt-every", type=int, default=None)
     p.add_argument("--val-every", type=int, default=None)
@@ -489,26 +692,19 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--support", type=float, default=0.0,
                    help="chance that each object gets a flat support drawn under it in "
                         "augmentation (default 0)")
-    p.add_argument("--scale", type=float, default=0.0,
-                   help="zoom each scene by a factor in 1 +- SCALE in augmentation (default 0)")
     p.add_argument("--stacked-repeat", type=int, default=1,
                    help="each on-top / partly covered train scene this many times per epoch "
                         "(default 1)")
     p.add_argument("--val-data", type=Path, default=None,
                    help="validate on this dataset's test split (default: --data's)")
-    p.add_argument("--negatives", action="append", default=[], metavar="FILE",
-                   help="cgnet.mine file of wrongly accepted absent commands, added to their "
-                        "scenes as no-target samples (repeatable)")
-    p.add_argument("--negatives-per-scene", type=int, default=2,
-                   help="mined samples a scene gets each epoch, drawn anew (default 2)")
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args(argv)
     if args.data is None and not args.tiny:
         p.error("--data DIR is needed (or --tiny)")
     if args.stacked_repeat < 1:
         p.error(f"--stacked-repeat must be >= 1, got {args.stacked_repeat}")
-    if args.negatives_per_scene < 1:
-        p.error(f"--negatives-per-scene must be >= 1, got {args.negatives_per_scene}")
+    if args.sets and args.init is not None:
+        p.error("--set builds a new network; with --init the network is the checkpoint's")
     tiny = args.tiny
     defaults = ({"steps": 30, "warmup": 5, "log_every": 5, "ckpt_every": 10, "val_every": 10}
                 if tiny else {"steps": 20000, "warmup": 200, "log_every": 20,
@@ -518,12 +714,10 @@ def main(argv: list[str] | None = None) -> int:
     cfg = TrainConfig(lr=args.lr, batch=args.batch, seed=args.seed, threads=args.threads,
                       val_samples=args.val_samples, category_weight=args.category_weight,
                       target_weight=args.target_weight, schedule=args.schedule,
-                      object_hue=args.object_hue, scale=args.scale,
-                      object_tone=args.object_tone, support=args.support,
+                      object_hue=args.object_hue, object_tone=args.object_tone,
+                      support=args.support,
                       val_data=None if args.val_data is None else str(args.val_data),
                       stacked_repeat=args.stacked_repeat,
-                      negatives=tuple(str(f) for f in args.negatives),
-                      negatives_per_scene=args.negatives_per_scene,
                       init=None if args.init is None else str(args.init), **chosen)
     overrides = {}
     if args.image_size or tiny:
@@ -531,17 +725,15 @@ def main(argv: list[str] | None = None) -> int:
     if args.roi_stride:
         overrides["roi_stride"] = args.roi_stride
     try:
-        config = CGNetConfig.named(args.config, **overrides)
-    except ConfigError as e:
-        print(f"cgnet.train: {e}", file=sys.stderr)
-        return 2
-    try:
+        config = named_config(args.config, args.sets, **overrides)
+        dist = Distributed.from_env()
         final = train(args.out, config, cfg, args.data, tiny, args.resume, args.imagenet,
-                      progress=not args.no_progress)
-    except (CheckpointError, DataError) as e:
+                      progress=not args.no_progress, device=args.device, dist=dist)
+    except (CheckpointError, DataError, ConfigError) as e:
         print(f"cgnet.train: {e}", file=sys.stderr)
         return 2
-    print(f"weights: {final}")
+    if dist.main:
+        print(f"weights: {final}")
     return 0
 
 

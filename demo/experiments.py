@@ -1,6 +1,6 @@
 """Trial specs: the spec line of ``demo.trials`` and the paper's three experiments.
 
-A spec line is one JSON object (DESIGN.md)::
+A spec line is one JSON object (docs/design.md)::
 
     {"text": "pass me the pliers", "objects": ["pliers", "cup"], "target": "pliers",
      "seed": 3, "scene": "multi", "unseen": true, "voice": "piper-joe",
@@ -19,7 +19,7 @@ covered; ``id``: the trial's id (default: its position, "0007"), unique in
 a batch; ``experiment``: the experiment it belongs to (for the summary).
 
 The experiments are generated deterministically from a seed, on unseen
-instances, after the paper's physical experiments (DESIGN.md):
+instances, after the paper's physical experiments (docs/design.md):
 
 - ``single``: each of the 8 test objects alone, 10 commands naming it (test
   templates, aliases cycled) and 5 naming another category (target null):

@@ -159,7 +159,7 @@ def relisten(transcriber: Transcriber, audio: np.ndarray, rate: int, text: str,
     the heard words do not explain the audio better by more than ``RELISTEN_SLACK`` (a
     word heard far more clearly than any object name, "hammer", stays unknown):
     ``taken``. None when not asked. ``report`` is told before the scoring starts (about
-    12 s on two cores for the ~500 sentences). docs/results.md ("Session 29") has how
+    12 s on two cores for the ~500 sentences). docs/decisions.md has how
     often each happens."""
     from cgnet.commands import mentions, registry_aliases, training_vocabulary
     from demo.detectors import object_words
@@ -257,7 +257,7 @@ def rename(transcriber: Transcriber, audio: np.ndarray, rate: int,
     words are scored on the audio without the prompt; the best is ``taken`` when it is
     ``RENAME_GAIN`` better. The object never changes, only its name: the network is asked
     about the same object either way. About 1 s on two cores (~20 sentences; none for a
-    one-name object such as "apple"). docs/results.md ("Session 30") has how often each
+    one-name object such as "apple"). docs/decisions.md has how often each
     happens. None when not asked."""
     from cgnet.commands import registry_aliases
 

@@ -1,7 +1,7 @@
-"""The trial record (DESIGN.md): one frozen type for every tool (oracle, demo, trials).
+"""The trial record (docs/design.md): one frozen type for every tool (oracle, demo, trials).
 
 A record is what one trial did, stage by stage, serialisable to one JSON line.
-Required keys (DESIGN.md): command, transcript, target, seed, objects,
+Required keys (docs/design.md): command, transcript, target, seed, objects,
 grasps, stages {voice, grasp_detection, execution, handover}, outcome, error,
 timings. The rest describe the scene and the robot's side and may be absent
 in older records. Keys this version does not know are kept in ``extra`` and

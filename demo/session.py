@@ -339,13 +339,13 @@ def choose_grasp(grasps: Sequence[Grasp], depth: np.ndarray, camera: Camera,
     as it; when none does and the first's fingertips would stop less
     than ``MIN_GRIP`` below its top (on a cover, or the object's own rim), the smallest
     nudge that clears one of the first ``nudge_top`` grasps
-    (``robots.grasping.nudge_to_clear``, tried in rank order); when no nudge clears
+    (``robots.nudge.nudge_to_clear``, tried in rank order); when no nudge clears
     any, the smallest nudge that still reaches ``MIN_GRIP`` below the top, of the
     best-ranked grasp that has one (the hand pressing on a low neighbour, say); else
     the first as it is (a grasp stopped by the support under the target still holds it
     when its fingertips reach ``MIN_GRIP`` below the top; nudged, they could close on
     the support). A grasp centred outside the depth image raises ``RobotError``
-    (``robots.grasping.grasp_poses``)."""
+    (``robots.grasp_pose.grasp_poses``)."""
     if not grasps:
         raise ValueError("no grasp to choose from")
     poses = grasp_poses(grasps, depth, camera)

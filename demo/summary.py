@@ -1,7 +1,7 @@
 """Paper-style tables from a batch's ``trials.jsonl``: ``summary.md`` and ``summary.png``.
 
 Records of the paper's experiments (their ``experiment`` key: single, multi,
-voice) fill the paper's tables beside the paper's figures (DESIGN.md); other
+voice) fill the paper's tables beside the paper's figures (docs/design.md); other
 records a table per commanded target. Counts, not rates: "9/10" is 9 of the
 10 trials of that cell. A trial id recorded twice (a retried error) counts
 once, by its last record.
@@ -27,7 +27,7 @@ from demo.record import OUTCOMES
 
 Record = Mapping[str, Any]
 
-# The paper's physical experiments (DESIGN.md): means over its objects, counts of 10 / 33.
+# The paper's physical experiments (docs/design.md): means over its objects, counts of 10 / 33.
 PAPER_SINGLE = {"grasp detection": 9.86, "execution": 9.25}
 PAPER_MULTI = {"grasp detection": 7.88, "execution": 7.50}
 PAPER_VOICE = {"speech exact": 19, "grasp detection": 25, "execution": 23}

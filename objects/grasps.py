@@ -1,6 +1,6 @@
 """The one image grasp type and its geometry (numpy + OpenCV, no pybullet).
 
-A grasp is a rotated rectangle in pixels (DESIGN.md): centre (x, y) with x
+A grasp is a rotated rectangle in pixels (docs/design.md): centre (x, y) with x
 right and y down, ``theta`` [deg] in [-90, 90) = angle of the ``w`` axis
 (the gripper's closing direction) from the image x axis, ``w`` the opening
 and ``h`` the extent along the jaws. cgnet imports this module, so it must

@@ -12,7 +12,7 @@ A grasp is kept only when it can be seen and executed from above:
   grasp height (depth), so the open fingers can descend there. What the
   object rests on (the table, or an object under it: a support) is not in
   the way below the grasp centre: the fingertips stop above whatever is
-  under them (``robots.grasping.grasp_to_pose``), so a support blocks a
+  under them (``robots.grasp_pose.grasp_to_pose``), so a support blocks a
   finger zone only where it rises above the grasp centre;
 - the rectangle lies inside the image.
 

@@ -36,9 +36,9 @@ SUPPORTS = ("box", "notebook", "towel", "wallet", "mobile phone", "card", "remot
 COVERS = ("towel", "wallet", "mobile phone", "remote controller", "card")
 # ... except these: a stiff flat cover slides off the round apple (0 of 6 layouts settled
 # with the remote controller or the card, against 2-3 of 6 for the others; 1 of 6
-# for the other covers with any test object at worst). Session 28: the mobile phone too,
-# 0 of 30 layouts accepted against 7 of 30 for the wallet and the towel
-# (out/exp28/cover_once.py); two multi scenes of 1,520 had failed 100 layouts.
+# for the other covers with any test object at worst); the mobile phone too, 0 of 30
+# layouts accepted against 7 of 30 for the wallet and the towel (two multi scenes of
+# 1,520 had failed 100 layouts).
 NOT_COVERING = {"apple": ("remote controller", "card", "mobile phone")}
 
 

@@ -1,6 +1,6 @@
 """The top-down camera over the workspace in front of the Panda.
 
-Image convention (DESIGN.md): pixels (u, v) with u = x to the right and v = y
+Image convention (docs/design.md): pixels (u, v) with u = x to the right and v = y
 down, continuous coordinates where pixel (i, j) covers [i, i+1) x [j, j+1).
 The camera looks straight down; the top of the image points away from the
 robot (world +x) and the image's right is world -y, so the robot stands at

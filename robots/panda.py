@@ -324,9 +324,9 @@ class Panda:
         """Frictionless fingers (``slip``) or their own friction back. For letting go
         only: opening needs no friction, and pybullet's contacts at the seams of objects
         built from primitives otherwise hold open fingers shut or keep an object hanging
-        on one (docs/results.md, "Sessions 22-23"). Turning slip on also drops the
+        on one (docs/decisions.md, "Letting go"). Turning slip on also drops the
         fingers' cached contact points (``Sim.forget_contacts``): one kept with a stale
-        normal held both fingers shut at any force (docs/results.md, "Session 27")."""
+        normal held both fingers shut at any force (docs/decisions.md)."""
         lateral, spinning = (0.0, 0.0) if slip else (self.FINGER_FRICTION,
                                                      self.FINGER_SPINNING_FRICTION)
         for link in self.finger_links:

@@ -57,7 +57,7 @@ class JointLimits:
         )
 
 
-# Franka datasheet (DESIGN.md).
+# Franka datasheet (docs/design.md).
 PANDA_LIMITS = JointLimits(
     velocity=(2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61),
     acceleration=(15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0),

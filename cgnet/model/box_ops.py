@@ -1,7 +1,7 @@
 """Pure helpers on boxes and grasps (torch, no state); torchvision's kernels when importable.
 
 Boxes are ``Tensor[N, 4]`` as (x1, y1, x2, y2) [px], axis aligned. Grasps are
-``Tensor[N, 5]`` as (x, y, theta, w, h) [px, px, deg, px, px] (DESIGN.md).
+``Tensor[N, 5]`` as (x, y, theta, w, h) [px, px, deg, px, px] (docs/design.md).
 """
 
 from __future__ import annotations

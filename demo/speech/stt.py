@@ -194,8 +194,8 @@ def whisper_prompt(phrases: Sequence[str], max_words: int = 190) -> str | None:
     hurt (docs/results.md). 190 words hold the first round of `demo.run.command_phrases`,
     one sentence for every category (237 tokens, of which Whisper reads the last 223);
     150 words stopped before the last six categories (wrench and wrist developer among
-    them), and the 190 transcribe 5 more of 132 voice commands exactly (docs/results.md,
-    "Sessions 22-23").
+    them), and the 190 transcribe 5 more of 132 voice commands exactly
+    (docs/decisions.md).
     """
     if isinstance(phrases, str):
         raise SpeechError("phrases must be a list of strings, not one string")
