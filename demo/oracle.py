@@ -18,12 +18,13 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Sequence
-from pathlib import Path
 
+from demo import cli
 from demo.detectors import FixedDetector, OracleDetector
 from demo.record import TrialRecord
 from demo.session import DemoSession, Report
 from objects.grasps import Grasp
+from objects.model import ObjectError
 from objects.scene import ARRANGEMENTS, KINDS, SceneConfig
 from robots.camera import CameraConfig
 from robots.grasping import HandoverPose, PickConfig, ReceiverZone
@@ -65,27 +66,43 @@ def run_trial(target: str, objects: Sequence[str] | None = None, scene: str = "s
 
 
 def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
+    """The command line, checked before any work (``demo.cli``): a known target and
+    objects that make a scene, a seed >= 0, a writable ``--json``; else argparse's message
+    and exit status 2."""
     p = argparse.ArgumentParser(prog="python -m demo.oracle", description=__doc__.split("\n")[0])
-    p.add_argument("--target", required=True, help="category to hand over (must be in the scene)")
-    p.add_argument("--objects", default=None,
+    p.add_argument("--target", required=True, type=cli.category,
+                   help="category to hand over (must be in the scene)")
+    p.add_argument("--objects", type=cli.categories, default=None,
                    help="comma-separated categories the scene must contain")
     p.add_argument("--scene", choices=KINDS, default="single")
     p.add_argument("--arrangement", choices=ARRANGEMENTS, default="scatter")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=cli.seed, default=0, help="the scene's seed (>= 0)")
     p.add_argument("--unseen", action="store_true", help="instances of the unseen split")
     p.add_argument("--gui", action="store_true", help="show the pybullet GUI")
-    p.add_argument("--json", type=Path, default=None, help="write the trial record here")
-    return p.parse_args(argv)
+    p.add_argument("--json", type=cli.output_file, default=None,
+                   help="write the trial record here")
+    args = p.parse_args(argv)
+    try:  # the scene the options ask for, before the simulation starts
+        SceneConfig(kind=args.scene, objects=args.objects, target=args.target,
+                    arrangement=args.arrangement)
+    except ObjectError as e:
+        p.error(str(e))
+    return args
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = parse_args(argv)
-    objects = [o.strip() for o in args.objects.split(",") if o.strip()] if args.objects else None
-    record = run_trial(args.target, objects, args.scene, args.seed, args.unseen,
+    record = run_trial(args.target, args.objects, args.scene, args.seed, args.unseen,
                        args.arrangement, args.gui)
     if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(record.to_json(indent=2) + "\n")
+        try:
+            args.json.parent.mkdir(parents=True, exist_ok=True)
+            args.json.write_text(record.to_json(indent=2) + "\n")
+        except OSError as e:  # checked up front; a full disk, say: keep the record
+            print(record.to_json(indent=2))
+            print(f"error: the trial ran, but {args.json} could not be written ({e}); its "
+                  "record is printed above", file=sys.stderr)
+            return 2
     return 0 if record.outcome != "error" else 1
 
 

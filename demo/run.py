@@ -19,6 +19,7 @@ record alone.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -26,12 +27,14 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from cgnet.settings import add_inference_options, inference_options
+from cgnet.settings import add_inference_options, check_inference_options, inference_options
 from cgnet.vocab import Vocabulary
+from demo import cli
 from demo.detectors import CGNetDetector, CommandError, OracleDetector
 from demo.hearing import hear
 from demo.record import TrialRecord
 from demo.session import NUDGE_TOP, DemoSession, Detector, Heard
+from demo.speech.errors import SpeechError
 from objects.grasps import Grasp, draw_grasps
 from objects.model import ObjectError
 from objects.scene import ARRANGEMENTS, KINDS, SceneConfig
@@ -53,9 +56,8 @@ def named_categories(text: str) -> list[str]:
 
 def scene_config(args: argparse.Namespace, named: Sequence[str]) -> SceneConfig:
     """The scene to build: ``--objects`` / ``--target`` if given, else one holding the
-    category the command names (when it names one)."""
-    objects = tuple(o.strip() for o in args.objects.split(",") if o.strip()) if args.objects \
-        else None
+    category the command names (when it names one; the first, when it names several)."""
+    objects = tuple(args.objects) if args.objects else None
     target = args.target
     if target is None and objects is None and named:
         target = named[0]
@@ -71,28 +73,90 @@ def scene_config(args: argparse.Namespace, named: Sequence[str]) -> SceneConfig:
 
 def commanded_target(named: Sequence[str], session: DemoSession) -> str | None:
     """The category the command asks for if it is on the table, else None (absent)."""
-    on_table = set(session.on_table)
-    return next((c for c in named if c in on_table), None)
+    return choose_target(named, session.on_table)[0]
+
+
+def _listed(names: Sequence[str]) -> str:
+    """ "the remote controller and the tape", "the a, the b and the c"."""
+    the = [f"the {n}" for n in names]
+    return the[0] if len(the) == 1 else f"{', '.join(the[:-1])} and {the[-1]}"
+
+
+def choose_target(named: Sequence[str], on_table: Sequence[str]) -> tuple[str | None,
+                                                                          str | None]:
+    """(the category the command asks for: the first it names that is on the table, None
+    when none is; the line that tells the user which was taken and why, None when the
+    command names one object and it is there, or names none).
+
+    "give me the roll of tape" heard as "give me the remote on tape" names the remote
+    controller and the tape: with only the tape on the table the line says the tape is
+    taken, so that a "not found" after it is not a mystery."""
+    named = list(dict.fromkeys(named))
+    present = [c for c in named if c in set(on_table)]
+    target = present[0] if present else None
+    if not named:
+        return None, None
+    table = f"on the table: {', '.join(on_table) or 'nothing'}"
+    if len(named) == 1:
+        return target, (None if present else
+                        f"command: the {named[0]} is not on the table ({table})")
+    says = f"command: the command names {_listed(named)}; "
+    if not present:
+        none = "neither" if len(named) == 2 else "none of them"
+        return None, says + f"{none} is on the table ({table})"
+    if len(present) == 1:
+        return target, says + f"the {target} is on the table: taking it"
+    every = "both" if len(present) == 2 else f"all {len(present)}" \
+        if len(present) == len(named) else f"{len(present)} of them"
+    return target, says + f"{every} are on the table: taking the {target} (named first)"
+
+
+def listen(audio: np.ndarray, rate: int, source: str, args: argparse.Namespace,
+           phrases: Sequence[str], vocab: Vocabulary | None = None) -> Heard:
+    """What the recogniser hears in ``audio`` (``vocab``: the network's words, for
+    ``demo.hearing.relisten``; default: the train commands'); a
+    ``demo.speech.NothingHeardError`` for a recording with no speech in it: one with no
+    30-ms stretch above ``demo.speech.vad.SPEECH_RMS`` (the recogniser is not asked), or
+    one the recogniser heard only filler in ("you", "you you", "thank you": what whisper
+    writes for silence or hum). The recogniser is built first, so that a missing one is
+    said before anything about the audio."""
+    from demo.hearing import transcriber
+    from demo.speech import NothingHeardError, only_filler
+    from demo.speech.vad import SPEECH_RMS, holds_speech
+
+    transcriber(args.stt, args.vosk_model, phrases)
+    if not holds_speech(audio, rate):
+        raise NothingHeardError(
+            f"heard nothing in {source}: its {len(audio) / rate:.1f} s hold no speech (no "
+            f"30-ms stretch louder than {SPEECH_RMS:g} RMS); say the command again, closer "
+            "to the microphone, or type it with --text")
+    heard = hear(audio, rate, args.stt, args.vosk_model, phrases, vocab=vocab)
+    first = (heard.relisten or {}).get("heard", heard.transcript) or ""
+    if only_filler(first):
+        raise NothingHeardError(
+            f"heard nothing in {source}: the recogniser wrote only {first!r}, which it "
+            "writes for silence or noise, not a command; say the command again, or type "
+            "it with --text")
+    return heard
 
 
 def transcribe_file(path: Path, args: argparse.Namespace, phrases: Sequence[str],
                     vocab: Vocabulary | None = None) -> Heard:
-    """What the recogniser hears in the WAV file ``path`` (``vocab``: the network's
-    words, for ``demo.hearing.relisten``; default: the train commands')."""
+    """What the recogniser hears in the WAV file ``path`` (``listen``)."""
     from demo.speech import load_wav
 
     audio, rate = load_wav(path)
-    return hear(audio, rate, args.stt, args.vosk_model, phrases, vocab=vocab)
+    return listen(audio, rate, str(path), args, phrases, vocab)
 
 
 def transcribe_mic(args: argparse.Namespace, phrases: Sequence[str],
                    vocab: Vocabulary | None = None) -> Heard:
-    """What the recogniser hears from the microphone (``vocab`` as ``transcribe_file``)."""
+    """What the recogniser hears from the microphone (``listen``)."""
     from demo.speech import record
 
     print("listening... (speak now)")
     audio = record(seconds=args.seconds)
-    return hear(audio, 16000, args.stt, args.vosk_model, phrases, vocab=vocab)
+    return listen(audio, 16000, "the recording", args, phrases, vocab)
 
 
 SPOKEN_FORMS = ("{}.", "Could you {} please?", "{} on the table.", "Please {}.")
@@ -163,25 +227,47 @@ def save_outputs(out: Path, frame_rgb: np.ndarray, record: TrialRecord, index: i
     (out / f"{stem}.json").write_text(record.to_json(indent=2) + "\n")
 
 
+class OutputLost(OSError):
+    """The outputs could not be written after the trial ran (the record was printed)."""
+
+
+def write_record(path: Path, record: TrialRecord) -> None:
+    """The record as JSON at ``path``."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(record.to_json(indent=2) + "\n")
+
+
 def serve_once(session: DemoSession, detector: Detector, command: str, heard: Heard,
                args: argparse.Namespace, index: int = 0) -> TrialRecord:
+    """Serve one command and write its outputs (``--out``, ``--json``). The paths were
+    checked before the trial; should writing fail all the same (the disk filled up), the
+    record is printed on stdout, so that the result is not lost, and ``OutputLost`` says
+    what could not be written."""
     text = heard.transcript if heard.transcript is not None else command
     named = named_categories(text)
+    target, why = choose_target(named, session.on_table)
+    if why is not None:
+        print(why)
     frame = session.capture()
     video = args.out / f"{trial_stem(index)}.mp4" if args.video else None
-    record = session.serve(command, detector, target=commanded_target(named, session),
-                           heard=heard, video=video)
-    if args.out is not None:
-        save_outputs(args.out, frame.rgb, record, index)
-    if video is not None and video.exists():
-        from robots.video import contact_sheet, read_frames
+    record = session.serve(command, detector, target=target, heard=heard, video=video)
+    if named:
+        record = dataclasses.replace(record, extra={**record.extra, "named": named})
+    try:
+        if args.out is not None:
+            save_outputs(args.out, frame.rgb, record, index)
+        if video is not None and video.exists():
+            from robots.video import contact_sheet, read_frames
 
-        sheet = contact_sheet(read_frames(video))
-        cv2.imwrite(str(args.out / f"{trial_stem(index)}_video.png"),
-                    cv2.cvtColor(sheet, cv2.COLOR_RGB2BGR))
-    if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(record.to_json(indent=2) + "\n")
+            sheet = contact_sheet(read_frames(video))
+            cv2.imwrite(str(args.out / f"{trial_stem(index)}_video.png"),
+                        cv2.cvtColor(sheet, cv2.COLOR_RGB2BGR))
+        if args.json is not None:
+            write_record(args.json, record)
+    except OSError as e:
+        print(record.to_json(indent=2))
+        raise OutputLost(f"the trial ran, but its outputs could not be written ({e}); its "
+                         "record is printed above") from e
     return record
 
 
@@ -205,7 +291,7 @@ def interactive(session: DemoSession, detector: Detector, args: argparse.Namespa
                 command = heard.transcript or ""
             if isinstance(detector, CGNetDetector):
                 detector.check(command)
-        except (CommandError, OSError, ValueError) as e:
+        except (CommandError, OSError, ValueError, SpeechError) as e:
             print(f"error: {e}")
             continue
         index += 1
@@ -214,6 +300,8 @@ def interactive(session: DemoSession, detector: Detector, args: argparse.Namespa
 
 
 def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
+    """The command line, checked: numbers in range, object names known, output paths
+    writable (``demo.cli``); a bad one is argparse's message and exit status 2."""
     p = argparse.ArgumentParser(prog="python -m demo.run", description=__doc__.split("\n")[0])
     src = p.add_mutually_exclusive_group()
     src.add_argument("--text", help="a typed command")
@@ -222,37 +310,45 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     p.add_argument("--stt", choices=STT_ENGINES, default="auto", help="speech recogniser")
     p.add_argument("--vosk-model", default=None,
                    help="vosk model directory (or set VOSK_MODEL_PATH)")
-    p.add_argument("--seconds", type=float, default=None,
+    p.add_argument("--seconds", type=cli.positive_seconds, default=None,
                    help="record this long from the microphone (default: until silence)")
-    p.add_argument("--objects", default=None, help="comma-separated categories in the scene")
-    p.add_argument("--target", default=None, help="a category the scene must contain")
+    p.add_argument("--objects", type=cli.categories, default=None,
+                   help="comma-separated categories in the scene")
+    p.add_argument("--target", type=cli.category, default=None,
+                   help="a category the scene must contain")
     p.add_argument("--scene", choices=KINDS, default="clutter")
     p.add_argument("--arrangement", choices=ARRANGEMENTS, default="scatter")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=cli.seed, default=0, help="the scene's seed (>= 0)")
     p.add_argument("--unseen", action="store_true", help="instances of the unseen split")
     p.add_argument("--gui", action="store_true", help="open the pybullet window")
     p.add_argument("--oracle", action="store_true",
                    help="ground-truth grasps instead of CGNet (the robot's upper bound)")
     p.add_argument("--checkpoint", type=Path, default=None, help="CGNet weights (default: shipped)")
     add_inference_options(p, shape=True)
-    p.add_argument("--nudge-top", type=int, default=NUDGE_TOP, metavar="K",
+    p.add_argument("--nudge-top", type=cli.count, default=NUDGE_TOP, metavar="K",
                    help="when no ranked grasp comes down clear, search nudges of the first K "
                         f"(default {NUDGE_TOP}; 0: execute the first as it is)")
-    p.add_argument("--out", type=Path, default=None, help="write pictures and the record here")
-    p.add_argument("--json", type=Path, default=None, help="write the trial record here")
+    p.add_argument("--out", type=cli.output_dir, default=None,
+                   help="write pictures and the record here")
+    p.add_argument("--json", type=cli.output_file, default=None,
+                   help="write the trial record here")
     p.add_argument("--video", action="store_true",
                    help="also write an MP4 of the execution to --out (side view)")
     args = p.parse_args(argv)
     if args.video and args.out is None:
         p.error("--video needs --out DIR")
-    if args.nudge_top < 0:
-        p.error("--nudge-top must be >= 0")
+    if args.objects or args.target:  # the scene does not wait for the command: check it now
+        try:
+            scene_config(args, ())
+        except ObjectError as e:
+            p.error(str(e))
     return args
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = parse_args(argv)
     try:
+        check_inference_options(args)  # before the weights load
         return _main(args)
     except (DemoError, ObjectError, CommandError) as e:
         print(f"error: {e}", file=sys.stderr)
@@ -260,9 +356,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except Exception as e:  # speech / checkpoint errors: a message, never a traceback
         from cgnet.checkpoint import CheckpointError
         from cgnet.settings import SettingsError
-        from demo.speech import SpeechError
 
-        if isinstance(e, SpeechError | CheckpointError | SettingsError):
+        if isinstance(e, SpeechError | CheckpointError | SettingsError | OutputLost):
             print(f"error: {e}", file=sys.stderr)
             return 2
         raise

@@ -17,22 +17,30 @@ with its ``trial_id`` and spec ``index``), ``frames/ID.png`` (the annotated
 camera frame), ``logs/ID.log`` (the trial's stage report) and, at the end,
 ``summary.md`` + ``summary.png`` (``demo.summary``). Run again with the same
 DIR and it resumes: trials already in ``trials.jsonl`` are not redone
-(``--retry-errors`` reruns those whose record is an ``error``). A bad spec
-line or an exception anywhere in a trial becomes an ``error`` record; the
-batch goes on. ``--workers N`` runs trials in N spawned processes.
+(``--retry-errors`` reruns those whose record is an ``error``); a line of it torn by a
+kill mid-write is dropped (and said), so its trial runs again. Ctrl-C or SIGTERM stops
+the batch between records (exit status 130 / 143) and says to run the same command
+again to resume. A bad spec line or an exception anywhere in a trial becomes an
+``error`` record; the batch goes on, and ends with exit status 1 when any trial of it
+errored (after the summary, which lists them). ``--workers N`` runs trials in N
+spawned processes.
 """
 
 from __future__ import annotations
 
 import argparse
 import concurrent.futures as cf
+import contextlib
 import functools
+import json
 import multiprocessing
 import os
+import signal
 import sys
+import threading
 import time
 from collections import Counter
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -40,7 +48,8 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from cgnet.settings import add_inference_options, inference_options
+from cgnet.settings import add_inference_options, check_inference_options, inference_options
+from demo import cli
 from demo.detectors import CGNetDetector, OracleDetector
 from demo.experiments import (
     EXPERIMENTS,
@@ -190,6 +199,10 @@ _WORKER: dict[str, Any] = {}
 
 
 def _init_worker(options: RunOptions) -> None:
+    # Ctrl-C and SIGTERM reach the whole process group: the batch process decides (it
+    # stops the pool and writes no record for the trials it stopped)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
     _WORKER["options"] = options
     _WORKER["detector"] = make_detector(options)
 
@@ -226,19 +239,87 @@ def pending(entries: Sequence[SpecEntry], out: Path, retry_errors: bool = False
     return [e for e in entries if e.id not in done]
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM during a batch, raised as Ctrl-C is: the batch stops between records, the
+    same way, and resumes when run again."""
+
+
+_STOP = {"writing": False, "asked": False}  # a record being written; SIGTERM meanwhile
+
+
+def _on_sigterm(signum: int, frame: object) -> None:
+    if _STOP["writing"]:  # never tear a record: stop once it is written
+        _STOP["asked"] = True
+        return
+    raise Terminated
+
+
+@contextlib.contextmanager
+def stop_on_sigterm() -> Iterator[None]:
+    """SIGTERM raises ``Terminated`` in the main thread (between records) while inside;
+    the handler before is put back after."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    before = signal.signal(signal.SIGTERM, _on_sigterm)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, before)
+        _STOP["asked"] = False
+
+
 def append_record(path: Path, record: TrialRecord) -> None:
-    """One JSON line at the end of ``path``, flushed to disk before returning. A line
-    torn by a kill (no newline at the end) is closed first, so it spoils only itself."""
+    """One JSON line at the end of ``path``, flushed to disk before returning (a SIGTERM
+    meanwhile takes effect after). A line torn by a kill (no newline at the end) is
+    closed first, so it spoils only itself."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    with path.open("ab+") as f:
-        end = f.seek(0, os.SEEK_END)
-        torn = False
-        if end:
-            f.seek(end - 1)
-            torn = f.read(1) != b"\n"
-        f.write((("\n" if torn else "") + record.to_json() + "\n").encode())
-        f.flush()
-        os.fsync(f.fileno())
+    _STOP["writing"] = True
+    try:
+        with path.open("ab+") as f:
+            end = f.seek(0, os.SEEK_END)
+            torn = False
+            if end:
+                f.seek(end - 1)
+                torn = f.read(1) != b"\n"
+            f.write((("\n" if torn else "") + record.to_json() + "\n").encode())
+            f.flush()
+            os.fsync(f.fileno())
+    finally:
+        _STOP["writing"] = False
+    if _STOP["asked"]:
+        _STOP["asked"] = False
+        raise Terminated
+
+
+def repair_journal(path: Path) -> list[int]:
+    """Drop the lines of ``path`` (a batch's ``trials.jsonl``) that are not a JSON record,
+    as a batch killed mid-write leaves its last one; their trials have no record, so they
+    run again. The file is rewritten whole (atomically) only when a line is dropped. The
+    numbers (from 1) of the lines dropped."""
+    if not path.is_file():
+        return []
+    lines = path.read_bytes().splitlines(keepends=True)
+    keep, dropped = [], []
+    for n, line in enumerate(lines, 1):
+        if not line.strip():
+            continue
+        try:
+            ok = isinstance(json.loads(line), dict)
+        except ValueError:  # JSONDecodeError, UnicodeDecodeError
+            ok = False
+        if ok:
+            keep.append(line if line.endswith(b"\n") else line + b"\n")
+        else:
+            dropped.append(n)
+    if dropped:
+        tmp = path.with_name(f".{path.name}.tmp")
+        with tmp.open("wb") as f:
+            f.write(b"".join(keep))
+            f.flush()
+            os.fsync(f.fileno())
+        tmp.replace(path)
+    return dropped
 
 
 def run_batch(entries: Sequence[SpecEntry], options: RunOptions, workers: int = 1,
@@ -248,8 +329,14 @@ def run_batch(entries: Sequence[SpecEntry], options: RunOptions, workers: int = 
     appending each record to ``options.out/trials.jsonl`` as it ends (in completion
     order with ``workers`` > 1); the records of this run."""
     chosen = list(entries[:limit] if limit is not None else entries)
-    todo = pending(chosen, options.out, retry_errors)
     path = options.out / RECORDS
+    dropped = repair_journal(path)
+    if dropped:
+        which = ", ".join(map(str, dropped))
+        print(f"{path}: dropped line{'s' if len(dropped) > 1 else ''} {which}, not a whole "
+              "record (a batch killed while writing it); its trial runs again",
+              file=sys.stderr)
+    todo = pending(chosen, options.out, retry_errors)
     records: list[TrialRecord] = []
     outcomes: Counter[str] = Counter()
     bar = tqdm(total=len(chosen), initial=len(chosen) - len(todo), unit="trial",
@@ -295,6 +382,10 @@ def _run_parallel(todo: Sequence[SpecEntry], options: RunOptions, workers: int, 
                 done(record)
         except BaseException:
             pool.shutdown(wait=False, cancel_futures=True)
+            # the workers ignore SIGINT and SIGTERM: stop their trials now (no record is
+            # written for them, so they run again on resume)
+            for process in list((getattr(pool, "_processes", None) or {}).values()):
+                process.kill()
             raise
 
 
@@ -305,20 +396,24 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     what = p.add_mutually_exclusive_group(required=True)
     what.add_argument("--experiment", choices=list(EXPERIMENTS),
                       help="one of the paper's experiments, generated from --seed")
-    what.add_argument("--spec", type=Path, help="a JSONL file of spec lines")
+    what.add_argument("--spec", type=cli.input_file, help="a JSONL file of spec lines")
     what.add_argument("--summarize", type=Path, metavar="DIR",
                       help="only rewrite DIR/summary.md from DIR/trials.jsonl")
-    p.add_argument("--out", type=Path, help="the batch's directory (records, frames, summary)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the experiment's specs")
+    p.add_argument("--out", type=cli.output_dir,
+                   help="the batch's directory (records, frames, summary)")
+    p.add_argument("--seed", type=cli.seed, default=0,
+                   help="seed of the experiment's specs (>= 0)")
     p.add_argument("--detector", choices=DETECTORS, default="cgnet")
     p.add_argument("--checkpoint", type=Path, default=None,
                    help="CGNet weights (default: the shipped ones)")
     add_inference_options(p, shape=True)
-    p.add_argument("--workers", type=int, default=1, help="trials in parallel processes")
+    p.add_argument("--workers", type=cli.positive, default=1,
+                   help="trials in parallel processes (>= 1)")
     p.add_argument("--stt", choices=STT_ENGINES, default="auto", help="speech recogniser")
     p.add_argument("--vosk-model", default=None, help="vosk model directory")
-    p.add_argument("--limit", type=int, default=None, help="only the batch's first K trials")
-    p.add_argument("--nudge-top", type=int, default=NUDGE_TOP, metavar="K",
+    p.add_argument("--limit", type=cli.count, default=None,
+                   help="only the batch's first K trials")
+    p.add_argument("--nudge-top", type=cli.count, default=NUDGE_TOP, metavar="K",
                    help="when no ranked grasp comes down clear, search nudges of the first K "
                         f"(default {NUDGE_TOP}; 0: execute the first as it is)")
     p.add_argument("--retry-errors", action="store_true",
@@ -326,18 +421,27 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     args = p.parse_args(argv)
     if args.summarize is None and args.out is None:
         p.error("--out DIR is needed with --experiment or --spec")
-    if args.workers < 1 or (args.limit is not None and args.limit < 0) or args.nudge_top < 0:
-        p.error("--workers must be >= 1, --limit and --nudge-top >= 0")
     return args
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Exit status: 0 when every trial of the batch has a record that is not an error, 1
+    when some errored (the summary lists them), 2 for bad input (before any trial), 130
+    after Ctrl-C and 143 after SIGTERM (the records so far kept: run the same command
+    again to resume)."""
     args = parse_args(argv)
     try:
-        return _main(args)
-    except KeyboardInterrupt:
-        print("interrupted: run the same command again to resume", file=sys.stderr)
-        return 130
+        with stop_on_sigterm():
+            check_inference_options(args)
+            return _main(args)
+    except KeyboardInterrupt as e:
+        why = "terminated (SIGTERM)" if isinstance(e, Terminated) else "interrupted"
+        kept = ""
+        if args.out is not None and (args.out / RECORDS).is_file():
+            kept = (f"; {len(read_records(args.out / RECORDS))} trial record(s) kept in "
+                    f"{args.out / RECORDS}")
+        print(f"{why}{kept}: run the same command again to resume", file=sys.stderr)
+        return 143 if isinstance(e, Terminated) else 130
     except Exception as e:  # bad input, missing weights or recogniser: a message
         from cgnet.checkpoint import CheckpointError
         from cgnet.settings import SettingsError
@@ -374,6 +478,14 @@ def _main(args: argparse.Namespace) -> int:
     errors = sum(r.outcome == "error" for r in records)
     print(f"{len(records)} trial(s) run ({errors} error(s)); records in "
           f"{args.out / RECORDS}; summary in {summary}")
+    chosen = {e.id for e in (entries[:args.limit] if args.limit is not None else entries)}
+    errored = [r for r in read_records(args.out / RECORDS)
+               if r.get("trial_id") in chosen and r.get("outcome") == "error"]
+    if errored:
+        print(f"error: {len(errored)} of the batch's {len(chosen)} trial(s) errored (the "
+              f"summary lists them, {args.out / 'logs'} has their logs); fix the cause and "
+              "rerun them with the same command and --retry-errors", file=sys.stderr)
+        return 1
     return 0
 
 

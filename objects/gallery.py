@@ -10,6 +10,8 @@ sheet DIR/categories.png, and DIR/clutter_<k>.png with every visible grasp.
 from __future__ import annotations
 
 import argparse
+import tempfile
+from collections.abc import Callable
 from pathlib import Path
 
 import cv2
@@ -75,12 +77,50 @@ def clutter_picture(seed: int, split: str, camera: Camera, n_objects: int = 8) -
     return _label(img, f"seed {seed}: {', '.join(scene.categories)}")
 
 
+def output_dir(text: str) -> Path:
+    """An argparse type: a directory that can be written, or made (its nearest existing
+    ancestor a writable directory), checked before any picture is drawn."""
+    path = Path(text).expanduser()
+    if path.exists() and not path.is_dir():
+        raise argparse.ArgumentTypeError(f"{path} is a file, not a directory: give a "
+                                         "directory to write into (it is made if missing)")
+    existing = path
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        raise argparse.ArgumentTypeError(f"{path} cannot be made: {existing} is a file, "
+                                         "not a directory")
+    try:
+        with tempfile.NamedTemporaryFile(dir=existing, prefix=".write-check-"):
+            pass
+    except OSError as e:
+        raise argparse.ArgumentTypeError(f"{path} cannot be written: {existing}: "
+                                         f"{e.strerror or e}") from None
+    return path
+
+
+def at_least(low: int) -> Callable[[str], int]:
+    """An argparse type: a whole number >= ``low``."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+        if value < low:
+            raise argparse.ArgumentTypeError(f"{text} is below {low}: give a whole number "
+                                             f">= {low}")
+        return value
+
+    return parse
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    ap.add_argument("--out", type=Path, required=True)
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", type=output_dir, required=True)
+    ap.add_argument("--seed", type=at_least(0), default=0)
     ap.add_argument("--split", choices=("train", "unseen"), default="train")
-    ap.add_argument("--scenes", type=int, default=2, help="cluttered scenes to draw")
+    ap.add_argument("--scenes", type=at_least(0), default=2, help="cluttered scenes to draw")
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     camera = Camera(CameraConfig())

@@ -5,6 +5,7 @@ from demo.speech.errors import (
     AudioDeviceError,
     EngineUnavailableError,
     ModelNotFoundError,
+    NothingHeardError,
     SpeechError,
     UnknownVoiceError,
     WavError,
@@ -20,7 +21,7 @@ from demo.speech.stt import (
     installed_engines,
     make_transcriber,
 )
-from demo.speech.text import normalize_text, same_words
+from demo.speech.text import normalize_text, only_filler, same_words
 from demo.speech.tts import VOICES, Voice, synthesize
 from demo.speech.wav import load_wav, save_wav
 
@@ -31,6 +32,7 @@ __all__ = [
     "AudioDeviceError",
     "EngineUnavailableError",
     "ModelNotFoundError",
+    "NothingHeardError",
     "SpeechError",
     "SphinxTranscriber",
     "Transcriber",
@@ -45,6 +47,7 @@ __all__ = [
     "load_wav",
     "make_transcriber",
     "normalize_text",
+    "only_filler",
     "same_words",
     "record",
     "resample",

@@ -32,3 +32,8 @@ class AudioDeviceError(SpeechError):
 
 class UnknownVoiceError(SpeechError):
     """A TTS voice name is not in the registry."""
+
+
+class NothingHeardError(SpeechError):
+    """A recording with no speech in it (silence, or only what a recogniser writes for
+    silence: "you you"): nothing to serve."""

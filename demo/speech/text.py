@@ -5,6 +5,9 @@
 spaces, drops every other punctuation mark except apostrophes inside words
 ("it's", "i'd": recognisers' dictionaries spell them so) and collapses
 whitespace. Letters of any script are kept, so Korean survives.
+
+`only_filler` tells a transcript with no command in it: empty, or only the words a
+recogniser writes for silence or noise ("you", "you you", "Thank you.").
 """
 
 from __future__ import annotations
@@ -67,3 +70,16 @@ def same_words(heard: str, said: str) -> bool:
 def vocabulary(phrases: Sequence[str]) -> list[str]:
     """The distinct normalised words of `phrases`, in order of first use."""
     return list(dict.fromkeys(word for p in phrases for word in normalize_text(p).split()))
+
+
+FILLER_WORDS = frozenset(
+    "you thank thanks bye uh um umm hmm mm mhm ah oh so okay ok for watching".split()
+)
+"""Words a recogniser writes for a recording with no speech in it (whisper: "you", "Thank
+you.", "Thanks for watching!") or a speaker writes before a command; no command is made
+of them alone."""
+
+
+def only_filler(text: str) -> bool:
+    """Whether `text` holds no word but `FILLER_WORDS` (an empty text included)."""
+    return all(word in FILLER_WORDS for word in normalize_text(text).split())

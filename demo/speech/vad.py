@@ -1,4 +1,5 @@
-"""Energy-based endpointing: decides when a spoken command has ended."""
+"""Energy-based voice activity: when a spoken command has ended (``EnergyEndpointer``), and
+whether a recording holds any speech at all (``holds_speech``)."""
 
 from __future__ import annotations
 
@@ -74,3 +75,31 @@ class EnergyEndpointer:
         if self._speech_start is None:
             return audio
         return audio[max(0, self._speech_start - int(self.pre_roll_seconds * self.rate)) :]
+
+
+SPEECH_RMS = 0.003  # spread (RMS about the mean) of a 30-ms frame above which it may be
+# speech, full scale 1 (-50 dBFS): piper's "Pass me the apple." (RMS 0.09) keeps 0.18 s of
+# frames above it at a fiftieth of its level, hiss of RMS 0.002 none. Below it whisper
+# writes "you" or "thank you" for what it does not hear.
+SPEECH_SECONDS = 0.1  # [s] of such frames a recording needs to hold speech
+FRAME_SECONDS = 0.03
+
+
+def speech_seconds(audio: np.ndarray, rate: int, min_rms: float = SPEECH_RMS,
+                   frame_seconds: float = FRAME_SECONDS) -> float:
+    """Seconds of ``audio`` (float mono at ``rate`` [Hz]) in ``frame_seconds`` frames whose
+    spread about their mean (a DC offset is not sound) is above ``min_rms``."""
+    audio = as_mono(audio)
+    n = max(1, int(frame_seconds * rate))
+    frames = len(audio) // n
+    if frames == 0:
+        return 0.0
+    blocks = audio[: frames * n].astype(np.float64).reshape(frames, n)
+    return float(np.count_nonzero(blocks.std(axis=1) > min_rms)) * n / rate
+
+
+def holds_speech(audio: np.ndarray, rate: int, min_rms: float = SPEECH_RMS,
+                 min_seconds: float = SPEECH_SECONDS) -> bool:
+    """Whether ``audio`` has ``min_seconds`` of frames loud enough to be speech
+    (``speech_seconds``): an all-silent or near-silent recording has none."""
+    return speech_seconds(audio, rate, min_rms) >= min_seconds
