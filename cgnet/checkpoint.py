@@ -149,8 +149,8 @@ def load_model(path: str | Path | None = None,
     if path is None:
         path = DEFAULT_WEIGHTS
         if not path.is_file():
-            raise CheckpointError(f"the shipped weights {path} are missing; train some with "
-                                  "python -m cgnet.train --data DIR --out RUN and pass "
-                                  "RUN/model.pt")
+            raise CheckpointError(f"the shipped weights {path} are missing; restore them with "
+                                  "git checkout cgnet/weights, rebuild them with make "
+                                  "weights, or pass a checkpoint of your own")
     ckpt = load_checkpoint(path, device)
     return ckpt.model, ckpt.vocab

@@ -415,6 +415,8 @@ class Runner:
         elif same and stage.kind.section == "train" and (stage.out / "last.pt").exists():
             args.append("--resume")
             self.echo(f"    {stage.name}: resuming from its last.pt")
+        if not stage.kind.is_dir:  # a weights file: its module writes no directory
+            stage.out.parent.mkdir(parents=True, exist_ok=True)
         self._write(stage, made, started=True)
         return args
 

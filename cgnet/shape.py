@@ -199,7 +199,8 @@ def parse_threshold(text: str | float | None) -> float | None:
     except ValueError:
         value = float("nan")
     if not 0.0 < value < 1.0:  # nan too
-        raise ShapeError(f"--shape-check takes a threshold in (0, 1) or 'none', got {text!r}")
+        raise ShapeError("--shape-check (the shape check's threshold) takes a number in "
+                         f"(0, 1) or 'none', got {text!r}")
     return value
 
 

@@ -87,6 +87,7 @@ from cgnet.checkpoint import (
     save_checkpoint,
     split_settings,
 )
+from cgnet.commands import registry_aliases
 from cgnet.data.records import STACKED, DataError
 from cgnet.evaluate import evaluate_scenes
 from cgnet.model import CGNet, CGNetConfig, ConfigError
@@ -217,8 +218,10 @@ def open_data(data: Path | Sequence[Path] | None, tiny: bool, cfg: TrainConfig
     dataset dirs (their train splits together; the test scenes from ``cfg.val_data`` when
     given, else from the first dir) or the tiny set. The dirs must share one vocabulary.
     Train items carry "category" [M]: each object's index in the categories (the sorted
-    categories of the train scenes). With ``cfg.stacked_repeat`` k > 1 each on-top and
-    partly covered train scene appears k times in an epoch (scatter scenes once)."""
+    categories of the object registry, ``cgnet.commands.registry_aliases``; of the train
+    scenes where they name others, as the synthetic ones do). With ``cfg.stacked_repeat``
+    k > 1 each on-top and partly covered train scene appears k times in an epoch (scatter
+    scenes once)."""
     if tiny and data is None:
         from cgnet.synthetic import COLOURS, synthetic_scenes, synthetic_vocabulary
 
@@ -249,8 +252,11 @@ def open_data(data: Path | Sequence[Path] | None, tiny: bool, cfg: TrainConfig
              for _ in range(cfg.stacked_repeat if r.get("arrangement") in STACKED else 1)]
     records = [r for ds in sets for r in ds.records]
     with_categories = all("objects" in r for r in records)  # else none to learn from
-    categories = (sorted({o["category"] for r in records for o in r["objects"]})
-                  if with_categories else [])
+    named = {o["category"] for r in records for o in r["objects"]} if with_categories else set()
+    registry = set(registry_aliases())
+    # every category of the object registry where the data is the generator's, so that
+    # stages on sets that miss a category (a few scenes, an aimed set) index alike
+    categories = sorted(registry if named and named <= registry else named)
     index = {c: k for k, c in enumerate(categories)}
 
     def get(k: int) -> dict:

@@ -28,7 +28,7 @@ import cv2
 import numpy as np
 
 from cgnet.settings import add_inference_options, check_inference_options, inference_options
-from cgnet.vocab import Vocabulary
+from cgnet.vocab import Vocabulary, tokenize
 from demo import cli
 from demo.detectors import CGNetDetector, CommandError, OracleDetector
 from demo.hearing import hear
@@ -106,8 +106,10 @@ def choose_target(named: Sequence[str], on_table: Sequence[str]) -> tuple[str | 
         return None, says + f"{none} is on the table ({table})"
     if len(present) == 1:
         return target, says + f"the {target} is on the table: taking it"
-    every = "both" if len(present) == 2 else f"all {len(present)}" \
-        if len(present) == len(named) else f"{len(present)} of them"
+    if len(present) == len(named):
+        every = "both" if len(named) == 2 else f"all {len(named)}"
+    else:
+        every = f"{len(present)} of them"
     return target, says + f"{every} are on the table: taking the {target} (named first)"
 
 
@@ -356,8 +358,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except Exception as e:  # speech / checkpoint errors: a message, never a traceback
         from cgnet.checkpoint import CheckpointError
         from cgnet.settings import SettingsError
+        from cgnet.shape import ShapeError
 
-        if isinstance(e, SpeechError | CheckpointError | SettingsError | OutputLost):
+        if isinstance(e, SpeechError | CheckpointError | SettingsError | ShapeError
+                      | OutputLost):
             print(f"error: {e}", file=sys.stderr)
             return 2
         raise
@@ -379,6 +383,9 @@ def _main(args: argparse.Namespace) -> int:
     config = scene_config(args, named)
     if isinstance(detector, CGNetDetector) and command is not None:
         detector.check(command)
+    elif command is not None and not tokenize(command):  # the oracle's: no words at all
+        raise CommandError("the command is empty: say or type what to pass, "
+                           "e.g. 'pass me the pliers'")
     with DemoSession(config, args.seed, gui=args.gui, nudge_top=args.nudge_top) as session:
         if command is None:
             interactive(session, detector, args, phrases or command_phrases())

@@ -221,3 +221,53 @@ def test_a_stride8_roi_map_trains_from_scratch(tmp_path: Path, capsys):
     assert train.main([*TINY, "--config", "resnet50", "--out", str(tmp_path / "r"),
                        "--roi-stride", "8"]) == 2
     assert "small backbone" in capsys.readouterr().err
+
+
+def test_ranks_share_a_step_without_overlap(tmp_path: Path):
+    """Two processes take the interleaved halves of what one process takes with twice
+    the batch: every scene of the step once."""
+
+    class Numbered:
+        def __init__(self, n: int) -> None:
+            self.n = n
+
+        def __len__(self) -> int:
+            return self.n
+
+        def set_epoch(self, epoch: int) -> None:
+            pass
+
+        def get(self, k: int) -> dict:
+            return {"k": k}
+
+    scenes = Numbered(7)
+    for step in range(3):
+        one = [s["k"] for s in train.batch_at(scenes, step, 4, seed=5)]
+        ranks = [[s["k"] for s in train.batch_at(scenes, step, 2, seed=5, rank=r, world=2)]
+                 for r in range(2)]
+        assert sorted(ranks[0] + ranks[1]) == sorted(one)
+        assert ranks[0] == one[0::2] and ranks[1] == one[1::2]
+
+
+def test_torchrun_two_processes_on_gloo_train_one_model(tmp_path: Path):
+    """``torchrun --nproc_per_node 2 -m cgnet.train`` on the CPU (gloo): rank 0 writes the
+    run, the weights load, and the run says it had two processes."""
+    import os
+    import subprocess
+    import sys
+
+    out = tmp_path / "run"
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    done = subprocess.run(
+        [sys.executable, "-m", "torch.distributed.run", "--standalone",
+         "--nproc_per_node", "2", "-m", "cgnet.train", "--tiny", "--steps", "3",
+         "--threads", "1", "--no-progress", "--out", str(out)],
+        cwd=Path(__file__).resolve().parents[1], env=env, capture_output=True, text=True,
+        timeout=120)
+    assert done.returncode == 0, done.stderr[-2000:]
+    config = json.loads((out / "config.json").read_text())
+    assert config["world_size"] == 2 and config["device"] == "cpu"
+    steps = [json.loads(x)["step"] for x in (out / "log.jsonl").read_text().splitlines()]
+    assert steps and max(steps) == 3
+    ckpt = load_checkpoint(out / "model.pt")
+    assert ckpt.model is not None

@@ -73,7 +73,7 @@ def test_the_weights_file_round_trips_and_bad_ones_are_clear(tmp_path: Path):
     with pytest.raises(shape.ShapeError, match="not a shape-check weights file"):
         shape.load(tmp_path / "torn.pt")
     for bad in ("0", "1", "-0.1", "high"):
-        with pytest.raises(shape.ShapeError, match="threshold in"):
+        with pytest.raises(shape.ShapeError, match="takes a number in"):
             shape.parse_threshold(bad)
     assert shape.parse_threshold("none") is None and shape.parse_threshold("0.1") == 0.1
 

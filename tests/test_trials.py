@@ -82,7 +82,7 @@ def test_workers_run_trials_in_spawned_processes(tmp_path: Path):
     spec = write_spec(tmp_path / "batch.jsonl", QUICK[1:], ("not json",))
     out = tmp_path / "out"
     assert main(["--spec", str(spec), "--out", str(out), "--detector", "oracle",
-                 "--workers", "2"]) == 0
+                 "--workers", "2"]) == 1  # the bad line's trial errored
     records = lines_of(out / "trials.jsonl")
     assert sorted(r["trial_id"] for r in records) == ["0000", "0001", "0002"]
     by_id = {r["trial_id"]: r for r in records}
@@ -267,9 +267,10 @@ def test_bad_line_becomes_an_error_record_and_the_batch_goes_on(tmp_path: Path, 
     spec = write_spec(tmp_path / "batch.jsonl", [GOOD], ('{"text": "pass me the pliers", '
                                                           '"voice": "nobody"}', "{oops"))
     out = tmp_path / "out"
-    assert main(["--spec", str(spec), "--out", str(out), "--detector", "oracle"]) == 0
+    assert main(["--spec", str(spec), "--out", str(out), "--detector", "oracle"]) == 1
     err = capsys.readouterr().err
     assert "line 2: unknown voice 'nobody'" in err and "line 3: bad JSON" in err
+    assert "2 of the batch's 3 trial(s) errored" in err
     records = lines_of(out / "trials.jsonl")
     assert [r["outcome"] for r in records] == ["not_found", "error", "error"]
     assert records[1]["command"] == "pass me the pliers" and records[1]["bad_spec"]
