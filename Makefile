@@ -14,7 +14,7 @@ $(BIN)/python:
 $(STAMP): pyproject.toml | $(BIN)/python
 	# torch first and pinned, so pip takes the on-disk CPU build.
 	$(BIN)/pip install torch==2.13.0
-	$(BIN)/pip install -e '.[speech,test]'
+	$(BIN)/pip install -e '.[speech,ray,test]'
 	touch $@
 
 setup: $(STAMP)

@@ -2,7 +2,7 @@
 
     python -m demo.trials --experiment {single,multi,voice} --out DIR [--seed N]
         [--detector cgnet|oracle] [--checkpoint PATH] [--workers N]
-        [--stt auto|whisper|sphinx|vosk] [--limit K] [--retry-errors]
+        [--stt auto|whisper|sphinx|vosk] [--limit K] [--retry-errors] [--ray [ADDRESS]]
     python -m demo.trials --spec FILE.jsonl --out DIR [same options]
     python -m demo.trials --summarize DIR
 
@@ -23,7 +23,9 @@ the batch between records (exit status 130 / 143) and says to run the same comma
 again to resume. A bad spec line or an exception anywhere in a trial becomes an
 ``error`` record; the batch goes on, and ends with exit status 1 when any trial of it
 errored (after the summary, which lists them). ``--workers N`` runs trials in N
-spawned processes.
+spawned processes; ``--ray [ADDRESS]`` runs them on Ray (``cgnet.cluster``: a local Ray,
+or the cluster at ADDRESS, as many workers as its CPUs or ``--workers``), with the same
+records and files.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from __future__ import annotations
 import argparse
 import concurrent.futures as cf
 import contextlib
+import dataclasses
 import functools
 import json
 import multiprocessing
@@ -48,6 +51,14 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from cgnet.cluster import (
+    LOCAL,
+    ClusterError,
+    cluster_cpus,
+    map_actors,
+    remote_path,
+    start_ray,
+)
 from cgnet.settings import add_inference_options, check_inference_options, inference_options
 from demo import cli
 from demo.detectors import CGNetDetector, OracleDetector
@@ -324,10 +335,13 @@ def repair_journal(path: Path) -> list[int]:
 
 def run_batch(entries: Sequence[SpecEntry], options: RunOptions, workers: int = 1,
               limit: int | None = None, retry_errors: bool = False,
-              progress: bool = True) -> list[TrialRecord]:
+              progress: bool = True, ray_address: str | None = None,
+              ray_workers: int | None = None) -> list[TrialRecord]:
     """Run the batch's first ``limit`` entries (all when None) that have no record yet,
     appending each record to ``options.out/trials.jsonl`` as it ends (in completion
-    order with ``workers`` > 1); the records of this run."""
+    order with ``workers`` > 1 or on Ray); the records of this run. ``ray_address``
+    (``cgnet.cluster.LOCAL`` for a local Ray) runs them on Ray workers instead, as many
+    as ``ray_workers`` (default: the cluster's CPUs)."""
     chosen = list(entries[:limit] if limit is not None else entries)
     path = options.out / RECORDS
     dropped = repair_journal(path)
@@ -355,7 +369,9 @@ def run_batch(entries: Sequence[SpecEntry], options: RunOptions, workers: int = 
         if any(e.spec is not None and e.spec.voice is not None for e in todo):
             transcriber(options.stt, options.vosk_model, phrases())  # fail early, not per trial
         detector = make_detector(options)  # also checks the weights before any trial runs
-        if workers <= 1:
+        if ray_address is not None:
+            _run_on_ray(todo, options, ray_address, ray_workers, detector.name, done)
+        elif workers <= 1:
             for entry in todo:
                 done(run_trial(entry, options, detector))
         else:
@@ -389,6 +405,54 @@ def _run_parallel(todo: Sequence[SpecEntry], options: RunOptions, workers: int, 
             raise
 
 
+class RayTrials:
+    """A Ray worker's trials (``cgnet.cluster.map_actors``): its detector, loaded once,
+    and a scratch directory of its own; each trial returns its record and the bytes of
+    the files it wrote (frame, log), which the driver writes into the batch's DIR."""
+
+    def __init__(self, options: RunOptions) -> None:
+        import tempfile
+
+        self.scratch = Path(tempfile.mkdtemp(prefix="trials-"))
+        self.options = dataclasses.replace(options, out=self.scratch, threads=1)
+        self.detector = make_detector(self.options)
+
+    def run(self, entry: SpecEntry) -> tuple[dict, dict[str, bytes]]:
+        record = run_trial(entry, self.options, self.detector)
+        files = {}
+        for rel in (f"frames/{entry.id}.png", f"logs/{entry.id}.log"):
+            path = self.scratch / rel
+            if path.is_file():
+                files[rel] = path.read_bytes()
+                path.unlink()
+        return record.to_dict(), files
+
+
+def _run_on_ray(todo: Sequence[SpecEntry], options: RunOptions, address: str,
+                workers: int | None, tool: str, done: Any) -> None:
+    ray = start_ray(address)
+    actors = workers or cluster_cpus(ray)
+    remote_options = options
+    if options.checkpoint is not None:  # a worker's working directory is not ours
+        remote_options = dataclasses.replace(
+            options, checkpoint=remote_path(options.checkpoint, address))
+    make = functools.partial(RayTrials, remote_options)
+    for entry, result, error in map_actors(ray, make, "run", todo, actors):
+        if error is not None:
+            done(with_extras(error_record(entry, f"{type(error).__name__}: {error}",
+                                          tool=tool),
+                             {"trial_id": entry.id, "index": entry.index}, {}))
+            continue
+        record, files = result
+        for rel, data in files.items():
+            path = options.out / rel
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_bytes(data)
+        if options.checkpoint is not None:
+            record["checkpoint"] = str(options.checkpoint)
+        done(TrialRecord.from_dict(record))
+
+
 # ---------------------------------------------------------------- CLI
 def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="python -m demo.trials",
@@ -407,8 +471,12 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     p.add_argument("--checkpoint", type=Path, default=None,
                    help="CGNet weights (default: the shipped ones)")
     add_inference_options(p, shape=True)
-    p.add_argument("--workers", type=cli.positive, default=1,
-                   help="trials in parallel processes (>= 1)")
+    p.add_argument("--workers", type=cli.positive, default=None,
+                   help="trials in parallel processes (>= 1; default 1), or with --ray the "
+                        "Ray workers (default: the cluster's CPUs)")
+    p.add_argument("--ray", nargs="?", const=LOCAL, default=None, metavar="ADDRESS",
+                   help="run the trials as Ray tasks: on the Ray cluster at ADDRESS, or a "
+                        "local Ray when no address is given (pip install -e '.[ray]')")
     p.add_argument("--stt", choices=STT_ENGINES, default="auto", help="speech recogniser")
     p.add_argument("--vosk-model", default=None, help="vosk model directory")
     p.add_argument("--limit", type=cli.count, default=None,
@@ -447,7 +515,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         from cgnet.settings import SettingsError
         from demo.speech import SpeechError
 
-        if isinstance(e, SpecError | CheckpointError | SpeechError | OSError | SettingsError):
+        if isinstance(e, SpecError | CheckpointError | SpeechError | OSError | SettingsError
+                      | ClusterError):
             print(f"error: {e}", file=sys.stderr)
             return 2
         raise
@@ -471,9 +540,10 @@ def _main(args: argparse.Namespace) -> int:
             print(f"error: {entry.error} (recorded as an error trial)", file=sys.stderr)
     options = RunOptions(out=args.out, detector=args.detector, checkpoint=args.checkpoint,
                          stt=args.stt, vosk_model=args.vosk_model,
-                         threads=max(1, (os.cpu_count() or 2) // args.workers),
+                         threads=max(1, (os.cpu_count() or 2) // (args.workers or 1)),
                          nudge_top=args.nudge_top, settings=inference_options(args))
-    records = run_batch(entries, options, args.workers, args.limit, args.retry_errors)
+    records = run_batch(entries, options, args.workers or 1, args.limit, args.retry_errors,
+                        ray_address=args.ray, ray_workers=args.workers)
     summary = write_summary(args.out)
     errors = sum(r.outcome == "error" for r in records)
     print(f"{len(records)} trial(s) run ({errors} error(s)); records in "

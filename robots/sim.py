@@ -22,6 +22,9 @@ from pybullet_utils.bullet_client import BulletClient
 SHAPE_KINDS = ("box", "cylinder", "capsule", "sphere", "mesh")
 SHAPES_PER_ARRAY = 16  # pybullet's shape arrays truncate (collision) or crash (visual) beyond
 TIMESTEP = 1.0 / 240.0  # [s] fixed stepping, pybullet's default and the paper-era standard
+# Solver iterations a step: stacks of compound bodies settle still, and a marginal grasp
+# (pliers lying on a wallet) holds; 50 dropped some (docs/decisions.md, "Speed").
+SOLVER_ITERATIONS = 150
 
 
 @contextlib.contextmanager
@@ -143,7 +146,8 @@ class Sim:
         c.setAdditionalSearchPath(pybullet_data.getDataPath())
         c.setGravity(0.0, 0.0, gravity)
         c.setTimeStep(TIMESTEP)
-        c.setPhysicsEngineParameter(numSolverIterations=150, deterministicOverlappingPairs=1)
+        c.setPhysicsEngineParameter(numSolverIterations=SOLVER_ITERATIONS,
+                                    deterministicOverlappingPairs=1)
         if gui:
             c.configureDebugVisualizer(pybullet.COV_ENABLE_GUI, 0)
 
@@ -432,6 +436,7 @@ class Sim:
         com_pos, com_quat = c.multiplyTransforms(list(pos), list(quat), local_pos, local_quat)
         c.resetBasePositionAndOrientation(bid, com_pos, com_quat)
         c.resetBaseVelocity(bid, [0, 0, 0], [0, 0, 0])
+        c.changeDynamics(bid, -1, activationState=pybullet.ACTIVATION_STATE_WAKE_UP)
 
     def velocity(self, name: str) -> tuple[np.ndarray, np.ndarray]:
         """Linear [m/s] and angular [rad/s] base velocity."""
@@ -485,6 +490,16 @@ class Sim:
         or ``max_distance`` when farther apart."""
         pts = self.client.getClosestPoints(self.body_id(name_a), self.body_id(name_b), max_distance)
         return min((pt[8] for pt in pts), default=max_distance)
+
+    def allow_sleep(self, name: str) -> None:
+        """Let body ``name`` sleep: once it has rested a while (Bullet's deactivation
+        time, 2 s), the solver skips it until something touches it or it is moved. A
+        body at rest among others then costs nothing a step; the gripper, or a body it
+        pushes, wakes what it reaches."""
+        body = self.body_id(name)
+        for link in range(-1, self.client.getNumJoints(body)):
+            self.client.changeDynamics(body, link,
+                                       activationState=pybullet.ACTIVATION_STATE_ENABLE_SLEEPING)
 
     def set_friction(self, name: str, link: int, lateral: float, spinning: float = 0.001) -> None:
         self.client.changeDynamics(

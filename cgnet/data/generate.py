@@ -2,7 +2,7 @@
 
     python -m cgnet.data.generate --out DIR [--scenes N] [--workers W] [--seed S]
                                   [--split train|test|both] [--test-share F]
-                                  [--stacked-share F] [--flat-share F]
+                                  [--stacked-share F] [--flat-share F] [--ray [ADDRESS]]
 
 Each scene: 1 to 8 objects of the 31 categories on the table (scattered, or
 with one object on top of / partly covered by another), rendered by the
@@ -24,7 +24,8 @@ often: a set aimed at the targets a network misses (the other objects, the scatt
 scenes and the commands are drawn as before).
 Deterministic per seed: scene ``i`` of a split draws everything from
 ``numpy.random.default_rng([seed, split_id, i])`` in a fresh simulation, so
-the files do not depend on the worker count. An interrupted run resumes:
+the files do not depend on the worker count, nor on ``--ray`` (the scenes as Ray tasks
+on a local Ray or the cluster at ADDRESS, ``cgnet.cluster``). An interrupted run resumes:
 finished scenes (in ``journal.jsonl``, images on disk) are skipped and the
 index is rebuilt from the journal. Layout and record format: ``records.py``.
 """
@@ -48,6 +49,7 @@ import cv2
 import numpy as np
 from tqdm import tqdm
 
+from cgnet.cluster import ClusterError
 from cgnet.commands import (
     TEMPLATES_FILE,
     Aliases,
@@ -283,6 +285,15 @@ def _resting_under(sim: Sim, names: Sequence[str]) -> list[bool]:
 
 def make_scene(task: SceneTask) -> dict:
     """Generate scene ``task.index`` of ``task.split``, write its PNGs, return its record."""
+    record, files = render_task(task)
+    for rel, data in files.items():
+        write_atomic(Path(task.root) / rel, data)
+    return record
+
+
+def render_task(task: SceneTask) -> tuple[dict, dict[str, bytes]]:
+    """Scene ``task.index`` of ``task.split``: its record and its PNG files (path relative
+    to the dataset root -> bytes), written by nobody yet (a Ray worker returns them)."""
     aliases = registry_aliases()
     camera = Camera()
     base = scene_seed(task.seed, task.split, task.index)
@@ -299,16 +310,15 @@ def make_scene(task: SceneTask) -> dict:
             except SceneError as e:
                 problem = e
                 continue
-        root = Path(task.root)
         img, msk = image_path(task.split, task.index), mask_path(task.split, task.index)
-        write_atomic(root / img, _png(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)))
-        write_atomic(root / msk, _png(mask))
         hgt = height_path(task.split, task.index)
-        write_atomic(root / hgt, _png(encode_heights(heights)))
+        files = {img: _png(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)), msk: _png(mask),
+                 hgt: _png(encode_heights(heights))}
         h, w = mask.shape
         return {"scene_id": scene_id(task.split, task.index), "split": task.split,
                 "index": task.index, "seed": base, "attempt": attempt, "image": img,
-                "mask": msk, "heights": hgt, "width": int(w), "height": int(h), **fields}
+                "mask": msk, "heights": hgt, "width": int(w), "height": int(h),
+                **fields}, files
     raise DataError(f"scene {task.split} {task.index} (seed {base}): no valid layout in "
                     f"{MAX_ATTEMPTS} attempts; last: {problem}")
 
@@ -387,7 +397,20 @@ def _prepare(root: Path, seed: int, stacked_share: float = DEFAULT_STACKED_SHARE
     return done
 
 
-def _run(tasks: list[SceneTask], workers: int) -> Iterator[dict]:
+def _run(tasks: list[SceneTask], workers: int, ray_address: str | None = None
+         ) -> Iterator[dict]:
+    if ray_address is not None and tasks:
+        from cgnet.cluster import map_tasks, start_ray
+
+        ray = start_ray(ray_address)
+        for task, result, error in map_tasks(ray, render_task, tasks):
+            if error is not None:
+                raise DataError(f"scene {task.split} {task.index}: {error}")
+            record, files = result
+            for rel, data in files.items():
+                write_atomic(Path(task.root) / rel, data)
+            yield record
+        return
     if workers <= 1 or len(tasks) <= 1:
         yield from map(make_scene, tasks)
         return
@@ -400,8 +423,11 @@ def generate(root: str | Path, n_scenes: int = DEFAULT_SCENES, workers: int = 1,
              seed: int = 0, split: str = "both", test_share: float = DEFAULT_TEST_SHARE,
              progress: bool = True, stacked_share: float = DEFAULT_STACKED_SHARE,
              flat_share: float = DEFAULT_FLAT_SHARE,
-             stacked_targets: Sequence[str] | None = None) -> Report:
-    """Generate (or finish) the dataset in ``root``; see the module docstring."""
+             stacked_targets: Sequence[str] | None = None,
+             ray_address: str | None = None) -> Report:
+    """Generate (or finish) the dataset in ``root``; see the module docstring.
+    ``ray_address``: make the scenes as Ray tasks (``cgnet.cluster``; ``"local"`` for a
+    local Ray) instead of ``workers`` processes."""
     root = Path(root)
     counts = plan(n_scenes, split, test_share)
     _check_share("stacked-share", stacked_share)  # both checked before anything is written
@@ -415,7 +441,7 @@ def generate(root: str | Path, n_scenes: int = DEFAULT_SCENES, workers: int = 1,
     try:
         with (root / JOURNAL).open("a") as journal, \
                 tqdm(total=len(tasks), unit="scene", disable=not progress, desc="scenes") as bar:
-            for record in _run(tasks, workers):
+            for record in _run(tasks, workers, ray_address):
                 journal.write(dumps(record) + "\n")
                 journal.flush()
                 done[record["scene_id"]] = record
@@ -463,14 +489,17 @@ def main(argv: Sequence[str] | None = None) -> int:
                    type=lambda v: [t for t in v.split(",") if t.strip()],
                    help="draw the stacked scenes' targets from these categories (comma-"
                         "separated; repeat one to weight it; default: all)")
+    p.add_argument("--ray", nargs="?", const="local", default=None, metavar="ADDRESS",
+                   help="make the scenes as Ray tasks: on the Ray cluster at ADDRESS, or a "
+                        "local Ray when no address is given (pip install -e '.[ray]')")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     args = p.parse_args(argv)
     try:
         report = generate(args.out, args.scenes, args.workers, args.seed, args.split,
                           args.test_share, progress=not args.quiet,
                           stacked_share=args.stacked_share, flat_share=args.flat_share,
-                          stacked_targets=args.stacked_targets)
-    except DataError as e:
+                          stacked_targets=args.stacked_targets, ray_address=args.ray)
+    except (DataError, ClusterError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     print(json.dumps({**asdict(report), "scenes_per_second": round(report.scenes_per_second, 3)}))
