@@ -115,8 +115,8 @@ class DemoSession:
             self.scene: Scene = build_scene(
                 self.sim, np.random.default_rng(seed), config, max_attempts=MAX_LAYOUTS,
                 accept=self._target_graspable if visible_target else None)
-            for obj in self.scene.objects:  # at rest: asleep until the hand reaches them
-                self.sim.allow_sleep(obj.name)
+            for obj in self.scene.objects:  # settled: asleep until the hand reaches them
+                self.sim.allow_sleep(obj.name, now=True)
         except BaseException:
             self.sim.close()
             raise

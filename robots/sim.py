@@ -491,15 +491,18 @@ class Sim:
         pts = self.client.getClosestPoints(self.body_id(name_a), self.body_id(name_b), max_distance)
         return min((pt[8] for pt in pts), default=max_distance)
 
-    def allow_sleep(self, name: str) -> None:
+    def allow_sleep(self, name: str, now: bool = False) -> None:
         """Let body ``name`` sleep: once it has rested a while (Bullet's deactivation
-        time, 2 s), the solver skips it until something touches it or it is moved. A
-        body at rest among others then costs nothing a step; the gripper, or a body it
-        pushes, wakes what it reaches."""
+        time, 2 s), or at once with ``now`` (a body known to be at rest), the solver
+        skips it until something touches it or it is moved. A body at rest among others
+        then costs nothing a step; the gripper, or a body it pushes, wakes what it
+        reaches."""
         body = self.body_id(name)
+        state = pybullet.ACTIVATION_STATE_ENABLE_SLEEPING
+        if now:
+            state |= pybullet.ACTIVATION_STATE_SLEEP
         for link in range(-1, self.client.getNumJoints(body)):
-            self.client.changeDynamics(body, link,
-                                       activationState=pybullet.ACTIVATION_STATE_ENABLE_SLEEPING)
+            self.client.changeDynamics(body, link, activationState=state)
 
     def set_friction(self, name: str, link: int, lateral: float, spinning: float = 0.001) -> None:
         self.client.changeDynamics(

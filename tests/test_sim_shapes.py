@@ -82,3 +82,22 @@ def test_forget_contacts_drops_the_cached_points_and_the_bodies_still_collide(si
     sim.step(240)
     assert sim.contacts("cube", "floor")  # ... and found again: the cube still rests on it
     assert sim.pose("cube")[0][2] == pytest.approx(0.02, abs=0.002)
+
+
+def test_a_sleeping_body_wakes_when_something_hits_it(sim: Sim):
+    """An object allowed to sleep rests untouched, and a falling box still knocks it
+    aside (a sleeping body is skipped by the solver, not frozen)."""
+    sim.load_urdf("plane", "plane.urdf")
+    box = [Shape("box", (0.03, 0.03, 0.03))]
+    sim.add_compound("rest", box, 0.2, pos=(0.5, 0.0, 0.03))
+    sim.allow_sleep("rest")
+    sim.step(3 * 240)  # well past Bullet's 2 s before a still body sleeps
+    before = sim.pose("rest")[0]
+    sim.step(240)
+    assert np.allclose(sim.pose("rest")[0], before, atol=1e-6)  # at rest on the plane
+    hit = sim.add_compound("hit", [Shape("box", (0.02, 0.02, 0.02))], 1.0,
+                           pos=(0.4, 0.0, 0.02))
+    sim.client.resetBaseVelocity(hit, [1.0, 0.0, 0.0], [0.0, 0.0, 0.0])  # slides into it
+    sim.step(240)
+    after = sim.pose("rest")[0]
+    assert np.linalg.norm(after - before) > 0.005
