@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import tempfile
-from collections.abc import Callable
 from pathlib import Path
 
 import cv2
@@ -99,29 +98,16 @@ def output_dir(text: str) -> Path:
     return path
 
 
-def at_least(low: int) -> Callable[[str], int]:
-    """An argparse type: a whole number >= ``low``."""
-
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-        if value < low:
-            raise argparse.ArgumentTypeError(f"{text} is below {low}: give a whole number "
-                                             f">= {low}")
-        return value
-
-    return parse
-
-
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--out", type=output_dir, required=True)
-    ap.add_argument("--seed", type=at_least(0), default=0)
+    ap.add_argument("--seed", type=int, default=0, help="first seed (>= 0)")
     ap.add_argument("--split", choices=("train", "unseen"), default="train")
-    ap.add_argument("--scenes", type=at_least(0), default=2, help="cluttered scenes to draw")
+    ap.add_argument("--scenes", type=int, default=2, help="cluttered scenes to draw (>= 0)")
     args = ap.parse_args(argv)
+    for name in ("seed", "scenes"):
+        if getattr(args, name) < 0:
+            ap.error(f"--{name} {getattr(args, name)} is below 0: give a whole number >= 0")
     args.out.mkdir(parents=True, exist_ok=True)
     camera = Camera(CameraConfig())
     tiles = []

@@ -513,9 +513,11 @@ def test_a_spec_file_that_is_missing_is_named(tmp_path: Path, capsys, no_work):
 
 
 # ---------------------------------------------------------------- no shell
-@pytest.mark.parametrize("module", ["demo/run.py", "demo/oracle.py", "demo/cli.py",
-                                    "demo/speech/vad.py", "demo/speech/text.py",
-                                    "objects/gallery.py"])
+@pytest.mark.parametrize("module", [
+    "demo/run.py", "demo/oracle.py", "demo/cli.py", "demo/trials.py", "demo/experiments.py",
+    "demo/summary.py", "demo/hearing.py", "demo/speech/vad.py", "demo/speech/text.py",
+    "demo/speech/tts.py", "demo/speech/stt.py", "objects/gallery.py", "cgnet/recipe.py",
+    "cgnet/cluster.py", "benchmarks/against.py", "benchmarks/speedup.py"])
 def test_user_text_never_reaches_a_shell(module: str):
     tree = ast.parse((ROOT / module).read_text())
     for node in ast.walk(tree):

@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import ast
 import json
 import os
 import re
@@ -33,7 +32,6 @@ from demo.speech import VOICES, Transcript
 from demo.trials import RunOptions, main, run_batch, run_trial
 from objects.scene import COVERS, NOT_COVERING, SUPPORTS
 
-DEMO = Path(__file__).resolve().parents[1] / "demo"
 # Quick trials: the object alone; absent-object trials never move the robot.
 QUICK = [
     {"text": "pass me the pliers", "objects": ["pliers"], "scene": "single", "seed": 1,
@@ -439,18 +437,6 @@ def test_summary_counts_a_retried_trial_once(tmp_path: Path):
 def test_summarize_without_records_fails_clearly(tmp_path: Path, capsys):
     assert main(["--summarize", str(tmp_path)]) == 2
     assert "no trials.jsonl" in capsys.readouterr().err
-
-
-# ---------------------------------------------------------------- no shell
-@pytest.mark.parametrize("module", ["trials.py", "experiments.py", "summary.py", "hearing.py",
-                                    "speech/tts.py", "speech/stt.py"])
-def test_no_shell_anywhere(module: str):
-    tree = ast.parse((DEMO / module).read_text())
-    for node in ast.walk(tree):
-        if isinstance(node, ast.keyword) and node.arg == "shell":
-            assert isinstance(node.value, ast.Constant) and node.value.value is False
-        if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name):
-            assert (node.value.id, node.attr) not in {("os", "system"), ("os", "popen")}
 
 
 def test_summary_does_not_count_a_wrong_object_handed_over():
