@@ -74,6 +74,17 @@ def start_ray(address: str | None) -> Any:
     return ray
 
 
+def write_files(root: Path, files: dict[str, bytes]) -> None:
+    """Write what a unit of work returned (path relative to ``root`` -> bytes), each
+    file whole (``cgnet.data.records.write_atomic``), its directory made if missing."""
+    from cgnet.data.records import write_atomic
+
+    for rel, data in files.items():
+        path = Path(root) / rel
+        path.parent.mkdir(parents=True, exist_ok=True)
+        write_atomic(path, data)
+
+
 def cluster_cpus(ray: Any) -> int:
     """CPUs the Ray cluster has (at least 1)."""
     return max(1, int(ray.cluster_resources().get("CPU", 1)))

@@ -55,6 +55,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from cgnet.data.records import read_jsonl, write_atomic
+
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_RECIPE = Path(__file__).with_name("recipe.json")
 DEFAULT_INSTALL = Path(__file__).with_name("weights")
@@ -286,8 +288,7 @@ def reached(stage: Stage) -> str | None:
     set's journal), or None."""
     try:
         if stage.kind.section == "train":
-            lines = (stage.out / "log.jsonl").read_text().splitlines()
-            recs = [json.loads(x) for x in lines if '"steps_per_s"' in x]
+            recs = [r for r in read_jsonl(stage.out / "log.jsonl") if "steps_per_s" in r]
             if recs:
                 r = recs[-1]
                 steps = int(stage.option("--steps", "20000"))
@@ -347,9 +348,7 @@ class Runner:
     def _write(self, stage: Stage, payload: dict, started: bool = False) -> None:
         self.records.mkdir(parents=True, exist_ok=True)
         path = self.records / f"{stage.name}{'.started' if started else ''}.json"
-        tmp = path.with_name(path.name + ".tmp")
-        tmp.write_text(json.dumps(payload, indent=1) + "\n")
-        tmp.replace(path)
+        write_atomic(path, (json.dumps(payload, indent=1) + "\n").encode())
 
     def made_by(self, stage: Stage) -> dict:
         """What a stage's record must say for its output to count: its arguments and
@@ -485,9 +484,7 @@ class Runner:
             stage = next(s for s in self.recipe.stages if s.name == name)
             for src in stage.output_files():
                 dst = into / src.name
-                tmp = dst.with_name(f".{dst.name}.tmp")
-                shutil.copyfile(src, tmp)
-                tmp.replace(dst)
+                write_atomic(dst, src.read_bytes())
                 copied.append(dst)
         return copied
 

@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 from dataclasses import dataclass
+from pathlib import Path
 
 # the mirrors and the half turn, and the quarter turns and transposes (square frames only)
 FLIPS = ("hflip", "vflip", "rot180", "rot90", "rot270", "transpose", "antitranspose")
@@ -141,7 +142,15 @@ def inference_options(args: argparse.Namespace) -> dict[str, str | None]:
 
 
 def check_inference_options(args: argparse.Namespace) -> None:
-    """Raise ``SettingsError`` for a bad ``--test-flips`` / ``--accept-mass`` before any
-    work (the shape options are checked by ``cgnet.shape``)."""
+    """Raise ``SettingsError`` for a bad ``--test-flips`` / ``--accept-mass`` /
+    ``--shape-check`` or a ``--shape-weights`` file that is not there, before any work
+    (what a weights file holds is checked when ``cgnet.shape`` loads it)."""
     InferenceSettings().with_text(**{k: getattr(args, k) for k in NETWORK_OPTIONS
                                      if hasattr(args, k)})
+    if getattr(args, "shape_check", None) is not None:
+        parse_fraction(args.shape_check, "--shape-check (the shape check's threshold)",
+                       "no check")
+    weights = getattr(args, "shape_weights", None)
+    if weights is not None and not Path(weights).expanduser().is_file():
+        raise SettingsError(f"shape-check weights {weights} not found (--shape-weights); "
+                            "train them with python -m cgnet.shape --data DIR --out FILE")

@@ -156,3 +156,20 @@ def input_file(text: str) -> Path:
     except OSError as e:
         raise argparse.ArgumentTypeError(f"{path} cannot be read: {e.strerror or e}") from None
     return path
+
+
+def user_errors() -> tuple[type[Exception], ...]:
+    """The errors that say what was wrong with the input (a command, an object, a
+    setting, a checkpoint, a recording, a speech model, a Ray address): an entry point
+    prints ``error: MESSAGE`` and exits 2 for them, never a traceback. Imported when
+    asked, so that the entry points parse their arguments before torch loads."""
+    from cgnet.checkpoint import CheckpointError
+    from cgnet.cluster import ClusterError
+    from cgnet.settings import SettingsError
+    from cgnet.shape import ShapeError
+    from demo.detectors import CommandError
+    from demo.speech.errors import SpeechError
+    from objects.model import ObjectError
+
+    return (CommandError, ObjectError, SettingsError, ShapeError, CheckpointError,
+            SpeechError, ClusterError)

@@ -71,11 +71,6 @@ def scene_config(args: argparse.Namespace, named: Sequence[str]) -> SceneConfig:
                        arrangement=args.arrangement)
 
 
-def commanded_target(named: Sequence[str], session: DemoSession) -> str | None:
-    """The category the command asks for if it is on the table, else None (absent)."""
-    return choose_target(named, session.on_table)[0]
-
-
 def _listed(names: Sequence[str]) -> str:
     """ "the remote controller and the tape", "the a, the b and the c"."""
     the = [f"the {n}" for n in names]
@@ -352,16 +347,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         check_inference_options(args)  # before the weights load
         return _main(args)
-    except (DemoError, ObjectError, CommandError) as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    except Exception as e:  # speech / checkpoint errors: a message, never a traceback
-        from cgnet.checkpoint import CheckpointError
-        from cgnet.settings import SettingsError
-        from cgnet.shape import ShapeError
-
-        if isinstance(e, SpeechError | CheckpointError | SettingsError | ShapeError
-                      | OutputLost):
+    except Exception as e:  # bad input: a message, never a traceback
+        if isinstance(e, (DemoError, OutputLost, *cli.user_errors())):
             print(f"error: {e}", file=sys.stderr)
             return 2
         raise

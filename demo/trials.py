@@ -53,11 +53,11 @@ from tqdm import tqdm
 
 from cgnet.cluster import (
     LOCAL,
-    ClusterError,
     cluster_cpus,
     map_actors,
     remote_path,
     start_ray,
+    write_files,
 )
 from cgnet.settings import add_inference_options, check_inference_options, inference_options
 from demo import cli
@@ -87,7 +87,7 @@ class RunOptions:
 
     threads: torch threads of the CGNet detector (per process); nudge_top: ranked grasps
     the robot may nudge when none comes down clear (``demo.session.choose_grasp``);
-    settings: CGNet's test-time settings by option keyword (``cgnet.test_options``)."""
+    settings: CGNet's test-time settings by option keyword (``cgnet.settings``)."""
 
     out: Path
     detector: str = "cgnet"
@@ -444,10 +444,7 @@ def _run_on_ray(todo: Sequence[SpecEntry], options: RunOptions, address: str,
                              {"trial_id": entry.id, "index": entry.index}, {}))
             continue
         record, files = result
-        for rel, data in files.items():
-            path = options.out / rel
-            path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_bytes(data)
+        write_files(options.out, files)
         if options.checkpoint is not None:
             record["checkpoint"] = str(options.checkpoint)
         done(TrialRecord.from_dict(record))
@@ -511,12 +508,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"{why}{kept}: run the same command again to resume", file=sys.stderr)
         return 143 if isinstance(e, Terminated) else 130
     except Exception as e:  # bad input, missing weights or recogniser: a message
-        from cgnet.checkpoint import CheckpointError
-        from cgnet.settings import SettingsError
-        from demo.speech import SpeechError
-
-        if isinstance(e, SpecError | CheckpointError | SpeechError | OSError | SettingsError
-                      | ClusterError):
+        if isinstance(e, (SpecError, OSError, *cli.user_errors())):
             print(f"error: {e}", file=sys.stderr)
             return 2
         raise

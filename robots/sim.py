@@ -470,10 +470,11 @@ class Sim:
         bodies stay in touch. Where a fingertip meets the seam of two boxes (the ring
         of a roll of tape) such a point can keep a normal that pushes the finger
         towards the other one, and the fingers cannot open at any force
-        (docs/decisions.md, "Letting go"). One collision pass with the pairs filtered
-        out drops the points; the pairs are then filtered back in. pybullet keeps that
-        as an explicit "collide" for each pair, which would override collision groups
-        and masks (this project sets none), so the pairs collide as before."""
+        (docs/decisions.md, "Forgetting cached contacts when letting go"). One
+        collision pass with the pairs filtered out drops the points; the pairs are
+        then filtered back in. pybullet keeps that as an explicit "collide" for each
+        pair, which would override collision groups and masks (this project sets
+        none), so the pairs collide as before."""
         bid = self.body_id(name)
         others = [(other, link) for other in (self.client.getBodyUniqueId(i)
                                               for i in range(self.client.getNumBodies()))

@@ -49,7 +49,7 @@ import cv2
 import numpy as np
 from tqdm import tqdm
 
-from cgnet.cluster import ClusterError
+from cgnet.cluster import ClusterError, write_files
 from cgnet.commands import (
     TEMPLATES_FILE,
     Aliases,
@@ -175,12 +175,6 @@ def check_stacked_targets(targets: Sequence[str] | None) -> tuple[str, ...] | No
     return targets
 
 
-def pairs_of(meta: dict) -> tuple[tuple[str, str], ...] | None:
-    """The confusable pairs a dataset was made with (None: none)."""
-    pairs = meta.get("pairs")
-    return None if pairs is None else tuple((str(o), str(a)) for o, a in pairs)
-
-
 def _check_share(name: str, value: float) -> None:
     if not 0.0 <= value <= 1.0:
         raise DataError(f"--{name} must be in [0, 1], got {value}")
@@ -286,8 +280,7 @@ def _resting_under(sim: Sim, names: Sequence[str]) -> list[bool]:
 def make_scene(task: SceneTask) -> dict:
     """Generate scene ``task.index`` of ``task.split``, write its PNGs, return its record."""
     record, files = render_task(task)
-    for rel, data in files.items():
-        write_atomic(Path(task.root) / rel, data)
+    write_files(Path(task.root), files)
     return record
 
 
@@ -407,8 +400,7 @@ def _run(tasks: list[SceneTask], workers: int, ray_address: str | None = None
             if error is not None:
                 raise DataError(f"scene {task.split} {task.index}: {error}")
             record, files = result
-            for rel, data in files.items():
-                write_atomic(Path(task.root) / rel, data)
+            write_files(Path(task.root), files)
             yield record
         return
     if workers <= 1 or len(tasks) <= 1:
