@@ -173,3 +173,32 @@ def user_errors() -> tuple[type[Exception], ...]:
 
     return (CommandError, ObjectError, SettingsError, ShapeError, CheckpointError,
             SpeechError, ClusterError)
+
+
+def object_dir(text: str) -> Path:
+    """An argparse type: a directory of objects with its manifest (``objects.meshes``), the
+    manifest checked (files there, known categories, numbers that make sense)."""
+    from objects.meshes import MeshError, read_manifest
+
+    path = Path(os.path.expanduser(text))
+    try:
+        read_manifest(path)
+    except MeshError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+    return path
+
+
+def add_object_dirs(p: argparse.ArgumentParser) -> None:
+    """``--object-dir DIR`` (repeatable): the user's own objects (``objects.meshes``)."""
+    p.add_argument("--object-dir", type=object_dir, action="append", default=[], metavar="DIR",
+                   help="a directory of your own objects with its objects.toml (repeatable); "
+                        "the first use of a mesh decomposes and labels it (seconds), then "
+                        "it is cached")
+
+
+def load_objects(dirs: list[Path]) -> list:
+    """The mesh objects of ``--object-dir`` directories, prepared (a ``MeshError`` says
+    what is wrong with one)."""
+    from objects.meshes import load_dirs
+
+    return load_dirs(dirs) if dirs else []

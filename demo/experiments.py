@@ -16,7 +16,10 @@ or clutter (a clutter scene with ``objects`` holds exactly those);
 a TTS voice of ``demo.speech.VOICES`` speaks the text; ``snr_db``: white
 noise at this SNR over the speech; ``arrangement`` ("scatter"), on_top or
 covered; ``id``: the trial's id (default: its position, "0007"), unique in
-a batch; ``experiment``: the experiment it belongs to (for the summary).
+a batch; ``experiment``: the experiment it belongs to (for the summary);
+``meshes``: names of the batch's own mesh objects (``demo.trials
+--object-dir``) to put on the table, counted among its objects (a target
+category may be one of theirs).
 
 The experiments are generated deterministically from a seed, on unseen
 instances, after the paper's physical experiments (docs/design.md):
@@ -37,7 +40,7 @@ from __future__ import annotations
 import json
 import re
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -45,11 +48,12 @@ import numpy as np
 from cgnet.commands import registry_aliases, templates
 from demo.run import named_categories
 from objects.categories.paper_objects import TEST_OBJECTS
+from objects.meshes import MeshObject
 from objects.model import ObjectError, categories, get_category
 from objects.scene import ARRANGEMENTS, KINDS, SceneConfig, flat_lead
 
 SPEC_KEYS = ("id", "experiment", "text", "objects", "target", "seed", "scene", "unseen", "voice",
-             "arrangement", "snr_db")
+             "arrangement", "snr_db", "meshes")
 ID_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,79}")
 SINGLE_NAMED, SINGLE_OTHER = 10, 5  # per test object
 MULTI_PER_ARRANGEMENT = 5  # per test object: on_top, covered
@@ -80,20 +84,27 @@ class TrialSpec:
     snr_db: float | None = None
     id: str | None = None
     experiment: str | None = None
+    meshes: tuple[MeshObject, ...] = ()
 
     def scene_config(self) -> SceneConfig:
         n_objects = None
-        if self.scene == "clutter" and self.objects:
-            n_objects = len(set(self.objects) | ({self.target} if self.target else set()))
+        if self.scene == "clutter" and (self.objects or self.meshes):
+            target = {self.target} if self.target and not any(
+                m.category == self.target for m in self.meshes) else set()
+            n_objects = len(set(self.objects or ()) | target) + len(self.meshes)
         return SceneConfig(kind=self.scene, objects=self.objects, n_objects=n_objects,
                            target=self.target, split="unseen" if self.unseen else "train",
-                           arrangement=self.arrangement)
+                           arrangement=self.arrangement, meshes=self.meshes)
 
     def to_dict(self) -> dict[str, Any]:
-        """The spec line's object (every key written, so the line is explicit)."""
-        d = asdict(self)
+        """The spec line's object (every key written, so the line is explicit; the
+        ``meshes`` key only when the trial has some)."""
+        d = {k: getattr(self, k) for k in SPEC_KEYS}
         d["objects"] = None if self.objects is None else list(self.objects)
-        return {k: d[k] for k in SPEC_KEYS}
+        d["meshes"] = [m.name for m in self.meshes]
+        if not d["meshes"]:
+            del d["meshes"]
+        return d
 
     def to_json(self) -> str:
         return json.dumps(self.to_dict())
@@ -117,7 +128,8 @@ _TYPES: dict[str, tuple[tuple[type, ...], str]] = {  # key -> (JSON types, what 
     "unseen": ((bool,), "true or false"), "voice": ((str,), "a voice name or null"),
     "arrangement": ((str,), f"one of {ARRANGEMENTS}"),
     "snr_db": ((int, float), "a number [dB] or null"), "id": ((str,), "a string"),
-    "experiment": ((str,), "an experiment name or null")}
+    "experiment": ((str,), "an experiment name or null"),
+    "meshes": ((list,), "a list of mesh object names (from --object-dir)")}
 
 
 def _check_types(d: Mapping[str, Any]) -> None:
@@ -139,7 +151,8 @@ def _category(name: object, key: str) -> str:
                         f"{', '.join(sorted(categories()))}") from None
 
 
-def _target(d: Mapping[str, Any], text: str, objects: tuple[str, ...] | None) -> str | None:
+def _target(d: Mapping[str, Any], text: str, objects: tuple[str, ...] | None,
+            meshes: Sequence[MeshObject] = ()) -> str | None:
     """The commanded category on the table (None: absent), checked against the text."""
     named = named_categories(text)
     if "target" in d:
@@ -150,18 +163,32 @@ def _target(d: Mapping[str, Any], text: str, objects: tuple[str, ...] | None) ->
         raise SpecError(f"the text {text!r} does not name the target {target!r} "
                         f"(it names {named or 'nothing'})")
     if target is None:
-        if not objects:
+        if not objects and not meshes:
             raise SpecError("a trial whose commanded object is absent (target null) needs "
                             "'objects': the categories on the table")
-        present = [c for c in named if c in objects]
+        on_table = set(objects or ()) | {m.category for m in meshes}
+        present = [c for c in named if c in on_table]
         if present:
             raise SpecError(f"target is null (absent) but the text names {present}, "
                             f"which 'objects' puts on the table")
     return target
 
 
-def spec_from_dict(d: Mapping[str, Any], default_id: str | None = None) -> TrialSpec:
-    """A checked spec from a spec line's object; ``SpecError`` says what is wrong."""
+def _meshes(names: Sequence[object], known: Mapping[str, MeshObject]) -> tuple[MeshObject, ...]:
+    out = []
+    for name in names:
+        if not isinstance(name, str) or name not in known:
+            have = (f"the batch's objects are {sorted(known)}" if known else
+                    "give the directory of your objects with --object-dir")
+            raise SpecError(f"unknown mesh object {name!r} in 'meshes'; {have}")
+        out.append(known[name])
+    return tuple(out)
+
+
+def spec_from_dict(d: Mapping[str, Any], default_id: str | None = None,
+                   meshes: Mapping[str, MeshObject] | None = None) -> TrialSpec:
+    """A checked spec from a spec line's object (``meshes``: the batch's mesh objects by
+    name); ``SpecError`` says what is wrong."""
     from demo.speech import VOICES
 
     if not isinstance(d, Mapping):
@@ -175,7 +202,8 @@ def spec_from_dict(d: Mapping[str, Any], default_id: str | None = None) -> Trial
     text = d["text"]
     objects = None if d.get("objects") is None else tuple(
         _category(o, "objects") for o in d["objects"])
-    target = _target(d, text, objects)
+    on_table = _meshes(d.get("meshes") or [], meshes or {})
+    target = _target(d, text, objects, on_table)
     seed = d.get("seed") or 0
     if seed < 0:
         raise SpecError(f"'seed' must be an integer >= 0, got {seed}")
@@ -195,7 +223,7 @@ def spec_from_dict(d: Mapping[str, Any], default_id: str | None = None) -> Trial
                      scene=d.get("scene") or "clutter", unseen=bool(d.get("unseen", False)),
                      voice=voice, arrangement=d.get("arrangement") or "scatter",
                      snr_db=None if d.get("snr_db") is None else float(d["snr_db"]),
-                     id=trial_id, experiment=experiment)
+                     id=trial_id, experiment=experiment, meshes=on_table)
     try:
         spec.scene_config()
     except ObjectError as e:
@@ -203,9 +231,11 @@ def spec_from_dict(d: Mapping[str, Any], default_id: str | None = None) -> Trial
     return spec
 
 
-def parse_lines(lines: Sequence[str], source: str = "spec") -> list[SpecEntry]:
-    """The entries of a batch's lines (blank lines skipped). A bad line becomes an entry
-    with ``error`` set ("spec line 3: ..."); the other lines are unaffected."""
+def parse_lines(lines: Sequence[str], source: str = "spec",
+                meshes: Mapping[str, MeshObject] | None = None) -> list[SpecEntry]:
+    """The entries of a batch's lines (blank lines skipped; ``meshes``: the batch's mesh
+    objects by name). A bad line becomes an entry with ``error`` set ("spec line 3:
+    ..."); the other lines are unaffected."""
     entries: list[SpecEntry] = []
     seen: set[str] = set()
     for lineno, line in enumerate(lines, start=1):
@@ -219,7 +249,7 @@ def parse_lines(lines: Sequence[str], source: str = "spec") -> list[SpecEntry]:
                 raw = json.loads(line)
             except json.JSONDecodeError as e:
                 raise SpecError(f"bad JSON: {e}") from None
-            spec = spec_from_dict(raw, default_id)
+            spec = spec_from_dict(raw, default_id, meshes)
             trial_id = spec.id or default_id
             if trial_id in seen:
                 raise SpecError(f"duplicate id {trial_id!r}: ids are unique in a batch")

@@ -2,6 +2,7 @@
 
     python -m demo.oracle --target pliers [--objects a,b,c] [--scene single|multi|clutter]
         [--arrangement scatter|on_top|covered] [--seed N] [--unseen] [--gui] --json FILE
+        [--object-dir DIR]
 
 Builds the scene from the seed, takes one top-down camera frame, picks the
 best visible ground-truth grasp on the target (the best-scored one whose
@@ -24,8 +25,9 @@ from demo.detectors import FixedDetector, OracleDetector
 from demo.record import TrialRecord
 from demo.session import DemoSession, Report
 from objects.grasps import Grasp
+from objects.meshes import MeshObject
 from objects.model import ObjectError
-from objects.scene import ARRANGEMENTS, KINDS, SceneConfig
+from objects.scene import ARRANGEMENTS, KINDS, SceneConfig, choose_meshes
 from robots.camera import CameraConfig
 from robots.grasping import HandoverPose, PickConfig, ReceiverZone
 
@@ -40,16 +42,19 @@ def run_trial(target: str, objects: Sequence[str] | None = None, scene: str = "s
               gui: bool = False, grasp: Grasp | None = None,
               camera: CameraConfig | None = None, handover: HandoverPose | None = None,
               receiver: ReceiverZone | None = None, pick: PickConfig | None = None,
-              report: Report | None = print) -> TrialRecord:
+              report: Report | None = print, meshes: Sequence[MeshObject] = ()
+              ) -> TrialRecord:
     """One oracle trial from ``seed``; the record says what happened at each stage.
 
     ``grasp`` replaces the ground-truth choice (an image grasp [px, deg] to
-    execute as given). Scene-building failures and robot errors become an
+    execute as given); ``meshes``: mesh objects on the table (``objects.meshes``), a
+    target of theirs counts. Scene-building failures and robot errors become an
     ``error`` record; a bad configuration (unknown category or scene kind)
     raises before anything runs.
     """
     config = SceneConfig(kind=scene, objects=tuple(objects) if objects else None, target=target,
-                         split="unseen" if unseen else "train", arrangement=arrangement)
+                         split="unseen" if unseen else "train", arrangement=arrangement,
+                         meshes=tuple(meshes))
     detector = OracleDetector(config.target) if grasp is None else FixedDetector([grasp])
     command = command_for(config.target)
     try:
@@ -81,6 +86,7 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     p.add_argument("--gui", action="store_true", help="show the pybullet GUI")
     p.add_argument("--json", type=cli.output_file, default=None,
                    help="write the trial record here")
+    cli.add_object_dirs(p)
     args = p.parse_args(argv)
     try:  # the scene the options ask for, before the simulation starts
         SceneConfig(kind=args.scene, objects=args.objects, target=args.target,
@@ -92,8 +98,16 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = parse_args(argv)
+    try:
+        meshes = choose_meshes(cli.load_objects(args.object_dir), args.scene, args.target,
+                               len(args.objects or ()))
+        SceneConfig(kind=args.scene, objects=args.objects, target=args.target,
+                    arrangement=args.arrangement, meshes=meshes)
+    except ObjectError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     record = run_trial(args.target, args.objects, args.scene, args.seed, args.unseen,
-                       args.arrangement, args.gui)
+                       args.arrangement, args.gui, meshes=meshes)
     if args.json is not None:
         try:
             args.json.parent.mkdir(parents=True, exist_ok=True)

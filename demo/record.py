@@ -44,7 +44,9 @@ class TrialRecord:
     nudge: {shift, slide, turn, widen} [m, m, deg, m] or None, executed: the nudged
     image rectangle {x, y, theta, w, h} or None}),
     robot_stages (grasped, lifted, held, at_handover, released), detail (why
-    the robot side failed), sim_time [s] (simulated seconds of the trial).
+    the robot side failed), sim_time [s] (simulated seconds of the trial),
+    meshes (the names of the mesh objects on the table, ``objects.meshes``; their
+    categories are among ``objects``, "" for a nameless one).
     """
 
     command: str
@@ -66,6 +68,7 @@ class TrialRecord:
     robot_stages: dict[str, bool | None] | None = None
     detail: str | None = None
     sim_time: float | None = None
+    meshes: tuple[str, ...] = ()
     extra: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -80,6 +83,7 @@ class TrialRecord:
                 raise RecordError(f"stage {s!r} must be true, false or null, got {v!r}")
         object.__setattr__(self, "stages", stages)
         object.__setattr__(self, "objects", tuple(self.objects))
+        object.__setattr__(self, "meshes", tuple(self.meshes))
         grasps = []
         for g in self.grasps:
             missing = [k for k in GRASP_KEYS[:5] if k not in g]

@@ -36,8 +36,9 @@ from demo.record import TrialRecord
 from demo.session import NUDGE_TOP, DemoSession, Detector, Heard
 from demo.speech.errors import SpeechError
 from objects.grasps import Grasp, draw_grasps
+from objects.meshes import MeshObject
 from objects.model import ObjectError
-from objects.scene import ARRANGEMENTS, KINDS, SceneConfig
+from objects.scene import ARRANGEMENTS, KINDS, MAX_OBJECTS, SceneConfig, choose_meshes
 
 STT_ENGINES = ("auto", "vosk", "whisper", "sphinx")
 DEFAULT_OBJECTS = 6  # in the default cluttered scene
@@ -54,21 +55,27 @@ def named_categories(text: str) -> list[str]:
     return list(dict.fromkeys(mentions(text, registry_aliases())))
 
 
-def scene_config(args: argparse.Namespace, named: Sequence[str]) -> SceneConfig:
+def scene_config(args: argparse.Namespace, named: Sequence[str],
+                 meshes: Sequence[MeshObject] = ()) -> SceneConfig:
     """The scene to build: ``--objects`` / ``--target`` if given, else one holding the
-    category the command names (when it names one; the first, when it names several)."""
+    category the command names (when it names one; the first, when it names several).
+    The user's own objects (``meshes``, from ``--object-dir``) go on the table, as many
+    as the scene holds: those of the named category first."""
     objects = tuple(args.objects) if args.objects else None
     target = args.target
     if target is None and objects is None and named:
         target = named[0]
+    chosen = choose_meshes(meshes, args.scene, target, len(objects or ()))
     n_objects = None
     if args.scene == "clutter":
-        n_objects = len(objects) if objects else DEFAULT_OBJECTS
-        if target is not None and objects and target not in objects:
+        n_objects = max(len(objects) if objects else DEFAULT_OBJECTS, len(chosen))
+        if target is not None and objects and target not in objects and not any(
+                m.category == target for m in chosen):
             n_objects += 1
+        n_objects = min(n_objects, MAX_OBJECTS)
     return SceneConfig(kind=args.scene, objects=objects, target=target, n_objects=n_objects,
                        split="unseen" if args.unseen else "train",
-                       arrangement=args.arrangement)
+                       arrangement=args.arrangement, meshes=chosen)
 
 
 def _listed(names: Sequence[str]) -> str:
@@ -329,6 +336,7 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
                    help="write pictures and the record here")
     p.add_argument("--json", type=cli.output_file, default=None,
                    help="write the trial record here")
+    cli.add_object_dirs(p)
     p.add_argument("--video", action="store_true",
                    help="also write an MP4 of the execution to --out (side view)")
     args = p.parse_args(argv)
@@ -367,7 +375,7 @@ def _main(args: argparse.Namespace) -> int:
             transcribe_mic(args, phrases, vocab)
         command = heard.transcript or ""
     named = named_categories(command) if command is not None else []
-    config = scene_config(args, named)
+    config = scene_config(args, named, cli.load_objects(args.object_dir))
     if isinstance(detector, CGNetDetector) and command is not None:
         detector.check(command)
     elif command is not None and not tokenize(command):  # the oracle's: no words at all

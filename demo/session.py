@@ -123,7 +123,7 @@ class DemoSession:
         self.scene_seconds = round(time.perf_counter() - t0, 4)
         self.handed: list[str] = []  # body names handed over so far
         self.say(f"scene: {config.kind} ({config.arrangement}), "
-                 f"{', '.join(self.scene.categories)}; seed {seed}"
+                 f"{', '.join(o.label for o in self.scene.objects)}; seed {seed}"
                  f"{', unseen instances' if config.split == 'unseen' else ''}"
                  f" ({self.scene_seconds:.2f} s)")
 
@@ -216,7 +216,9 @@ class DemoSession:
         target = self.config.target if target == "auto" else target
         base = dict(command=command, transcript=heard.transcript, target=target, seed=self.seed,
                     tool=detector.name, scene=self.config.kind,
-                    arrangement=self.config.arrangement, unseen=self.config.split == "unseen")
+                    arrangement=self.config.arrangement, unseen=self.config.split == "unseen",
+                    meshes=tuple(o.mesh for o in self.scene.objects
+                                 if o.mesh and o.name not in self.handed))
         timings: dict[str, float] = {"scene": self.scene_seconds}
         if heard.seconds is not None:
             timings["voice"] = round(heard.seconds, 4)

@@ -75,6 +75,7 @@ from demo.record import OUTCOMES, TrialRecord
 from demo.run import STT_ENGINES, command_phrases, save_frame
 from demo.session import NUDGE_TOP, DemoSession, Detector, Heard
 from demo.summary import read_records, write_summary
+from objects.meshes import MeshObject
 
 DETECTORS = ("cgnet", "oracle")
 RECORDS = "trials.jsonl"
@@ -223,9 +224,11 @@ def _run_in_worker(entry: SpecEntry) -> TrialRecord:
 
 
 # ---------------------------------------------------------------- the batch
-def prepare(out: Path, lines: Sequence[str], source: str) -> list[SpecEntry]:
-    """The batch's entries; writes ``out/spec.jsonl``. Refuses a DIR whose records belong
-    to another batch (its spec.jsonl is not the start of this one)."""
+def prepare(out: Path, lines: Sequence[str], source: str,
+            meshes: Mapping[str, MeshObject] | None = None) -> list[SpecEntry]:
+    """The batch's entries (``meshes``: its mesh objects by name); writes
+    ``out/spec.jsonl``. Refuses a DIR whose records belong to another batch (its
+    spec.jsonl is not the start of this one)."""
     lines = [line.rstrip("\n") for line in lines if line.strip()]
     out.mkdir(parents=True, exist_ok=True)
     spec_path = out / SPEC
@@ -238,7 +241,7 @@ def prepare(out: Path, lines: Sequence[str], source: str) -> list[SpecEntry]:
                             f"from this batch at line {first + 1}; use a new --out (or the "
                             f"same --experiment and --seed to resume)")
     spec_path.write_text("".join(f"{line}\n" for line in lines))
-    return parse_lines(lines, source)
+    return parse_lines(lines, source, meshes)
 
 
 def pending(entries: Sequence[SpecEntry], out: Path, retry_errors: bool = False
@@ -481,6 +484,7 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     p.add_argument("--nudge-top", type=cli.count, default=NUDGE_TOP, metavar="K",
                    help="when no ranked grasp comes down clear, search nudges of the first K "
                         f"(default {NUDGE_TOP}; 0: execute the first as it is)")
+    cli.add_object_dirs(p)
     p.add_argument("--retry-errors", action="store_true",
                    help="rerun the trials whose record is an error")
     args = p.parse_args(argv)
@@ -526,7 +530,8 @@ def _main(args: argparse.Namespace) -> int:
     else:
         lines = args.spec.read_text().splitlines()
         source = str(args.spec)
-    entries = prepare(args.out, lines, source)
+    meshes = {m.name: m for m in cli.load_objects(args.object_dir)}  # labelled once, here
+    entries = prepare(args.out, lines, source, meshes)
     for entry in entries:
         if entry.error:
             print(f"error: {entry.error} (recorded as an error trial)", file=sys.stderr)

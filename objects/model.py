@@ -66,6 +66,7 @@ class ObjectInstance:
     color: str
     body: Body
     bands: dict[str, int] = field(default_factory=dict)  # band / variant index per parameter
+    mesh: str = ""  # the mesh object's name (``objects.meshes``); "" for a parametric one
 
 
 @dataclass(frozen=True)

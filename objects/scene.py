@@ -10,11 +10,15 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from objects.model import ObjectError, ObjectInstance, categories, get_category, quat_z
 from robots.sim import Sim
+
+if TYPE_CHECKING:
+    from objects.meshes import MeshObject
 
 TABLE_NAME = "table"
 TABLE_HALF = (0.35, 0.45, 0.05)  # [m] top at z = 0, x in [0.15, 0.85], y in [-0.45, 0.45]
@@ -54,9 +58,12 @@ class SceneConfig:
     "clutter" (``n_objects``, else 1 to 8 at random but at least the given
     objects); objects: categories that must be present (the target is added
     if it is not among them), the rest are distinct random ones; target:
-    a category that must be present; arrangement: "scatter" (objects apart
-    where they fit), "on_top" (the target lies on another object) or
-    "covered" (another object lies partly over the target).
+    a category that must be present (a mesh object of that category counts);
+    arrangement: "scatter" (objects apart where they fit), "on_top" (the
+    target lies on another object) or "covered" (another object lies partly
+    over the target); meshes: objects from mesh files
+    (``objects.meshes.MeshObject``) that must be on the table, counted among
+    the scene's objects.
     """
 
     kind: str = "clutter"
@@ -65,6 +72,7 @@ class SceneConfig:
     target: str | None = None
     split: str = "train"
     arrangement: str = "scatter"
+    meshes: tuple[MeshObject, ...] = ()
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -76,16 +84,24 @@ class SceneConfig:
         if self.arrangement != "scatter" and self.target is None:
             raise SceneError(f"arrangement {self.arrangement!r} needs a target")
         names = [get_category(n).name for n in (self.objects or ())]
+        object.__setattr__(self, "meshes", tuple(self.meshes))
+        mesh_names = [m.name for m in self.meshes]
+        if len(set(mesh_names)) < len(mesh_names):
+            raise SceneError(f"a mesh object is listed twice: {mesh_names}")
         if self.target is not None:
             target = get_category(self.target).name
             object.__setattr__(self, "target", target)
-            if target not in names:
+            if target not in names and all(m.category != target for m in self.meshes):
                 names = [target, *names]
         object.__setattr__(self, "objects", tuple(names) if self.objects or names else None)
-        if self.objects and len(self.objects) > MAX_OBJECTS:
-            raise SceneError(f"at most {MAX_OBJECTS} objects, got {len(self.objects)}")
-        if self.kind == "single" and self.objects and len(self.objects) > 1:
-            raise SceneError(f"a single-object scene holds one object, got {list(self.objects)}")
+        given = len(names) + len(self.meshes)
+        if given > MAX_OBJECTS:
+            raise SceneError(f"at most {MAX_OBJECTS} objects, got {given}")
+        if self.kind == "single" and given > 1:
+            raise SceneError(f"a single-object scene holds one object, got "
+                             f"{[*names, *mesh_names]}")
+        if self.kind == "multi" and given > MULTI_OBJECTS:
+            raise SceneError(f"a multi-object scene holds {MULTI_OBJECTS} objects, got {given}")
         if self.arrangement != "scatter" and self.count_hint() < 2:
             raise SceneError(f"arrangement {self.arrangement!r} needs at least 2 objects")
 
@@ -95,14 +111,28 @@ class SceneConfig:
             return 1
         if self.kind == "multi":
             return MULTI_OBJECTS
-        return self.n_objects or (len(self.objects) if self.objects else 2)
+        given = len(self.objects or ()) + len(self.meshes)
+        return self.n_objects or (given if given else 2)
 
 
 @dataclass(frozen=True)
 class SceneObject:
     name: str  # body name in the simulation
-    category: str
+    category: str  # "" for a nameless mesh object (``objects.meshes.NAMELESS``)
     instance: ObjectInstance = field(repr=False)
+
+    @property
+    def mesh(self) -> str:
+        """The mesh object's name; "" for a parametric instance."""
+        return self.instance.mesh
+
+    @property
+    def label(self) -> str:
+        """How a person is told about it: "pliers", "box (juice_box)", "blob (nameless)"."""
+        if not self.mesh:
+            return self.category
+        return f"{self.category or 'nameless'} ({self.mesh})" if self.category else \
+            f"{self.mesh} (nameless)"
 
 
 @dataclass
@@ -129,6 +159,18 @@ class Scene:
         return [o.category for o in self.objects]
 
 
+def choose_meshes(meshes: Sequence[MeshObject], kind: str, target: str | None,
+                  given: int = 0) -> tuple[MeshObject, ...]:
+    """The mesh objects a scene of ``kind`` takes from ``meshes`` beside ``given`` named
+    categories: those of the ``target`` category first, then the rest, as many as fit (a
+    single-object scene with a target takes only one of its category)."""
+    room = {"single": 1, "multi": MULTI_OBJECTS}.get(kind, MAX_OBJECTS) - given
+    wanted = [m for m in meshes if m.category == target] if target else []
+    pool = wanted if kind == "single" and target is not None else \
+        wanted + [m for m in meshes if m not in wanted]
+    return tuple(pool[:max(room, 0)])
+
+
 def flat_lead(rng: np.random.Generator, target: str, arrangement: str) -> str:
     """A random flat object for ``target`` to lie on ("on_top": ``SUPPORTS``) or to be
     partly covered by ("covered": ``COVERS``, less ``NOT_COVERING``)."""
@@ -145,7 +187,10 @@ def add_table(sim: Sim) -> int:
 
 
 def choose_categories(rng: np.random.Generator, config: SceneConfig) -> list[str]:
-    """The categories of the scene: the given ones, topped up with distinct random ones."""
+    """The categories of the parametric objects of the scene: the given ones, topped up
+    with distinct random ones (the mesh objects take their places among the scene's
+    count; no random one shares a category with them)."""
+    given = len(config.objects or ()) + len(config.meshes)
     if config.kind == "single":
         n = 1
     elif config.kind == "multi":
@@ -154,11 +199,13 @@ def choose_categories(rng: np.random.Generator, config: SceneConfig) -> list[str
         n = config.n_objects
     else:  # the given objects (if any) plus random ones, 1 to 8 in all
         low = 1 if config.arrangement == "scatter" else 2
-        n = max(len(config.objects or ()), int(rng.integers(low, MAX_OBJECTS + 1)))
+        n = max(given, int(rng.integers(low, MAX_OBJECTS + 1)))
     chosen = list(config.objects or ())
-    if len(chosen) > n:
-        raise SceneError(f"a {config.kind} scene holds {n} objects, got {chosen}")
-    pool = [c for c in sorted(categories()) if c not in chosen]
+    if given > n:
+        raise SceneError(f"a {config.kind} scene holds {n} objects, got {given}")
+    n -= len(config.meshes)
+    taken = set(chosen) | {m.category for m in config.meshes}
+    pool = [c for c in sorted(categories()) if c not in taken]
     extra = rng.choice(len(pool), size=n - len(chosen), replace=False) if n > len(chosen) else []
     return chosen + [pool[int(i)] for i in extra]
 
@@ -173,7 +220,7 @@ def build_scene(sim: Sim, rng: np.random.Generator, config: SceneConfig,
     shows a graspable part; a refused layout is resampled like any other."""
     if TABLE_NAME not in sim.names:
         add_table(sim)
-    cats = choose_categories(rng, config)
+    cats: list[str | MeshObject] = [*config.meshes, *choose_categories(rng, config)]
     for attempt in range(1, max_attempts + 1):
         objects = _place(sim, rng, config, cats)
         settle(sim, [o.name for o in objects])
@@ -184,29 +231,42 @@ def build_scene(sim: Sim, rng: np.random.Generator, config: SceneConfig,
             return Scene(config, objects, attempt)
         for o in objects:
             sim.remove(o.name)
-    raise SceneError(f"no valid layout for {cats} ({config.arrangement}) in {max_attempts}"
+    listed = [c if isinstance(c, str) else c.name for c in cats]
+    raise SceneError(f"no valid layout for {listed} ({config.arrangement}) in {max_attempts}"
                      f" attempts; last problem: {problem}")
 
 
+def _category(item: str | MeshObject) -> str:
+    return item if isinstance(item, str) else item.category
+
+
 def _place(sim: Sim, rng: np.random.Generator, config: SceneConfig,
-           cats: Sequence[str]) -> list[SceneObject]:
+           items: Sequence[str | MeshObject]) -> list[SceneObject]:
+    """Drop the objects (categories to sample, or mesh objects) in turn."""
     objects: list[SceneObject] = []
-    order = list(cats)
-    target = config.target
-    if config.arrangement == "on_top":
-        # the supporting object first, the target dropped onto it second
-        base = next(c for c in order if c != target)
-        order.remove(base)
-        order.remove(target)
-        order = [base, target, *order]
-    elif config.arrangement == "covered":
-        # the target first, the covering object dropped partly over it second
-        order.remove(target)
-        cover = order.pop(0)
-        order = [target, cover, *order]
-    for i, cat in enumerate(order):
-        inst = get_category(cat).sample(rng, config.split)
-        name = f"obj{i}_{cat.replace(' ', '_')}"
+    order = list(items)
+    if config.arrangement in ("on_top", "covered"):
+        target = next(c for c in order if _category(c) == config.target)
+        if config.arrangement == "on_top":
+            # the supporting object first, the target dropped onto it second
+            base = next(c for c in order if c is not target)
+            order.remove(base)
+            order.remove(target)
+            order = [base, target, *order]
+        else:
+            # the target first, the covering object dropped partly over it second
+            order.remove(target)
+            cover = order.pop(0)
+            order = [target, cover, *order]
+    for i, item in enumerate(order):
+        if isinstance(item, str):
+            inst = get_category(item).sample(rng, config.split)
+            key = item
+        else:
+            inst = item.instance(rng)
+            key = item.name
+        cat = inst.category
+        name = f"obj{i}_{key.replace(' ', '_')}"
         yaw = float(rng.uniform(-np.pi, np.pi))
         stacked_on = None
         if config.arrangement == "on_top" and i == 1:

@@ -185,20 +185,26 @@ class ExecutionResult:
 STAGES = ("grasped", "lifted", "held", "at_handover", "released")
 
 
-def pick_and_handover(pose: GraspPose, motion: Motion, sense: Sense,
-                      handover: HandoverPose = HandoverPose(),
-                      config: PickConfig = PickConfig()) -> ExecutionResult:
-    """Pick the object at ``pose``, hold it 3 s, hand it over, release it into the receiver.
-
-    Never raises for a robot failure: an unreachable pose gives outcome
-    ``unreachable``, an empty or lost grip ``grasp_failed`` (before the
-    lift) or ``dropped`` (after it), both with a ``detail``. A descent that cannot be
-    planned is tried once more with the wrist turned by pi (``_descend_turned``).
-    """
+def pick_and_lift(pose: GraspPose, motion: Motion, sense: Sense,
+                  config: PickConfig = PickConfig()) -> ExecutionResult:
+    """The pick alone: descend to ``pose``, close, lift; outcome ``lifted`` when the
+    object rose ``config.min_lift`` with both fingers on it (the robot stays there,
+    holding it), else as ``pick_and_handover``'s failures. The automatic grasp labels
+    (``objects.labeller``) are checked with it."""
     stages: dict[str, bool | None] = dict.fromkeys(STAGES)
     clock = _Clock(sense.sim_time)
+    picked = _pick(pose, motion, sense, config, stages, clock)[0]
+    if picked.outcome == "lifted":
+        clock.lap("end")
+    return picked
 
-    blocked: str | None = None  # what the descent met, said with whatever comes of it
+
+def _pick(pose: GraspPose, motion: Motion, sense: Sense, config: PickConfig,
+          stages: dict[str, bool | None], clock: _Clock
+          ) -> tuple[ExecutionResult, np.ndarray, str | None]:
+    """``pick_and_lift``: the result, the object's centre before the pick, and what the
+    descent met (said with whatever comes of the rest)."""
+    blocked: str | None = None
 
     def result(outcome: str, detail: str | None = None, yaw: float | None = None
                ) -> ExecutionResult:
@@ -211,6 +217,7 @@ def pick_and_handover(pose: GraspPose, motion: Motion, sense: Sense,
     pre[2] = max(grasp_at[2] + config.pre_grasp_height, config.min_pre_grasp_z)
     lift = grasp_at.copy()
     lift[2] = max(grasp_at[2] + config.lift_height, config.carry_z)
+    start = np.zeros(3)
     try:
         yaw = motion.best_yaw(grasp_at, pose.yaw)
         motion.open_gripper(pose.opening)
@@ -221,7 +228,7 @@ def pick_and_handover(pose: GraspPose, motion: Motion, sense: Sense,
             yaw, short = _descend_turned(motion, pre, grasp_at, yaw, config.descent_speed, e)
     except (Unreachable, TrajectoryError) as e:
         _retreat(motion)
-        return result("unreachable", str(e))
+        return result("unreachable", str(e)), start, blocked
     blocked = (f"the descent stopped {short * 1000:.0f} mm short (a finger landed on "
                f"something)" if short > 0.0 else None)
     start = _centre(sense)
@@ -232,7 +239,7 @@ def pick_and_handover(pose: GraspPose, motion: Motion, sense: Sense,
         _lift(motion, grasp_at, lift, yaw, config)
     except (Unreachable, TrajectoryError) as e:
         _retreat(motion)
-        return result("unreachable", f"lift: {e}", yaw)
+        return result("unreachable", f"lift: {e}", yaw), start, blocked
     other_start = sense.grip() if sense.grip is not None else None
     if other_start is not None:  # the fingers came up with another object: judge that one
         start = np.asarray(other_start, float)
@@ -243,7 +250,34 @@ def pick_and_handover(pose: GraspPose, motion: Motion, sense: Sense,
         _retreat(motion)
         what = "no contact on both fingers" if not stages["grasped"] else (
             f"object rose {rise:.3f} m (needs {config.min_lift} m) or slipped out")
-        return result("grasp_failed", what, yaw)
+        return result("grasp_failed", what, yaw), start, blocked
+    # no "end" lap yet: the handover goes on from here
+    return ExecutionResult("lifted", stages, blocked, yaw, clock.sim, clock.wall), start, blocked
+
+
+def pick_and_handover(pose: GraspPose, motion: Motion, sense: Sense,
+                      handover: HandoverPose = HandoverPose(),
+                      config: PickConfig = PickConfig()) -> ExecutionResult:
+    """Pick the object at ``pose``, hold it 3 s, hand it over, release it into the receiver.
+
+    Never raises for a robot failure: an unreachable pose gives outcome
+    ``unreachable``, an empty or lost grip ``grasp_failed`` (before the
+    lift) or ``dropped`` (after it), both with a ``detail``. A descent that cannot be
+    planned is tried once more with the wrist turned by pi (``_descend_turned``).
+    """
+    stages: dict[str, bool | None] = dict.fromkeys(STAGES)
+    clock = _Clock(sense.sim_time)
+    picked, start, blocked = _pick(pose, motion, sense, config, stages, clock)
+    if picked.outcome != "lifted":
+        return picked
+    yaw = picked.yaw
+
+    def result(outcome: str, detail: str | None = None, yaw: float | None = None
+               ) -> ExecutionResult:
+        clock.lap("end")
+        detail = "; ".join(d for d in (blocked, detail) if d) or None
+        return ExecutionResult(outcome, stages, detail, yaw, clock.sim, clock.wall)
+
     motion.wait(config.hold_s)
     rise = float(_centre(sense)[2] - start[2])
     stages["held"] = bool(rise >= config.min_lift and all(sense.finger_contacts()))

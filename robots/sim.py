@@ -19,12 +19,13 @@ import pybullet
 import pybullet_data
 from pybullet_utils.bullet_client import BulletClient
 
-SHAPE_KINDS = ("box", "cylinder", "capsule", "sphere", "mesh")
+SHAPE_KINDS = ("box", "cylinder", "capsule", "sphere", "mesh", "file")
 SHAPES_PER_ARRAY = 16  # pybullet's shape arrays truncate (collision) or crash (visual) beyond
 TIMESTEP = 1.0 / 240.0  # [s] fixed stepping, pybullet's default and the paper-era standard
 # Solver iterations a step: stacks of compound bodies settle still, and a marginal grasp
 # (pliers lying on a wallet) holds; 50 dropped some (docs/decisions.md, "Speed").
 SOLVER_ITERATIONS = 150
+LIGHT_DIRECTION = (0.3, 0.2, 1.0)  # towards the light, for every render unless told
 
 
 @contextlib.contextmanager
@@ -58,10 +59,13 @@ class Shape:
     kind: "box" (size = half extents x, y, z), "cylinder" (size = radius,
     length along the local z axis), "capsule" (radius, length of the
     cylindrical part), "sphere" (radius,) or "mesh" (vertices, indices
-    given in ``mesh``). ``pos`` [m] and ``quat`` (x, y, z, w) place the
-    primitive; ``rgba`` colours it. ``collide=False`` makes it only seen (no contacts,
-    no mass), ``visible=False`` only felt (not rendered): a part may look one way and
-    touch another, e.g. a thin painted layer over a thicker solid wall.
+    given in ``mesh``) or "file" (a mesh file: ``files`` = (visual OBJ/STL, collision
+    OBJ whose objects are each a convex hull, as V-HACD writes them), size = its
+    volume [m^3] and ``centroid`` its centre of mass). ``pos`` [m] and ``quat``
+    (x, y, z, w) place the primitive; ``rgba`` colours it. ``collide=False`` makes it
+    only seen (no contacts, no mass), ``visible=False`` only felt (not rendered): a
+    part may look one way and touch another, e.g. a thin painted layer over a thicker
+    solid wall.
     """
 
     kind: str
@@ -72,6 +76,8 @@ class Shape:
     mesh: tuple[tuple[tuple[float, float, float], ...], tuple[int, ...]] | None = None
     collide: bool = True
     visible: bool = True
+    files: tuple[str, str] | None = None
+    centroid: tuple[float, float, float] | None = None
 
     def volume(self) -> float:
         """Approximate volume [m^3], used to share a body's mass among its shapes."""
@@ -88,6 +94,8 @@ class Shape:
             verts = np.asarray(self.mesh[0])
             ext = verts.max(axis=0) - verts.min(axis=0)
             return float(np.prod(np.maximum(ext, 1e-3))) * 0.5
+        if self.kind == "file":
+            return float(self.size[0])
         raise SimError(f"unknown shape kind {self.kind!r}; use {', '.join(SHAPE_KINDS)}")
 
 
@@ -278,8 +286,8 @@ class Sim:
             raise SimError(f"body {name!r} needs at least one shape")
         if any(not (s.collide or s.visible) for s in shapes):
             raise SimError(f"body {name!r}: a shape must collide, be visible or both")
-        prims = [s for s in shapes if s.kind != "mesh"]
-        meshes = [s for s in shapes if s.kind == "mesh"]
+        prims = [s for s in shapes if s.kind not in ("mesh", "file")]
+        meshes = [s for s in shapes if s.kind in ("mesh", "file")]
         if any(not (m.collide and m.visible) for m in meshes):
             raise SimError(f"body {name!r}: mesh shapes always collide and show")
         solid = [s for s in prims if s.collide]
@@ -313,6 +321,9 @@ class Sim:
             vis = self._visual_shape(first, first.pos, first.quat)
             base_mass = density * first.volume()
             centroid = np.array(first.pos)
+            if first.centroid is not None:  # a file mesh's centre of mass, in the body frame
+                centroid = np.array(c.multiplyTransforms(first.pos, first.quat,
+                                                         first.centroid, ident)[0])
         for m in meshes:
             links.append((density * m.volume(), self._collision_shape(m, zero, ident),
                           self._visual_shape(m, zero, ident), m.pos, m.quat))
@@ -386,7 +397,7 @@ class Sim:
         return self._make_shape(self.client.createCollisionShape, s, frame, "height")
 
     def _visual_shape(self, s: Shape, pos: Sequence[float], quat: Sequence[float]) -> int:
-        frame = {
+        frame: dict = {
             "visualFramePosition": list(pos),
             "visualFrameOrientation": list(quat),
             "rgbaColor": list(s.rgba),
@@ -410,11 +421,52 @@ class Sim:
             # makes a mesh that sinks into what it touches); visuals keep the triangles.
             tris = {} if length_key == "height" else {"indices": list(idx)}
             return create(pybullet.GEOM_MESH, vertices=[list(v) for v in verts], **tris, **frame)
+        if s.kind == "file":
+            if s.files is None:
+                raise SimError("a file shape needs its visual and collision files")
+            path = s.files[0] if length_key == "length" else s.files[1]
+            if not Path(path).is_file():
+                raise SimError(f"mesh file {path} does not exist")
+            shape = create(pybullet.GEOM_MESH, fileName=str(path), **frame)
+            if shape < 0:
+                raise SimError(f"pybullet could not load the mesh file {path}")
+            return shape
         raise SimError(f"unknown shape kind {s.kind!r}; use {', '.join(SHAPE_KINDS)}")
 
     def remove(self, name: str) -> None:
         self.client.removeBody(self.body_id(name))
         del self._bodies[name]
+
+    def paint(self, name: str, texture: np.ndarray | None = None,
+              rgba: Sequence[float] | None = None) -> None:
+        """Give body ``name`` a new look: every visual shape of every link the colour
+        ``rgba`` (TinyRenderer multiplies it with a texture: white shows the texture
+        as it is) and, if given, the image ``texture`` (RGB uint8 [H, W, 3]) mapped onto
+        every link. Only how it looks changes, never how it moves."""
+        c = self.client
+        bid = self.body_id(name)
+        tex = -1
+        if texture is not None:
+            import tempfile
+
+            import cv2
+
+            with tempfile.TemporaryDirectory() as tmp:
+                path = Path(tmp) / "texture.png"
+                cv2.imwrite(str(path), np.ascontiguousarray(np.asarray(texture)[..., ::-1]))
+                tex = c.loadTexture(str(path))
+            if tex < 0:
+                raise SimError(f"pybullet could not load a texture for {name!r}")
+        shapes = c.getVisualShapeData(bid)
+        for link in range(-1, c.getNumJoints(bid)):
+            n = sum(1 for s in shapes if s[1] == link)
+            if not n:
+                continue
+            if tex >= 0:
+                c.changeVisualShape(bid, link, textureUniqueId=tex)
+            if rgba is not None:
+                for k in range(n):
+                    c.changeVisualShape(bid, link, shapeIndex=k, rgbaColor=list(rgba))
 
     # ------------------------------------------------------------ state
     def pose(self, name: str) -> tuple[np.ndarray, np.ndarray]:
@@ -634,11 +686,13 @@ class Sim:
         height: int,
         view_matrix: np.ndarray,
         projection_matrix: np.ndarray,
+        light: Sequence[float] = LIGHT_DIRECTION,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Render with TinyRenderer (works headless).
 
         ``view_matrix`` and ``projection_matrix`` are 4x4 OpenGL matrices
-        (row-major numpy; transposed here to pybullet's column-major lists).
+        (row-major numpy; transposed here to pybullet's column-major lists);
+        ``light``: the direction towards the light.
         Returns RGB uint8 [H, W, 3], the raw z-buffer float [H, W] in [0, 1]
         and the segmentation int [H, W] of body ids (-1 = nothing).
         """
@@ -649,7 +703,7 @@ class Sim:
             projectionMatrix=np.asarray(projection_matrix, dtype=float).T.reshape(-1).tolist(),
             renderer=pybullet.ER_TINY_RENDERER,
             shadow=0,
-            lightDirection=[0.3, 0.2, 1.0],
+            lightDirection=[float(v) for v in light],
         )
         rgba = np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)
         zbuf = np.asarray(zbuf, dtype=np.float32).reshape(height, width)
@@ -659,3 +713,16 @@ class Sim:
 
     def body_ids(self) -> Iterator[tuple[str, int]]:
         yield from self._bodies.items()
+
+
+def convex_decomposition(source: str | Path, target: str | Path, resolution: int = 200_000
+                         ) -> int:
+    """Decompose the mesh ``source`` (OBJ) into convex parts with pybullet's V-HACD and
+    write them to ``target`` (OBJ, one object per part, as pybullet's mesh collision shapes
+    read it); the number of parts (0: it would not decompose). ``resolution``: voxels of
+    the decomposition (V-HACD's default is 100,000; 200,000 keeps a mug's handle open)."""
+    with _stdout_silenced():
+        pybullet.vhacd(str(source), str(target), os.devnull, resolution=resolution)
+    if not Path(target).is_file():
+        return 0
+    return sum(1 for line in Path(target).read_text().splitlines() if line.startswith("o "))

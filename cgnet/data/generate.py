@@ -3,6 +3,7 @@
     python -m cgnet.data.generate --out DIR [--scenes N] [--workers W] [--seed S]
                                   [--split train|test|both] [--test-share F]
                                   [--stacked-share F] [--flat-share F] [--ray [ADDRESS]]
+                                  [--variety F] [--object-dir DIR --mesh-share F]
 
 Each scene: 1 to 8 objects of the 31 categories on the table (scattered, or
 with one object on top of / partly covered by another), rendered by the
@@ -22,6 +23,13 @@ phone... (``objects.scene.SUPPORTS``, ``COVERS``), as in the multi experiment.
 partly covered) from these categories instead of all 31, a name given twice twice as
 often: a set aimed at the targets a network misses (the other objects, the scattered
 scenes and the commands are drawn as before).
+``--variety F`` (default 0): each object gets, with probability F, a look from outside
+its category's palette (``objects.looks``: a procedural or photographic texture, or any
+colour), and the light comes from a random direction in a share F of the scenes: a
+set that keeps the network from tying a category to its generator's colours.
+``--object-dir DIR`` (repeatable) with ``--mesh-share F``: a share F of the scenes
+holds one or two of the directories' mesh objects (``objects.meshes``; a nameless
+one is clutter that no command names).
 Deterministic per seed: scene ``i`` of a split draws everything from
 ``numpy.random.default_rng([seed, split_id, i])`` in a fresh simulation, so
 the files do not depend on the worker count, nor on ``--ray`` (the scenes as Ray tasks
@@ -79,6 +87,8 @@ from cgnet.data.records import (
 )
 from objects.grasps import Grasp, wrap_theta
 from objects.ground_truth import visible_grasps
+from objects.looks import paint, random_light
+from objects.meshes import MeshError, MeshObject, load_dirs
 from objects.scene import SceneConfig, SceneError, build_scene, flat_lead
 from robots.camera import Camera
 from robots.sim import Sim
@@ -109,6 +119,9 @@ class SceneTask:
     stacked_share: float = DEFAULT_STACKED_SHARE
     flat_share: float = DEFAULT_FLAT_SHARE
     stacked_targets: tuple[str, ...] | None = None
+    variety: float = 0.0
+    meshes: tuple[MeshObject, ...] = ()
+    mesh_share: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -190,10 +203,11 @@ def arrangement_p(stacked_share: float = DEFAULT_STACKED_SHARE) -> dict[str, flo
 def sample_config(rng: np.random.Generator, split: str, names: Sequence[str],
                   stacked_share: float = DEFAULT_STACKED_SHARE,
                   flat_share: float = DEFAULT_FLAT_SHARE,
-                  stacked_targets: Sequence[str] | None = None) -> SceneConfig:
+                  stacked_targets: Sequence[str] | None = None,
+                  meshes: Sequence[MeshObject] = (), mesh_share: float = 0.0) -> SceneConfig:
     """The scene's object count, arrangement and (for stacked arrangements) target, drawn
-    from ``stacked_targets`` if given, and with probability ``flat_share`` the flat object
-    it lies on or under."""
+    from ``stacked_targets`` if given, with probability ``flat_share`` the flat object
+    it lies on or under, and with probability ``mesh_share`` one or two of ``meshes``."""
     n = int(rng.choice(len(N_OBJECTS_P), p=N_OBJECTS_P)) + 1
     arrangement = "scatter"
     if n >= 2:
@@ -206,8 +220,16 @@ def sample_config(rng: np.random.Generator, split: str, names: Sequence[str],
     # drawn only with a flat share, so that sets made without one keep their scenes
     if target is not None and flat_share > 0.0 and rng.random() < flat_share:
         objects = (target, flat_lead(rng, target, arrangement))  # the second: under / over
+    chosen: tuple[MeshObject, ...] = ()
+    if meshes and mesh_share > 0.0 and rng.random() < mesh_share:  # drawn only then, too
+        k = min(len(meshes), int(rng.integers(1, 3)))
+        picks = rng.choice(len(meshes), size=k, replace=False)
+        chosen = tuple(meshes[int(i)] for i in picks
+                       if meshes[int(i)].category not in (objects or ()))
+        n = min(max(n, len(objects or ()) + len(chosen) + (target is not None
+                    and target not in (objects or ()))), 8)
     return SceneConfig(kind="clutter", n_objects=n, objects=objects, target=target,
-                       split=INSTANCE_SPLIT[split], arrangement=arrangement)
+                       split=INSTANCE_SPLIT[split], arrangement=arrangement, meshes=chosen)
 
 
 def _round_grasp(g: Grasp) -> list[float]:
@@ -220,7 +242,8 @@ def _round_grasp(g: Grasp) -> list[float]:
 def render_scene(sim: Sim, camera: Camera, rng: np.random.Generator, split: str,
                  aliases: Aliases, stacked_share: float = DEFAULT_STACKED_SHARE,
                  flat_share: float = DEFAULT_FLAT_SHARE,
-                 stacked_targets: Sequence[str] | None = None
+                 stacked_targets: Sequence[str] | None = None, variety: float = 0.0,
+                 meshes: Sequence[MeshObject] = (), mesh_share: float = 0.0
                  ) -> tuple[dict, np.ndarray, np.ndarray, np.ndarray]:
     """Build, render and label one scene in ``sim``.
 
@@ -229,9 +252,15 @@ def render_scene(sim: Sim, camera: Camera, rng: np.random.Generator, split: str,
     (uint8, 0 = background, i + 1 = object i) and the heights above the table [H, W] [m].
     """
     config = sample_config(rng, split, sorted(aliases), stacked_share, flat_share,
-                           stacked_targets)
+                           stacked_targets, meshes, mesh_share)
     scene = build_scene(sim, rng, config, max_attempts=LAYOUT_ATTEMPTS)
-    frame = camera.capture(sim)
+    looks = ["own"] * len(scene.objects)
+    light = None
+    if variety > 0.0:  # drawn only then: sets made without it keep their scenes
+        looks = [paint(sim, o.name, rng, "train" if split == "train" else "test")
+                 if rng.random() < variety else "own" for o in scene.objects]
+        light = random_light(rng) if rng.random() < variety else None
+    frame = camera.capture(sim, light=light)
     gts = visible_grasps(sim, camera, frame, scene)
     mask = np.zeros(frame.seg.shape, np.uint8)
     for i, obj in enumerate(scene.objects):
@@ -241,23 +270,26 @@ def render_scene(sim: Sim, camera: Camera, rng: np.random.Generator, split: str,
     for i, obj in enumerate(scene.objects):
         objects.append({"name": obj.name, "category": obj.category,
                         "color": obj.instance.color, "pixels": int((mask == i + 1).sum()),
-                        "annotations": len(obj.instance.body.grasps), "under": under[i]})
+                        "annotations": len(obj.instance.body.grasps), "under": under[i],
+                        **({"look": looks[i]} if looks[i] != "own" else {}),
+                        **({"mesh": obj.mesh} if obj.mesh else {})})
         for g in gts[obj.name]:
             grasps.append(_round_grasp(g))
             owner.append(i)
     for i, obj in enumerate(scene.objects):
-        if gts[obj.name]:
+        if gts[obj.name] and obj.category:  # a nameless shape is never asked for
             cmd = sample_command(rng, obj.category, aliases, TEMPLATE_SPLIT[split])
             samples.append({"text": cmd.text, "target": i, "category": obj.category,
                             "alias": cmd.alias, "template_id": cmd.template_id})
-    absent = sample_absent(rng, scene.categories, aliases)
+    absent = sample_absent(rng, [c for c in scene.categories if c], aliases)
     cmd = sample_command(rng, absent, aliases, TEMPLATE_SPLIT[split])
     samples.append({"text": cmd.text, "target": -1, "category": absent, "alias": cmd.alias,
                     "template_id": cmd.template_id})
     stacked = -1 if scene.target is None else scene.objects.index(scene.target)
     fields = {"arrangement": config.arrangement, "arrangement_target": stacked,
               "objects": objects, "grasps": grasps,
-              "owner": owner, "samples": samples}
+              "owner": owner, "samples": samples,
+              **({"light": [round(v, 4) for v in light]} if light is not None else {})}
     return fields, frame.rgb, mask, camera.config.heights(frame.depth)
 
 
@@ -297,9 +329,10 @@ def render_task(task: SceneTask) -> tuple[dict, dict[str, bytes]]:
             sim = Sim()
         with sim:
             try:
-                fields, rgb, mask, heights = render_scene(sim, camera, rng, task.split, aliases,
-                                                  task.stacked_share, task.flat_share,
-                                                  task.stacked_targets)
+                fields, rgb, mask, heights = render_scene(
+                    sim, camera, rng, task.split, aliases, task.stacked_share,
+                    task.flat_share, task.stacked_targets, task.variety, task.meshes,
+                    task.mesh_share)
             except SceneError as e:
                 problem = e
                 continue
@@ -354,7 +387,8 @@ def code_sha() -> str:
 
 def _prepare(root: Path, seed: int, stacked_share: float = DEFAULT_STACKED_SHARE,
              flat_share: float = DEFAULT_FLAT_SHARE,
-             stacked_targets: tuple[str, ...] | None = None) -> dict[str, dict]:
+             stacked_targets: tuple[str, ...] | None = None,
+             extra: dict | None = None) -> dict[str, dict]:
     """Create ``root``, check/write meta and vocab, and return the finished records by id
     (a journal with a torn last line is rewritten without it)."""
     root.mkdir(parents=True, exist_ok=True)
@@ -372,6 +406,11 @@ def _prepare(root: Path, seed: int, stacked_share: float = DEFAULT_STACKED_SHARE
         if meta and made != asked:
             raise DataError(f"{root} holds a dataset of --{option} {made}; use that or a "
                             "new --out")
+    extra = extra or {}
+    for key, asked in extra.items():
+        if meta and meta.get(key, 0.0 if key != "meshes" else []) != asked:
+            raise DataError(f"{root} holds a dataset of {key} {meta.get(key)}; use that or a "
+                            "new --out")
     if meta and stacked_targets_of(meta) != stacked_targets:
         made = stacked_targets_of(meta)
         what = f"--stacked-targets {','.join(made)}" if made else "all stacked targets"
@@ -380,7 +419,7 @@ def _prepare(root: Path, seed: int, stacked_share: float = DEFAULT_STACKED_SHARE
         meta = {"format": FORMAT_VERSION, "seed": seed, "code_sha": code_sha(),
                 "stacked_share": stacked_share, "flat_share": flat_share,
                 **({"stacked_targets": list(stacked_targets)} if stacked_targets else {}),
-                "camera": asdict(Camera().config)}
+                **{k: v for k, v in extra.items() if v}, "camera": asdict(Camera().config)}
         write_atomic(root / META, (json.dumps(meta, indent=1) + "\n").encode())
         vocab = training_vocabulary(registry_aliases())
         write_atomic(root / VOCAB, (json.dumps(vocab.to_dict()) + "\n").encode())
@@ -416,17 +455,26 @@ def generate(root: str | Path, n_scenes: int = DEFAULT_SCENES, workers: int = 1,
              progress: bool = True, stacked_share: float = DEFAULT_STACKED_SHARE,
              flat_share: float = DEFAULT_FLAT_SHARE,
              stacked_targets: Sequence[str] | None = None,
-             ray_address: str | None = None) -> Report:
+             ray_address: str | None = None, variety: float = 0.0,
+             meshes: Sequence[MeshObject] = (), mesh_share: float = 0.0) -> Report:
     """Generate (or finish) the dataset in ``root``; see the module docstring.
     ``ray_address``: make the scenes as Ray tasks (``cgnet.cluster``; ``"local"`` for a
     local Ray) instead of ``workers`` processes."""
     root = Path(root)
     counts = plan(n_scenes, split, test_share)
-    _check_share("stacked-share", stacked_share)  # both checked before anything is written
+    _check_share("stacked-share", stacked_share)  # all checked before anything is written
     _check_share("flat-share", flat_share)
+    _check_share("variety", variety)
+    _check_share("mesh-share", mesh_share)
+    if mesh_share > 0 and not meshes:
+        raise DataError("--mesh-share needs the objects: give --object-dir DIR")
+    meshes = tuple(sorted(meshes, key=lambda m: m.name))
     targets = check_stacked_targets(stacked_targets)
-    done = _prepare(root, seed, stacked_share, flat_share, targets)
-    tasks = [SceneTask(str(root), s, i, seed, stacked_share, flat_share, targets)
+    extra = {"variety": variety, "mesh_share": mesh_share,
+             "meshes": [m.name for m in meshes] if mesh_share > 0 else []}
+    done = _prepare(root, seed, stacked_share, flat_share, targets, extra)
+    tasks = [SceneTask(str(root), s, i, seed, stacked_share, flat_share, targets, variety,
+                       meshes if mesh_share > 0 else (), mesh_share)
              for s, n in counts.items()
              for i in range(n) if scene_id(s, i) not in done]
     t0 = time.perf_counter()
@@ -484,14 +532,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--ray", nargs="?", const="local", default=None, metavar="ADDRESS",
                    help="make the scenes as Ray tasks: on the Ray cluster at ADDRESS, or a "
                         "local Ray when no address is given (pip install -e '.[ray]')")
+    p.add_argument("--variety", type=float, default=0.0,
+                   help="share of the objects given a look from outside their palette, and "
+                        "of the scenes lit from a random direction (default 0)")
+    p.add_argument("--object-dir", action="append", default=[], metavar="DIR",
+                   help="a directory of mesh objects with its objects.toml (repeatable)")
+    p.add_argument("--mesh-share", type=float, default=0.0,
+                   help="share of the scenes holding one or two of the --object-dir objects")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     args = p.parse_args(argv)
     try:
+        meshes = load_dirs(args.object_dir) if args.object_dir else []
         report = generate(args.out, args.scenes, args.workers, args.seed, args.split,
                           args.test_share, progress=not args.quiet,
                           stacked_share=args.stacked_share, flat_share=args.flat_share,
-                          stacked_targets=args.stacked_targets, ray_address=args.ray)
-    except (DataError, ClusterError) as e:
+                          stacked_targets=args.stacked_targets, ray_address=args.ray,
+                          variety=args.variety, meshes=meshes, mesh_share=args.mesh_share)
+    except (DataError, ClusterError, MeshError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     print(json.dumps({**asdict(report), "scenes_per_second": round(report.scenes_per_second, 3)}))
