@@ -240,7 +240,7 @@ def read_manifest(directory: str | Path) -> list[Entry]:
 class _Urdf:
     visual: Path
     collision: Path | None
-    scale: float
+    scale: tuple[float, float, float]
     mass: float | None
     color: tuple[float, float, float] | None
 
@@ -257,10 +257,10 @@ def _read_urdf(path: Path) -> _Urdf:
                         f"(it has {len(links)} links and {len(root.findall('joint'))} joints)")
     link = links[0]
 
-    def mesh_of(tag: str) -> tuple[Path | None, float]:
+    def mesh_of(tag: str) -> tuple[Path | None, tuple[float, float, float]]:
         m = link.find(f"{tag}/geometry/mesh")
         if m is None:
-            return None, 1.0
+            return None, (1.0, 1.0, 1.0)
         name = m.get("filename", "")
         if "://" in name:
             raise MeshError(f"{path}: mesh {name!r}: only file names relative to the URDF "
@@ -269,9 +269,9 @@ def _read_urdf(path: Path) -> _Urdf:
         if not f.is_file():
             raise MeshError(f"{path}: its {tag} mesh {f} does not exist")
         scale = [float(s) for s in (m.get("scale") or "1 1 1").split()]
-        if len(set(scale)) != 1:
-            raise MeshError(f"{path}: {tag} scale {scale} is not uniform")
-        return f, scale[0]
+        if len(scale) != 3 or min(scale) <= 0:
+            raise MeshError(f"{path}: {tag} scale {scale} is not three positive numbers")
+        return f, (scale[0], scale[1], scale[2])
 
     visual, scale = mesh_of("visual")
     if visual is None:
@@ -328,11 +328,12 @@ def _rotation(rest: Sequence[float]) -> np.ndarray:
     return T
 
 
-def _placement(mesh, scale: float, rest: Sequence[float]) -> np.ndarray:  # noqa: ANN001
+def _placement(mesh, scale: Sequence[float], rest: Sequence[float]  # noqa: ANN001
+               ) -> np.ndarray:
     """4x4 transform that scales ``mesh`` to metres, turns it to ``rest`` and stands it on
     z = 0 centred over the origin."""
     T = _rotation(rest)
-    T[:3, :3] *= scale
+    T[:3, :3] = T[:3, :3] @ np.diag(np.asarray(scale, float))
     pts = np.asarray(mesh.vertices) @ T[:3, :3].T
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     T[:3, 3] = [-(lo[0] + hi[0]) / 2, -(lo[1] + hi[1]) / 2, -lo[2]]
@@ -346,7 +347,7 @@ def prepare(entry: Entry, cache: Path | None = None,
     urdf = _read_urdf(entry.urdf) if entry.urdf is not None else None
     source = entry.mesh if urdf is None else urdf.visual
     assert source is not None
-    scale = entry.scale * (urdf.scale if urdf else 1.0)
+    scale = tuple(entry.scale * s for s in (urdf.scale if urdf else (1.0, 1.0, 1.0)))
     mass = entry.mass or (urdf.mass if urdf else None)
     where = f"{entry.name} ({source.name})"
     if mass is None:
@@ -379,7 +380,8 @@ def prepare(entry: Entry, cache: Path | None = None,
                       rgba, usable)
 
 
-def _prepare_pose(entry: Entry, source: Path, urdf: _Urdf | None, scale: float, mass: float,
+def _prepare_pose(entry: Entry, source: Path, urdf: _Urdf | None, scale: Sequence[float],
+                  mass: float,
                   rest: Sequence[float], color: tuple[float, float, float] | None, out: Path,
                   report: Callable[[str], None] | None) -> None:
     from objects.labeller import label  # the labeller builds scenes: imported when needed
@@ -390,7 +392,7 @@ def _prepare_pose(entry: Entry, source: Path, urdf: _Urdf | None, scale: float, 
     mesh.apply_transform(placement)
     ext = mesh.extents
     if ext.max() > MAX_EXTENT or ext.min() < MIN_EXTENT:
-        raise MeshError(f"{where}: at scale {scale:g} it measures "
+        raise MeshError(f"{where}: at scale {entry.scale:g} it measures "
                         f"{ext[0]:.3f} x {ext[1]:.3f} x {ext[2]:.3f} m; an object here is "
                         f"{MIN_EXTENT * 1000:.0f} mm to {MAX_EXTENT:.2f} m (is the scale right? "
                         "0.001 turns millimetres into metres)")
@@ -429,7 +431,8 @@ def _prepare_pose(entry: Entry, source: Path, urdf: _Urdf | None, scale: float, 
         if report:
             report(f"  {len(labels.grasps)} of {labels.tried} tried grasps held "
                    f"({labels.candidates} candidates)")
-        data = {"name": entry.name, "source": str(source), "rest": list(rest), "scale": scale,
+        data = {"name": entry.name, "source": str(source), "rest": list(rest),
+                "scale": list(scale),
                 "volume": max(volume, 1e-7), "centroid": [float(c) for c in centroid],
                 "extents": [float(e) for e in ext], "parts": parts,
                 "candidates": labels.candidates, "tried": labels.tried,

@@ -1,0 +1,187 @@
+"""Objects nobody here modelled: does CGNet find them, refuse what is absent, and can the
+robot hand them over?
+
+    python -m benchmarks.novel_objects [--objects-dir benchmarks/novel] [--seeds 6]
+        [--checkpoint shipped --checkpoint runs/x/model.pt] [--oracle-seeds 10]
+        [--jsonl FILE]
+
+The held-out objects are ``benchmarks/novel/objects.toml`` (robosuite's bottle, can,
+cereal box and milk carton, pybullet_data's mug; nameless lemon, bread and 20 random
+shapes), none of them in any training set. For every named object and seed, with
+each checkpoint (the same scenes for each):
+
+- ``alone``: the object alone on the table; ``clutter``: among 4 of the project's
+  unseen-instance distractors of other categories and a nameless shape. A command
+  of the test templates names its category (an alias drawn by the seed). Counted:
+  the top-ranked grasp's centre lies on the object's pixels (``top_on_object``).
+- ``own``: the same seed and distractors with the project's own unseen instance of
+  that category instead of the mesh (its place on the table is drawn anew): the
+  figure the mesh's is compared with.
+- ``absent``: the clutter scene, commanded to pass a category that is not on the
+  table: refused when CGNet returns no grasp; ``nameless_answered`` counts top
+  grasps that land on a nameless shape for any command (never wanted).
+
+And the robot side with the automatic labels: the oracle picks and hands over each
+named object alone (``--oracle-seeds`` seeds). Prints JSON; the figures are in
+docs/results.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from cgnet.commands import registry_aliases, templates
+from demo.detectors import CGNetDetector
+from demo.oracle import run_trial
+from demo.session import DemoSession
+from objects.meshes import MeshObject, load_dir
+from objects.model import categories
+from objects.scene import SceneConfig
+
+DEFAULT_DIR = Path(__file__).parent / "novel"
+
+
+def command(rng: np.random.Generator, category: str) -> str:
+    """A test-template command naming ``category`` by a random alias."""
+    pool = templates("test")
+    aliases = registry_aliases()[category]
+    return pool[int(rng.integers(len(pool)))].fill(aliases[int(rng.integers(len(aliases)))])
+
+
+def top_on(session: DemoSession, detector: CGNetDetector, text: str
+           ) -> tuple[str | None, int]:
+    """The scene body under CGNet's top grasp for ``text`` (None: no grasp, or nothing
+    under it) and how many grasps it returned."""
+    frame = session.capture()
+    grasps = detector.detect(frame, text, session).grasps
+    if not grasps:
+        return None, 0
+    return session.body_under(frame, grasps[0]), len(grasps)
+
+
+def scenes(named: Sequence[MeshObject], nameless: Sequence[MeshObject], seeds: range):
+    """(object, seed, setting, config) of every scene, the same for every checkpoint."""
+    for obj in named:
+        for seed in seeds:
+            rng = np.random.default_rng([seed, 7])
+            blob = nameless[int(rng.integers(len(nameless)))] if nameless else None
+            yield obj, seed, "alone", SceneConfig("single", meshes=(obj,), split="unseen")
+            extra = (blob,) if blob else ()
+            n = 5 + len(extra)  # the object, 4 distractors and the nameless shape
+            yield obj, seed, "clutter", SceneConfig("clutter", n_objects=n, meshes=(obj, *extra),
+                                                    split="unseen")
+            yield obj, seed, "own", SceneConfig("clutter", n_objects=n, target=obj.category,
+                                                meshes=extra, split="unseen")
+
+
+def run(named: Sequence[MeshObject], nameless: Sequence[MeshObject], checkpoints: Sequence[str],
+        seeds: range, threads: int = 2) -> dict:
+    """The CGNet figures for each checkpoint (see the module docstring)."""
+    jobs = list(scenes(named, nameless, seeds))
+    cats = sorted(categories())
+    out: dict = {}
+    for ckpt in checkpoints:
+        detector = CGNetDetector(None if ckpt == "shipped" else ckpt, threads=threads)
+        per: dict[str, dict[str, list[bool]]] = {}
+        refused, answered_nameless, absent_trials = [], 0, 0
+        t0 = time.perf_counter()
+        for obj, seed, setting, config in tqdm(jobs, desc=f"novel objects ({ckpt})",
+                                               unit="scene"):
+            rng = np.random.default_rng([seed, 11])
+            with DemoSession(config, seed, report=None) as session:
+                bodies = {o.name: o for o in session.scene.objects}
+                mine = next(o.name for o in session.scene.objects
+                            if o.category == obj.category)
+                body, _ = top_on(session, detector, command(rng, obj.category))
+                per.setdefault(obj.name, {}).setdefault(setting, []).append(body == mine)
+                if body is not None and not bodies[body].category:
+                    answered_nameless += 1
+                if setting == "clutter":
+                    present = {o.category for o in session.scene.objects}
+                    absent = [c for c in cats if c not in present]
+                    text = command(rng, absent[int(rng.integers(len(absent)))])
+                    body, n = top_on(session, detector, text)
+                    refused.append(n == 0)
+                    absent_trials += 1
+                    if body is not None and not bodies[body].category:
+                        answered_nameless += 1
+        totals = {s: [v for o in per.values() for v in o.get(s, [])]
+                  for s in ("alone", "clutter", "own")}
+        out[ckpt] = {
+            "top_on_object": {s: round(100 * float(np.mean(v)), 1) for s, v in totals.items()},
+            "mesh_top_on_object": round(100 * float(np.mean(totals["alone"] + totals["clutter"])),
+                                        1),
+            "absent_refused": round(100 * float(np.mean(refused)), 1) if refused else None,
+            "absent_trials": absent_trials, "nameless_answered": answered_nameless,
+            "per_object": {o: {s: f"{sum(v)}/{len(v)}" for s, v in d.items()}
+                           for o, d in per.items()},
+            "seconds": round(time.perf_counter() - t0, 1)}
+    return out
+
+
+def oracle(named: Sequence[MeshObject], seeds: range) -> dict:
+    """The oracle's pick and handover of each named object alone, with its automatic
+    labels."""
+    per: dict[str, list[bool]] = {}
+    details: list[dict] = []
+    for obj in tqdm(named, desc="oracle", unit="object"):
+        for seed in seeds:
+            record = run_trial(obj.category, scene="single", seed=seed, unseen=True,
+                               report=None, meshes=(obj,))
+            per.setdefault(obj.name, []).append(record.success)
+            if not record.success:
+                details.append({"object": obj.name, "seed": seed, "outcome": record.outcome,
+                                "detail": record.detail or record.error})
+    flat = [v for vs in per.values() for v in vs]
+    return {"handed_over": round(100 * float(np.mean(flat)), 1) if flat else None,
+            "per_object": {o: f"{sum(v)}/{len(v)}" for o, v in per.items()},
+            "failures": details}
+
+
+def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="python -m benchmarks.novel_objects",
+                                description=__doc__.split("\n")[0])
+    p.add_argument("--objects-dir", type=Path, default=DEFAULT_DIR,
+                   help="the held-out objects' directory (objects.toml)")
+    p.add_argument("--seeds", type=int, default=6, help="seeds per object and setting")
+    p.add_argument("--first-seed", type=int, default=0)
+    p.add_argument("--checkpoint", action="append", default=None,
+                   help="CGNet weights ('shipped' for the shipped ones; repeatable: each is "
+                        "measured on the same scenes)")
+    p.add_argument("--oracle-seeds", type=int, default=10,
+                   help="oracle trials per named object (0: none)")
+    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--json", type=Path, default=None, help="also write the figures here")
+    return p.parse_args(argv)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = parse_args(argv)
+    objs = load_dir(args.objects_dir, report=lambda m: print(m, file=sys.stderr))
+    named = [o for o in objs if o.category]
+    nameless = [o for o in objs if not o.category]
+    seeds = range(args.first_seed, args.first_seed + args.seeds)
+    figures = {"objects": [o.name for o in named], "nameless": len(nameless),
+               "seeds": [seeds.start, seeds.stop],
+               "cgnet": run(named, nameless, args.checkpoint or ["shipped"], seeds,
+                            args.threads)}
+    if args.oracle_seeds:
+        figures["oracle"] = oracle(named, range(args.oracle_seeds))
+    text = json.dumps(figures, indent=1)
+    print(text)
+    if args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(text + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
