@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 # The project is installed (editable) once; again only when pyproject.toml changes.
 STAMP := $(VENV)/.installed
 
-.PHONY: setup demo test lint gallery weights clean
+.PHONY: setup demo test lint gallery weights novel-assets clean
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -34,6 +34,11 @@ gallery: $(STAMP)
 
 weights: $(STAMP)
 	$(BIN)/python -m cgnet.recipe --recipe cgnet/recipe.json
+
+# The held-out objects of benchmarks.novel_objects: robosuite's meshes and textures (MIT).
+# Only its asset files are read (its code and its MuJoCo dependency are not needed).
+novel-assets: $(STAMP)
+	$(BIN)/pip install --no-deps robosuite==1.5.2
 
 clean:
 	rm -rf $(VENV) out

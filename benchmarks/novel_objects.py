@@ -83,13 +83,15 @@ def scenes(named: Sequence[MeshObject], nameless: Sequence[MeshObject], seeds: r
 
 
 def run(named: Sequence[MeshObject], nameless: Sequence[MeshObject], checkpoints: Sequence[str],
-        seeds: range, threads: int = 2) -> dict:
-    """The CGNet figures for each checkpoint (see the module docstring)."""
+        seeds: range, threads: int = 2, shape_check: str | None = None) -> dict:
+    """The CGNet figures for each checkpoint (see the module docstring); ``shape_check``:
+    as ``CGNetDetector``'s (None: the shipped check, "none": the network alone)."""
     jobs = list(scenes(named, nameless, seeds))
     cats = sorted(categories())
     out: dict = {}
     for ckpt in checkpoints:
-        detector = CGNetDetector(None if ckpt == "shipped" else ckpt, threads=threads)
+        detector = CGNetDetector(None if ckpt == "shipped" else ckpt, threads=threads,
+                                 shape_check=shape_check)
         per: dict[str, dict[str, list[bool]]] = {}
         refused, answered_nameless, absent_trials = [], 0, 0
         t0 = time.perf_counter()
@@ -158,6 +160,9 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
                         "measured on the same scenes)")
     p.add_argument("--oracle-seeds", type=int, default=10,
                    help="oracle trials per named object (0: none)")
+    p.add_argument("--shape-check", default=None, metavar="T",
+                   help="the shape check's threshold, or 'none' for the network alone "
+                        "(default: the shipped check)")
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--json", type=Path, default=None, help="also write the figures here")
     return p.parse_args(argv)
@@ -171,8 +176,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     seeds = range(args.first_seed, args.first_seed + args.seeds)
     figures = {"objects": [o.name for o in named], "nameless": len(nameless),
                "seeds": [seeds.start, seeds.stop],
+               "shape_check": args.shape_check or "shipped",
                "cgnet": run(named, nameless, args.checkpoint or ["shipped"], seeds,
-                            args.threads)}
+                            args.threads, args.shape_check)}
     if args.oracle_seeds:
         figures["oracle"] = oracle(named, range(args.oracle_seeds))
     text = json.dumps(figures, indent=1)

@@ -100,6 +100,7 @@ DEFAULT_LR = {"resnet50": 1e-4, "small": 1e-3}  # paper; the small net learns fr
 DEFAULT_CATEGORY_WEIGHT = {"resnet50": 0.0, "small": 1.0}
 LAST, FINAL, LOG, PLOT = "last.pt", "model.pt", "log.jsonl", "loss.png"
 DEVICES = ("cpu", "cuda", "auto")
+IGNORED_CATEGORY = -1  # the category index of a nameless object: no category loss
 
 
 @dataclass(frozen=True)
@@ -252,7 +253,9 @@ def open_data(data: Path | Sequence[Path] | None, tiny: bool, cfg: TrainConfig
              for _ in range(cfg.stacked_repeat if r.get("arrangement") in STACKED else 1)]
     records = [r for ds in sets for r in ds.records]
     with_categories = all("objects" in r for r in records)  # else none to learn from
-    named = {o["category"] for r in records for o in r["objects"]} if with_categories else set()
+    # a nameless mesh object (category "", ``objects.meshes``) has no category to learn
+    named = ({o["category"] for r in records for o in r["objects"] if o["category"]}
+             if with_categories else set())
     registry = set(registry_aliases())
     # every category of the object registry where the data is the generator's, so that
     # stages on sets that miss a category (a few scenes, an aimed set) index alike
@@ -264,7 +267,8 @@ def open_data(data: Path | Sequence[Path] | None, tiny: bool, cfg: TrainConfig
         item = sets[d][i]
         if not with_categories:
             return item
-        cats = [index[o["category"]] for o in sets[d].records[i]["objects"]]
+        cats = [index[o["category"]] if o["category"] else IGNORED_CATEGORY
+                for o in sets[d].records[i]["objects"]]
         return {**item, "category": torch.tensor(cats, dtype=torch.int64)}
 
     def set_epoch(epoch: int) -> None:

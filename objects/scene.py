@@ -345,7 +345,11 @@ def check_layout(sim: Sim, config: SceneConfig, objects: Sequence[SceneObject]) 
         if not _at_rest(sim, o.name, 0.01, 0.1):
             return f"{o.name} is still moving"
         lo, hi = sim.aabb(o.name)
-        if lo[2] < -0.01 or lo[0] < tx0 or hi[0] > tx1 or lo[1] < ty0 or hi[1] > ty1:
+        # pybullet bounds a turned convex hull (a mesh object's parts) by its local box
+        # turned, centimetres too low once it tips: for those, how deep it sinks is asked
+        sunk = (lo[2] < -0.01 if not o.mesh else
+                sim.closest_distance(o.name, TABLE_NAME, 0.02) < -0.01)
+        if sunk or lo[0] < tx0 or hi[0] > tx1 or lo[1] < ty0 or hi[1] > ty1:
             return f"{o.name} is off the table"
         pos, _ = sim.pose(o.name)
         margin = 0.03

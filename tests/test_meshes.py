@@ -224,3 +224,13 @@ def test_paint_changes_how_a_body_looks_not_how_it_moves() -> None:
         mask = before.seg == sim.body_id(name)
         assert np.abs(after.rgb[mask].astype(int) - before.rgb[mask]).mean() > 20
         np.testing.assert_allclose(sim.pose(name)[0], pose[0])
+
+
+def test_the_novel_objects_benchmark_scores_every_setting(objects: dict) -> None:
+    from benchmarks.novel_objects import run
+
+    figures = run([objects["juice_box"]], [objects["blob"]], ["shipped"], range(1), threads=1)
+    shipped = figures["shipped"]
+    assert set(shipped["top_on_object"]) == {"alone", "clutter", "own"}
+    assert shipped["absent_trials"] == 1 and shipped["absent_refused"] in (0.0, 100.0)
+    assert shipped["per_object"]["juice_box"]["alone"] in ("0/1", "1/1")

@@ -233,7 +233,8 @@ class GraspHead(nn.Module):
         if "category" not in target:
             raise ValueError("box_category_classes > 0 needs a 'category' [M] tensor (category "
                              "index of each object) in every target")
-        if matched.numel() == 0:
+        labels = target["category"][target["owner"][matched]] if matched.numel() else matched
+        named = labels >= 0  # a nameless object (category -1) has none to learn
+        if not bool(named.any()):
             return logits.sum() * 0.0
-        labels = target["category"][target["owner"][matched]]
-        return functional.cross_entropy(logits, labels)
+        return functional.cross_entropy(logits[named], labels[named])
