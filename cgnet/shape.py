@@ -274,7 +274,7 @@ def read_samples(roots: Sequence[str | Path], split: str,
             grasps = np.asarray(r["grasps"], float).reshape(-1, 5)
             for i, o in enumerate(r["objects"]):
                 mine = np.flatnonzero(owner == i)
-                if not len(mine):
+                if not len(mine) or not o["category"]:  # a nameless shape: no category
                     continue
                 if r["arrangement"] == "scatter":
                     what = "scatter"

@@ -1,10 +1,14 @@
 """Pictures of every category and of cluttered scenes with their ground-truth grasps.
 
     python -m objects.gallery --out DIR [--seed N] [--split train|unseen] [--scenes K]
+        [--object-dir DIR]
 
 Writes DIR/<category>.png (the object alone, top-down, cropped around it,
 its visible GT grasps drawn: red/green jaws, blue opening lines), a contact
 sheet DIR/categories.png, and DIR/clutter_<k>.png with every visible grasp.
+With ``--object-dir`` (repeatable) also DIR/mesh_<name>.png for each of its mesh
+objects (``objects.meshes``, with their automatic grasp labels) and their sheet
+DIR/objects.png.
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ from tqdm import tqdm
 
 from objects.grasps import draw_grasps
 from objects.ground_truth import visible_grasps
+from objects.meshes import MeshError, MeshObject, load_dirs
 from objects.model import categories
 from objects.scene import SceneConfig, build_scene
 from robots.camera import Camera, CameraConfig
@@ -38,14 +43,18 @@ def _label(img: np.ndarray, text: str) -> np.ndarray:
     return out
 
 
-def category_tile(name: str, seed: int, split: str, camera: Camera) -> tuple[np.ndarray, int]:
-    """A zoomed top-down picture of one instance with its visible GT grasps; and their count."""
+def category_tile(name: str, seed: int, split: str, camera: Camera,
+                  meshes: tuple[MeshObject, ...] = ()) -> tuple[np.ndarray, int]:
+    """A zoomed top-down picture of one instance with its visible GT grasps; and their
+    count. ``meshes``: the mesh object to show instead (``name`` labels it)."""
+    config = SceneConfig("single", meshes=meshes, split=split) if meshes else \
+        SceneConfig("single", target=name, split=split)
     with Sim() as sim:
-        scene = build_scene(sim, np.random.default_rng(seed), SceneConfig("single", target=name,
-                                                                          split=split))
+        scene = build_scene(sim, np.random.default_rng(seed), config)
+        shown = scene.objects[0].name
         frame = camera.capture(sim)
-        grasps = visible_grasps(sim, camera, frame, scene)[scene.target.name]
-        seg = frame.seg == sim.body_id(scene.target.name)
+        grasps = visible_grasps(sim, camera, frame, scene)[shown]
+        seg = frame.seg == sim.body_id(shown)
     img = draw_grasps(frame.rgb, grasps)
     ys, xs = np.nonzero(seg)
     cx, cy = (int(xs.mean()), int(ys.mean())) if len(xs) else (img.shape[1] // 2, img.shape[0] // 2)
@@ -104,12 +113,25 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--seed", type=int, default=0, help="first seed (>= 0)")
     ap.add_argument("--split", choices=("train", "unseen"), default="train")
     ap.add_argument("--scenes", type=int, default=2, help="cluttered scenes to draw (>= 0)")
+    ap.add_argument("--object-dir", action="append", default=[], metavar="DIR",
+                    help="also draw the mesh objects of this directory (objects.toml)")
     args = ap.parse_args(argv)
     for name in ("seed", "scenes"):
         if getattr(args, name) < 0:
             ap.error(f"--{name} {getattr(args, name)} is below 0: give a whole number >= 0")
+    try:
+        meshes = load_dirs(args.object_dir) if args.object_dir else []
+    except MeshError as e:
+        ap.error(str(e))
     args.out.mkdir(parents=True, exist_ok=True)
     camera = Camera(CameraConfig())
+    if meshes:
+        mesh_tiles = []
+        for obj in tqdm(meshes, desc="mesh objects"):
+            tile, _ = category_tile(obj.name, args.seed, args.split, camera, (obj,))
+            _save(args.out / f"mesh_{obj.name}.png", tile)
+            mesh_tiles.append(tile)
+        _save(args.out / "objects.png", contact_sheet(mesh_tiles))
     tiles = []
     for name in tqdm(sorted(categories()), desc="categories"):
         tile, _ = category_tile(name, args.seed, args.split, camera)

@@ -234,3 +234,31 @@ def test_the_novel_objects_benchmark_scores_every_setting(objects: dict) -> None
     assert set(shipped["top_on_object"]) == {"alone", "clutter", "own"}
     assert shipped["absent_trials"] == 1 and shipped["absent_refused"] in (0.0, 100.0)
     assert shipped["per_object"]["juice_box"]["alone"] in ("0/1", "1/1")
+
+
+def test_a_posed_instance_stands_on_the_table_with_verified_grasps() -> None:
+    from objects.model import get_category
+    from objects.poses import posed, turn
+
+    rng = np.random.default_rng(3)
+    can = get_category("cans").sample(rng, "train")
+    lying = turn(can.body, (90.0, 0.0, 0.0))
+    with Sim() as sim:  # the turned body's lowest point is on z = 0
+        sim.add_compound("can", lying.shapes, 0.0)
+        assert sim.aabb("can")[0][2] == pytest.approx(0.0, abs=3e-3)  # bullet's margin
+        height = sim.aabb("can")[1][2]
+    assert height == pytest.approx(2 * can.params["radius"], rel=0.15)  # on its side
+    p = posed(can, np.random.default_rng(0))
+    assert p is not None and p.name == "cans lying" and len(p.posed.body.grasps) >= 2
+    config = SceneConfig("multi", target="cans", meshes=(p,))
+    with Sim() as sim:
+        scene = build_scene(sim, np.random.default_rng(1), config)
+        assert scene.target is not None and scene.target.instance is p.posed
+
+
+def test_the_gallery_draws_a_mesh_object_with_its_labels(objects: dict) -> None:
+    from objects.gallery import TILE, category_tile
+    from robots.camera import Camera
+
+    tile, n = category_tile("juice_box", 0, "train", Camera(), (objects["juice_box"],))
+    assert n >= 2 and tile.shape[1] == TILE

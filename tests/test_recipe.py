@@ -187,8 +187,9 @@ def test_a_miniature_recipe_runs_end_to_end_into_weights_that_load(tmp_path: Pat
             "train": [first],
             "shape": [{**full["shape"][0], "args": [a.replace("{cgnet_shape}", "{cgnet_v3}")
                                                     for a in full["shape"][0]["args"]]}],
-            "ship": [{**full["ship"][0], "args": [a.replace("{s13_aim}", "{s01_default}")
-                                                  for a in full["ship"][0]["args"]]}],
+            "ship": [{**full["ship"][0], "args": [
+                a.replace("{" + full["train"][-1]["name"] + "}", "{s01_default}")
+                for a in full["ship"][0]["args"]]}],
             "install": full["install"], "mini": full["mini"]}
     path = tmp_path / "recipe.json"
     path.write_text(json.dumps(spec))

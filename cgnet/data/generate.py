@@ -30,6 +30,10 @@ set that keeps the network from tying a category to its generator's colours.
 ``--object-dir DIR`` (repeatable) with ``--mesh-share F``: a share F of the scenes
 holds one or two of the directories' mesh objects (``objects.meshes``; a nameless
 one is clutter that no command names).
+``--pose-share F``: a share F of the scenes holds one instance of a category that
+also lies another way (``objects.poses.POSES``: a can on its side, a bottle or box
+standing on end) turned into that pose and labelled by the simulated Panda
+(``objects.labeller``; about 2.5 s a scene more).
 Deterministic per seed: scene ``i`` of a split draws everything from
 ``numpy.random.default_rng([seed, split_id, i])`` in a fresh simulation, so
 the files do not depend on the worker count, nor on ``--ray`` (the scenes as Ray tasks
@@ -89,6 +93,8 @@ from objects.grasps import Grasp, wrap_theta
 from objects.ground_truth import visible_grasps
 from objects.looks import paint, random_light
 from objects.meshes import MeshError, MeshObject, load_dirs
+from objects.model import get_category
+from objects.poses import POSES, PosedObject, posed
 from objects.scene import SceneConfig, SceneError, build_scene, flat_lead
 from robots.camera import Camera
 from robots.sim import Sim
@@ -122,6 +128,7 @@ class SceneTask:
     variety: float = 0.0
     meshes: tuple[MeshObject, ...] = ()
     mesh_share: float = 0.0
+    pose_share: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -204,10 +211,13 @@ def sample_config(rng: np.random.Generator, split: str, names: Sequence[str],
                   stacked_share: float = DEFAULT_STACKED_SHARE,
                   flat_share: float = DEFAULT_FLAT_SHARE,
                   stacked_targets: Sequence[str] | None = None,
-                  meshes: Sequence[MeshObject] = (), mesh_share: float = 0.0) -> SceneConfig:
+                  meshes: Sequence[MeshObject] = (), mesh_share: float = 0.0,
+                  pose_share: float = 0.0) -> SceneConfig:
     """The scene's object count, arrangement and (for stacked arrangements) target, drawn
     from ``stacked_targets`` if given, with probability ``flat_share`` the flat object
-    it lies on or under, and with probability ``mesh_share`` one or two of ``meshes``."""
+    it lies on or under, with probability ``mesh_share`` one or two of ``meshes``, and
+    with probability ``pose_share`` an instance turned into another pose
+    (``objects.poses``)."""
     n = int(rng.choice(len(N_OBJECTS_P), p=N_OBJECTS_P)) + 1
     arrangement = "scatter"
     if n >= 2:
@@ -228,6 +238,16 @@ def sample_config(rng: np.random.Generator, split: str, names: Sequence[str],
                        if meshes[int(i)].category not in (objects or ()))
         n = min(max(n, len(objects or ()) + len(chosen) + (target is not None
                     and target not in (objects or ()))), 8)
+    if pose_share > 0.0 and rng.random() < pose_share:  # drawn only then, too
+        taken = {*(objects or ()), *(m.category for m in chosen), target}
+        pool = [c for c in sorted(POSES) if c not in taken]
+        extra = posed(get_category(pool[int(rng.integers(len(pool)))]).sample(
+            rng, INSTANCE_SPLIT[split]), rng) if pool else None
+        if extra is not None and len(objects or ()) + len(chosen) + 1 + (
+                target is not None and target not in (objects or ())) <= 8:
+            chosen = (*chosen, extra)
+            n = min(max(n, len(objects or ()) + len(chosen) + (target is not None
+                        and target not in (objects or ()))), 8)
     return SceneConfig(kind="clutter", n_objects=n, objects=objects, target=target,
                        split=INSTANCE_SPLIT[split], arrangement=arrangement, meshes=chosen)
 
@@ -243,7 +263,8 @@ def render_scene(sim: Sim, camera: Camera, rng: np.random.Generator, split: str,
                  aliases: Aliases, stacked_share: float = DEFAULT_STACKED_SHARE,
                  flat_share: float = DEFAULT_FLAT_SHARE,
                  stacked_targets: Sequence[str] | None = None, variety: float = 0.0,
-                 meshes: Sequence[MeshObject] = (), mesh_share: float = 0.0
+                 meshes: Sequence[MeshObject] = (), mesh_share: float = 0.0,
+                 pose_share: float = 0.0
                  ) -> tuple[dict, np.ndarray, np.ndarray, np.ndarray]:
     """Build, render and label one scene in ``sim``.
 
@@ -252,8 +273,9 @@ def render_scene(sim: Sim, camera: Camera, rng: np.random.Generator, split: str,
     (uint8, 0 = background, i + 1 = object i) and the heights above the table [H, W] [m].
     """
     config = sample_config(rng, split, sorted(aliases), stacked_share, flat_share,
-                           stacked_targets, meshes, mesh_share)
+                           stacked_targets, meshes, mesh_share, pose_share)
     scene = build_scene(sim, rng, config, max_attempts=LAYOUT_ATTEMPTS)
+    turned = {id(m.posed): m.name for m in config.meshes if isinstance(m, PosedObject)}
     looks = ["own"] * len(scene.objects)
     light = None
     if variety > 0.0:  # drawn only then: sets made without it keep their scenes
@@ -272,7 +294,9 @@ def render_scene(sim: Sim, camera: Camera, rng: np.random.Generator, split: str,
                         "color": obj.instance.color, "pixels": int((mask == i + 1).sum()),
                         "annotations": len(obj.instance.body.grasps), "under": under[i],
                         **({"look": looks[i]} if looks[i] != "own" else {}),
-                        **({"mesh": obj.mesh} if obj.mesh else {})})
+                        **({"mesh": obj.mesh} if obj.mesh else {}),
+                        **({"pose": turned[id(obj.instance)]} if id(obj.instance) in turned
+                           else {})})
         for g in gts[obj.name]:
             grasps.append(_round_grasp(g))
             owner.append(i)
@@ -332,7 +356,7 @@ def render_task(task: SceneTask) -> tuple[dict, dict[str, bytes]]:
                 fields, rgb, mask, heights = render_scene(
                     sim, camera, rng, task.split, aliases, task.stacked_share,
                     task.flat_share, task.stacked_targets, task.variety, task.meshes,
-                    task.mesh_share)
+                    task.mesh_share, task.pose_share)
             except SceneError as e:
                 problem = e
                 continue
@@ -456,7 +480,8 @@ def generate(root: str | Path, n_scenes: int = DEFAULT_SCENES, workers: int = 1,
              flat_share: float = DEFAULT_FLAT_SHARE,
              stacked_targets: Sequence[str] | None = None,
              ray_address: str | None = None, variety: float = 0.0,
-             meshes: Sequence[MeshObject] = (), mesh_share: float = 0.0) -> Report:
+             meshes: Sequence[MeshObject] = (), mesh_share: float = 0.0,
+             pose_share: float = 0.0) -> Report:
     """Generate (or finish) the dataset in ``root``; see the module docstring.
     ``ray_address``: make the scenes as Ray tasks (``cgnet.cluster``; ``"local"`` for a
     local Ray) instead of ``workers`` processes."""
@@ -466,15 +491,16 @@ def generate(root: str | Path, n_scenes: int = DEFAULT_SCENES, workers: int = 1,
     _check_share("flat-share", flat_share)
     _check_share("variety", variety)
     _check_share("mesh-share", mesh_share)
+    _check_share("pose-share", pose_share)
     if mesh_share > 0 and not meshes:
         raise DataError("--mesh-share needs the objects: give --object-dir DIR")
     meshes = tuple(sorted(meshes, key=lambda m: m.name))
     targets = check_stacked_targets(stacked_targets)
-    extra = {"variety": variety, "mesh_share": mesh_share,
+    extra = {"variety": variety, "mesh_share": mesh_share, "pose_share": pose_share,
              "meshes": [m.name for m in meshes] if mesh_share > 0 else []}
     done = _prepare(root, seed, stacked_share, flat_share, targets, extra)
     tasks = [SceneTask(str(root), s, i, seed, stacked_share, flat_share, targets, variety,
-                       meshes if mesh_share > 0 else (), mesh_share)
+                       meshes if mesh_share > 0 else (), mesh_share, pose_share)
              for s, n in counts.items()
              for i in range(n) if scene_id(s, i) not in done]
     t0 = time.perf_counter()
@@ -539,15 +565,20 @@ def main(argv: Sequence[str] | None = None) -> int:
                    help="a directory of mesh objects with its objects.toml (repeatable)")
     p.add_argument("--mesh-share", type=float, default=0.0,
                    help="share of the scenes holding one or two of the --object-dir objects")
+    p.add_argument("--pose-share", type=float, default=0.0,
+                   help="share of the scenes holding an instance turned into another pose "
+                        "(a can lying, a bottle standing; objects.poses)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     args = p.parse_args(argv)
     try:
-        meshes = load_dirs(args.object_dir) if args.object_dir else []
+        # the objects are prepared (labelled, the first time) only when scenes take them
+        meshes = load_dirs(args.object_dir) if args.object_dir and args.mesh_share > 0 else []
         report = generate(args.out, args.scenes, args.workers, args.seed, args.split,
                           args.test_share, progress=not args.quiet,
                           stacked_share=args.stacked_share, flat_share=args.flat_share,
                           stacked_targets=args.stacked_targets, ray_address=args.ray,
-                          variety=args.variety, meshes=meshes, mesh_share=args.mesh_share)
+                          variety=args.variety, meshes=meshes, mesh_share=args.mesh_share,
+                          pose_share=args.pose_share)
     except (DataError, ClusterError, MeshError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
