@@ -262,3 +262,18 @@ def test_the_gallery_draws_a_mesh_object_with_its_labels(objects: dict) -> None:
 
     tile, n = category_tile("juice_box", 0, "train", Camera(), (objects["juice_box"],))
     assert n >= 2 and tile.shape[1] == TILE
+
+
+def test_the_labeller_benchmark_compares_labels_and_runs_the_oracle_on_either() -> None:
+    from benchmarks.labeller import agreement, oracle_trial
+    from objects.labeller import label
+    from objects.model import GraspAnnotation
+
+    a = GraspAnnotation((0.0, 0.0, 0.02), 0.0, 0.04)
+    near = GraspAnnotation((0.01, 0.0, 0.02), np.radians(10), 0.04)
+    far = GraspAnnotation((0.05, 0.0, 0.02), 0.0, 0.04)
+    assert agreement([a, far], [near]) == (0.5, 1.0)
+    ok, inst = oracle_trial("box", 0)
+    labels = label(inst.body.shapes, inst.body.mass, inst.body.friction, max_trials=4)
+    assert ok and labels.grasps
+    assert oracle_trial("box", 0, labels.grasps)[0]
