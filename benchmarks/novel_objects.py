@@ -17,8 +17,6 @@ each checkpoint (the same scenes for each):
 - ``own``: the same seed and distractors with the project's own unseen instance of
   that category instead of the mesh (its place on the table is drawn anew): the
   figure the mesh's is compared with.
-- ``posed`` (with ``--posed``): the project's own unseen instance of a category that
-  also lies another way (``objects.poses``), alone, in that pose.
 - ``absent``: the clutter scene, commanded to pass a category that is not on the
   table: refused when CGNet returns no grasp; ``nameless_answered`` counts top
   grasps that land on a nameless shape for any command (never wanted).
@@ -45,8 +43,7 @@ from demo.detectors import CGNetDetector
 from demo.oracle import run_trial
 from demo.session import DemoSession
 from objects.meshes import MeshObject, load_dir
-from objects.model import categories, get_category
-from objects.poses import POSES, posed
+from objects.model import categories
 from objects.scene import SceneConfig
 
 DEFAULT_DIR = Path(__file__).parent / "novel"
@@ -70,19 +67,8 @@ def top_on(session: DemoSession, detector: CGNetDetector, text: str
     return session.body_under(frame, grasps[0]), len(grasps)
 
 
-def scenes(named: Sequence[MeshObject], nameless: Sequence[MeshObject], seeds: range,
-           posed_too: bool = False):
-    """(object, seed, setting, config) of every scene, the same for every checkpoint; with
-    ``posed_too`` also the project's own unseen instances lying another way
-    (``objects.poses``: setting ``posed``)."""
-    if posed_too:
-        for cat in sorted(POSES):
-            for seed in seeds:
-                rng = np.random.default_rng([seed, 13])
-                obj = posed(get_category(cat).sample(rng, "unseen"), rng)
-                if obj is not None:
-                    yield obj, seed, "posed", SceneConfig("single", meshes=(obj,),
-                                                          split="unseen")
+def scenes(named: Sequence[MeshObject], nameless: Sequence[MeshObject], seeds: range):
+    """(object, seed, setting, config) of every scene, the same for every checkpoint."""
     for obj in named:
         for seed in seeds:
             rng = np.random.default_rng([seed, 7])
@@ -97,11 +83,10 @@ def scenes(named: Sequence[MeshObject], nameless: Sequence[MeshObject], seeds: r
 
 
 def run(named: Sequence[MeshObject], nameless: Sequence[MeshObject], checkpoints: Sequence[str],
-        seeds: range, threads: int = 2, shape_check: str | None = None,
-        posed_too: bool = False) -> dict:
+        seeds: range, threads: int = 2, shape_check: str | None = None) -> dict:
     """The CGNet figures for each checkpoint (see the module docstring); ``shape_check``:
     as ``CGNetDetector``'s (None: the shipped check, "none": the network alone)."""
-    jobs = list(scenes(named, nameless, seeds, posed_too))
+    jobs = list(scenes(named, nameless, seeds))
     cats = sorted(categories())
     out: dict = {}
     for ckpt in checkpoints:
@@ -131,7 +116,7 @@ def run(named: Sequence[MeshObject], nameless: Sequence[MeshObject], checkpoints
                     if body is not None and not bodies[body].category:
                         answered_nameless += 1
         totals = {s: [v for o in per.values() for v in o.get(s, [])]
-                  for s in ("alone", "clutter", "own", "posed") if s != "posed" or posed_too}
+                  for s in ("alone", "clutter", "own")}
         out[ckpt] = {
             "top_on_object": {s: round(100 * float(np.mean(v)), 1) for s, v in totals.items()},
             "mesh_top_on_object": round(100 * float(np.mean(totals["alone"] + totals["clutter"])),
@@ -175,9 +160,6 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
                         "measured on the same scenes)")
     p.add_argument("--oracle-seeds", type=int, default=10,
                    help="oracle trials per named object (0: none)")
-    p.add_argument("--posed", action="store_true",
-                   help="also the project's own unseen instances lying another way (a can on "
-                        "its side, a bottle standing; objects.poses), alone")
     p.add_argument("--shape-check", default=None, metavar="T",
                    help="the shape check's threshold, or 'none' for the network alone "
                         "(default: the shipped check)")
@@ -196,7 +178,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                "seeds": [seeds.start, seeds.stop],
                "shape_check": args.shape_check or "shipped",
                "cgnet": run(named, nameless, args.checkpoint or ["shipped"], seeds,
-                            args.threads, args.shape_check, args.posed)}
+                            args.threads, args.shape_check)}
     if args.oracle_seeds:
         figures["oracle"] = oracle(named, range(args.oracle_seeds))
     text = json.dumps(figures, indent=1)

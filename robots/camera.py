@@ -12,7 +12,6 @@ the OpenGL matrices given to the renderer are derived from the same numbers.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -120,13 +119,9 @@ class Camera:
         return perspective(c.fov_deg, c.width / c.height, c.near, c.far)
 
     # ------------------------------------------------------------ capture
-    def capture(self, sim: Sim, light: Sequence[float] | None = None) -> Frame:
-        """One frame; ``light``: the direction towards the light (default the one every
-        frame of the demo has, ``robots.sim.LIGHT_DIRECTION``)."""
+    def capture(self, sim: Sim) -> Frame:
         c = self.config
-        rgb, zbuf, seg = sim.render(c.width, c.height, self.view_matrix(),
-                                    self.projection_matrix(),
-                                    **({"light": light} if light is not None else {}))
+        rgb, zbuf, seg = sim.render(c.width, c.height, self.view_matrix(), self.projection_matrix())
         depth = c.far * c.near / (c.far - (c.far - c.near) * zbuf.astype(np.float64))
         return Frame(rgb=rgb, depth=depth.astype(np.float32), seg=seg, config=c)
 

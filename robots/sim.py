@@ -25,7 +25,6 @@ TIMESTEP = 1.0 / 240.0  # [s] fixed stepping, pybullet's default and the paper-e
 # Solver iterations a step: stacks of compound bodies settle still, and a marginal grasp
 # (pliers lying on a wallet) holds; 50 dropped some (docs/decisions.md, "Speed").
 SOLVER_ITERATIONS = 150
-LIGHT_DIRECTION = (0.3, 0.2, 1.0)  # towards the light, for every render unless told
 
 
 @contextlib.contextmanager
@@ -437,37 +436,6 @@ class Sim:
         self.client.removeBody(self.body_id(name))
         del self._bodies[name]
 
-    def paint(self, name: str, texture: np.ndarray | None = None,
-              rgba: Sequence[float] | None = None) -> None:
-        """Give body ``name`` a new look: every visual shape of every link the colour
-        ``rgba`` (TinyRenderer multiplies it with a texture: white shows the texture
-        as it is) and, if given, the image ``texture`` (RGB uint8 [H, W, 3]) mapped onto
-        every link. Only how it looks changes, never how it moves."""
-        c = self.client
-        bid = self.body_id(name)
-        tex = -1
-        if texture is not None:
-            import tempfile
-
-            import cv2
-
-            with tempfile.TemporaryDirectory() as tmp:
-                path = Path(tmp) / "texture.png"
-                cv2.imwrite(str(path), np.ascontiguousarray(np.asarray(texture)[..., ::-1]))
-                tex = c.loadTexture(str(path))
-            if tex < 0:
-                raise SimError(f"pybullet could not load a texture for {name!r}")
-        shapes = c.getVisualShapeData(bid)
-        for link in range(-1, c.getNumJoints(bid)):
-            n = sum(1 for s in shapes if s[1] == link)
-            if not n:
-                continue
-            if tex >= 0:
-                c.changeVisualShape(bid, link, textureUniqueId=tex)
-            if rgba is not None:
-                for k in range(n):
-                    c.changeVisualShape(bid, link, shapeIndex=k, rgbaColor=list(rgba))
-
     # ------------------------------------------------------------ state
     def pose(self, name: str) -> tuple[np.ndarray, np.ndarray]:
         """Position [m] and quaternion (x, y, z, w) of the body frame (the frame its
@@ -686,13 +654,11 @@ class Sim:
         height: int,
         view_matrix: np.ndarray,
         projection_matrix: np.ndarray,
-        light: Sequence[float] = LIGHT_DIRECTION,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Render with TinyRenderer (works headless).
 
         ``view_matrix`` and ``projection_matrix`` are 4x4 OpenGL matrices
-        (row-major numpy; transposed here to pybullet's column-major lists);
-        ``light``: the direction towards the light.
+        (row-major numpy; transposed here to pybullet's column-major lists).
         Returns RGB uint8 [H, W, 3], the raw z-buffer float [H, W] in [0, 1]
         and the segmentation int [H, W] of body ids (-1 = nothing).
         """
@@ -703,7 +669,7 @@ class Sim:
             projectionMatrix=np.asarray(projection_matrix, dtype=float).T.reshape(-1).tolist(),
             renderer=pybullet.ER_TINY_RENDERER,
             shadow=0,
-            lightDirection=[float(v) for v in light],
+            lightDirection=[0.3, 0.2, 1.0],
         )
         rgba = np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)
         zbuf = np.asarray(zbuf, dtype=np.float32).reshape(height, width)
@@ -720,7 +686,7 @@ def convex_decomposition(source: str | Path, target: str | Path, resolution: int
     """Decompose the mesh ``source`` (OBJ) into convex parts with pybullet's V-HACD and
     write them to ``target`` (OBJ, one object per part, as pybullet's mesh collision shapes
     read it); the number of parts (0: it would not decompose). ``resolution``: voxels of
-    the decomposition (V-HACD's default is 100,000; 200,000 keeps a mug's handle open)."""
+    the decomposition (twice V-HACD's default of 100,000, for thin parts)."""
     with _stdout_silenced():
         pybullet.vhacd(str(source), str(target), os.devnull, resolution=resolution)
     if not Path(target).is_file():

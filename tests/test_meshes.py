@@ -195,35 +195,20 @@ def test_a_bad_object_dir_is_refused_before_any_work(tmp_path: Path,
     assert "objects.toml" in capsys.readouterr().err
 
 
-def test_generated_scenes_hold_mesh_objects_and_new_looks(tmp_path: Path, objects: dict) -> None:
+def test_generated_scenes_hold_mesh_objects(tmp_path: Path, objects: dict) -> None:
     from cgnet.data.generate import generate
 
     meshes = [objects["blob"], objects["juice_box"]]
-    generate(tmp_path / "d", 4, split="train", progress=False, variety=1.0, meshes=meshes,
-             mesh_share=1.0, seed=5)
+    generate(tmp_path / "d", 4, split="train", progress=False, meshes=meshes, mesh_share=1.0,
+             seed=5)
     records = [json.loads(line) for line in (tmp_path / "d" / "journal.jsonl").open()]
     on_table = [o for r in records for o in r["objects"]]
     assert any(o.get("mesh") for o in on_table)
-    assert any(o.get("look") for o in on_table)
     for r in records:  # nameless shapes: never asked for
         nameless = [i for i, o in enumerate(r["objects"]) if not o["category"]]
         assert not [s for s in r["samples"] if s["target"] in nameless]
     meta = json.loads((tmp_path / "d" / "meta.json").read_text())
-    assert meta["variety"] == 1.0 and meta["meshes"] == ["blob", "juice_box"]
-
-
-def test_paint_changes_how_a_body_looks_not_how_it_moves() -> None:
-    from robots.camera import Camera
-
-    with Sim() as sim:
-        scene = build_scene(sim, np.random.default_rng(1), SceneConfig("single", target="box"))
-        name = scene.objects[0].name
-        before, pose = Camera().capture(sim), sim.pose(name)
-        sim.paint(name, np.full((8, 8, 3), (20, 200, 40), np.uint8), (1.0, 1.0, 1.0, 1.0))
-        after = Camera().capture(sim)
-        mask = before.seg == sim.body_id(name)
-        assert np.abs(after.rgb[mask].astype(int) - before.rgb[mask]).mean() > 20
-        np.testing.assert_allclose(sim.pose(name)[0], pose[0])
+    assert meta["mesh_share"] == 1.0 and meta["meshes"] == ["blob", "juice_box"]
 
 
 def test_the_novel_objects_benchmark_scores_every_setting(objects: dict) -> None:
@@ -234,26 +219,6 @@ def test_the_novel_objects_benchmark_scores_every_setting(objects: dict) -> None
     assert set(shipped["top_on_object"]) == {"alone", "clutter", "own"}
     assert shipped["absent_trials"] == 1 and shipped["absent_refused"] in (0.0, 100.0)
     assert shipped["per_object"]["juice_box"]["alone"] in ("0/1", "1/1")
-
-
-def test_a_posed_instance_stands_on_the_table_with_verified_grasps() -> None:
-    from objects.model import get_category
-    from objects.poses import posed, turn
-
-    rng = np.random.default_rng(3)
-    can = get_category("cans").sample(rng, "train")
-    lying = turn(can.body, (90.0, 0.0, 0.0))
-    with Sim() as sim:  # the turned body's lowest point is on z = 0
-        sim.add_compound("can", lying.shapes, 0.0)
-        assert sim.aabb("can")[0][2] == pytest.approx(0.0, abs=3e-3)  # bullet's margin
-        height = sim.aabb("can")[1][2]
-    assert height == pytest.approx(2 * can.params["radius"], rel=0.15)  # on its side
-    p = posed(can, np.random.default_rng(0))
-    assert p is not None and p.name == "cans lying" and len(p.posed.body.grasps) >= 2
-    config = SceneConfig("multi", target="cans", meshes=(p,))
-    with Sim() as sim:
-        scene = build_scene(sim, np.random.default_rng(1), config)
-        assert scene.target is not None and scene.target.instance is p.posed
 
 
 def test_the_gallery_draws_a_mesh_object_with_its_labels(objects: dict) -> None:

@@ -3,7 +3,7 @@
     python -m cgnet.data.generate --out DIR [--scenes N] [--workers W] [--seed S]
                                   [--split train|test|both] [--test-share F]
                                   [--stacked-share F] [--flat-share F] [--ray [ADDRESS]]
-                                  [--variety F] [--object-dir DIR --mesh-share F]
+                                  [--object-dir DIR --mesh-share F]
 
 Each scene: 1 to 8 objects of the 31 categories on the table (scattered, or
 with one object on top of / partly covered by another), rendered by the
@@ -23,17 +23,9 @@ phone... (``objects.scene.SUPPORTS``, ``COVERS``), as in the multi experiment.
 partly covered) from these categories instead of all 31, a name given twice twice as
 often: a set aimed at the targets a network misses (the other objects, the scattered
 scenes and the commands are drawn as before).
-``--variety F`` (default 0): each object gets, with probability F, a look from outside
-its category's palette (``objects.looks``: a procedural or photographic texture, or any
-colour), and the light comes from a random direction in a share F of the scenes: a
-set that keeps the network from tying a category to its generator's colours.
 ``--object-dir DIR`` (repeatable) with ``--mesh-share F``: a share F of the scenes
 holds one or two of the directories' mesh objects (``objects.meshes``; a nameless
 one is clutter that no command names).
-``--pose-share F``: a share F of the scenes holds one instance of a category that
-also lies another way (``objects.poses.POSES``: a can on its side, a bottle or box
-standing on end) turned into that pose and labelled by the simulated Panda
-(``objects.labeller``; about 2.5 s a scene more).
 Deterministic per seed: scene ``i`` of a split draws everything from
 ``numpy.random.default_rng([seed, split_id, i])`` in a fresh simulation, so
 the files do not depend on the worker count, nor on ``--ray`` (the scenes as Ray tasks
@@ -91,10 +83,7 @@ from cgnet.data.records import (
 )
 from objects.grasps import Grasp, wrap_theta
 from objects.ground_truth import visible_grasps
-from objects.looks import paint, random_light
 from objects.meshes import MeshError, MeshObject, load_dirs
-from objects.model import get_category
-from objects.poses import POSES, PosedObject, posed
 from objects.scene import SceneConfig, SceneError, build_scene, flat_lead
 from robots.camera import Camera
 from robots.sim import Sim
@@ -125,10 +114,8 @@ class SceneTask:
     stacked_share: float = DEFAULT_STACKED_SHARE
     flat_share: float = DEFAULT_FLAT_SHARE
     stacked_targets: tuple[str, ...] | None = None
-    variety: float = 0.0
     meshes: tuple[MeshObject, ...] = ()
     mesh_share: float = 0.0
-    pose_share: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -211,13 +198,10 @@ def sample_config(rng: np.random.Generator, split: str, names: Sequence[str],
                   stacked_share: float = DEFAULT_STACKED_SHARE,
                   flat_share: float = DEFAULT_FLAT_SHARE,
                   stacked_targets: Sequence[str] | None = None,
-                  meshes: Sequence[MeshObject] = (), mesh_share: float = 0.0,
-                  pose_share: float = 0.0) -> SceneConfig:
+                  meshes: Sequence[MeshObject] = (), mesh_share: float = 0.0) -> SceneConfig:
     """The scene's object count, arrangement and (for stacked arrangements) target, drawn
     from ``stacked_targets`` if given, with probability ``flat_share`` the flat object
-    it lies on or under, with probability ``mesh_share`` one or two of ``meshes``, and
-    with probability ``pose_share`` an instance turned into another pose
-    (``objects.poses``)."""
+    it lies on or under, and with probability ``mesh_share`` one or two of ``meshes``."""
     n = int(rng.choice(len(N_OBJECTS_P), p=N_OBJECTS_P)) + 1
     arrangement = "scatter"
     if n >= 2:
@@ -238,16 +222,6 @@ def sample_config(rng: np.random.Generator, split: str, names: Sequence[str],
                        if meshes[int(i)].category not in (objects or ()))
         n = min(max(n, len(objects or ()) + len(chosen) + (target is not None
                     and target not in (objects or ()))), 8)
-    if pose_share > 0.0 and rng.random() < pose_share:  # drawn only then, too
-        taken = {*(objects or ()), *(m.category for m in chosen), target}
-        pool = [c for c in sorted(POSES) if c not in taken]
-        extra = posed(get_category(pool[int(rng.integers(len(pool)))]).sample(
-            rng, INSTANCE_SPLIT[split]), rng) if pool else None
-        if extra is not None and len(objects or ()) + len(chosen) + 1 + (
-                target is not None and target not in (objects or ())) <= 8:
-            chosen = (*chosen, extra)
-            n = min(max(n, len(objects or ()) + len(chosen) + (target is not None
-                        and target not in (objects or ()))), 8)
     return SceneConfig(kind="clutter", n_objects=n, objects=objects, target=target,
                        split=INSTANCE_SPLIT[split], arrangement=arrangement, meshes=chosen)
 
@@ -262,9 +236,8 @@ def _round_grasp(g: Grasp) -> list[float]:
 def render_scene(sim: Sim, camera: Camera, rng: np.random.Generator, split: str,
                  aliases: Aliases, stacked_share: float = DEFAULT_STACKED_SHARE,
                  flat_share: float = DEFAULT_FLAT_SHARE,
-                 stacked_targets: Sequence[str] | None = None, variety: float = 0.0,
-                 meshes: Sequence[MeshObject] = (), mesh_share: float = 0.0,
-                 pose_share: float = 0.0
+                 stacked_targets: Sequence[str] | None = None,
+                 meshes: Sequence[MeshObject] = (), mesh_share: float = 0.0
                  ) -> tuple[dict, np.ndarray, np.ndarray, np.ndarray]:
     """Build, render and label one scene in ``sim``.
 
@@ -273,16 +246,9 @@ def render_scene(sim: Sim, camera: Camera, rng: np.random.Generator, split: str,
     (uint8, 0 = background, i + 1 = object i) and the heights above the table [H, W] [m].
     """
     config = sample_config(rng, split, sorted(aliases), stacked_share, flat_share,
-                           stacked_targets, meshes, mesh_share, pose_share)
+                           stacked_targets, meshes, mesh_share)
     scene = build_scene(sim, rng, config, max_attempts=LAYOUT_ATTEMPTS)
-    turned = {id(m.posed): m.name for m in config.meshes if isinstance(m, PosedObject)}
-    looks = ["own"] * len(scene.objects)
-    light = None
-    if variety > 0.0:  # drawn only then: sets made without it keep their scenes
-        looks = [paint(sim, o.name, rng, "train" if split == "train" else "test")
-                 if rng.random() < variety else "own" for o in scene.objects]
-        light = random_light(rng) if rng.random() < variety else None
-    frame = camera.capture(sim, light=light)
+    frame = camera.capture(sim)
     gts = visible_grasps(sim, camera, frame, scene)
     mask = np.zeros(frame.seg.shape, np.uint8)
     for i, obj in enumerate(scene.objects):
@@ -293,10 +259,7 @@ def render_scene(sim: Sim, camera: Camera, rng: np.random.Generator, split: str,
         objects.append({"name": obj.name, "category": obj.category,
                         "color": obj.instance.color, "pixels": int((mask == i + 1).sum()),
                         "annotations": len(obj.instance.body.grasps), "under": under[i],
-                        **({"look": looks[i]} if looks[i] != "own" else {}),
-                        **({"mesh": obj.mesh} if obj.mesh else {}),
-                        **({"pose": turned[id(obj.instance)]} if id(obj.instance) in turned
-                           else {})})
+                        **({"mesh": obj.mesh} if obj.mesh else {})})
         for g in gts[obj.name]:
             grasps.append(_round_grasp(g))
             owner.append(i)
@@ -312,8 +275,7 @@ def render_scene(sim: Sim, camera: Camera, rng: np.random.Generator, split: str,
     stacked = -1 if scene.target is None else scene.objects.index(scene.target)
     fields = {"arrangement": config.arrangement, "arrangement_target": stacked,
               "objects": objects, "grasps": grasps,
-              "owner": owner, "samples": samples,
-              **({"light": [round(v, 4) for v in light]} if light is not None else {})}
+              "owner": owner, "samples": samples}
     return fields, frame.rgb, mask, camera.config.heights(frame.depth)
 
 
@@ -355,8 +317,7 @@ def render_task(task: SceneTask) -> tuple[dict, dict[str, bytes]]:
             try:
                 fields, rgb, mask, heights = render_scene(
                     sim, camera, rng, task.split, aliases, task.stacked_share,
-                    task.flat_share, task.stacked_targets, task.variety, task.meshes,
-                    task.mesh_share, task.pose_share)
+                    task.flat_share, task.stacked_targets, task.meshes, task.mesh_share)
             except SceneError as e:
                 problem = e
                 continue
@@ -479,9 +440,8 @@ def generate(root: str | Path, n_scenes: int = DEFAULT_SCENES, workers: int = 1,
              progress: bool = True, stacked_share: float = DEFAULT_STACKED_SHARE,
              flat_share: float = DEFAULT_FLAT_SHARE,
              stacked_targets: Sequence[str] | None = None,
-             ray_address: str | None = None, variety: float = 0.0,
-             meshes: Sequence[MeshObject] = (), mesh_share: float = 0.0,
-             pose_share: float = 0.0) -> Report:
+             ray_address: str | None = None,
+             meshes: Sequence[MeshObject] = (), mesh_share: float = 0.0) -> Report:
     """Generate (or finish) the dataset in ``root``; see the module docstring.
     ``ray_address``: make the scenes as Ray tasks (``cgnet.cluster``; ``"local"`` for a
     local Ray) instead of ``workers`` processes."""
@@ -489,18 +449,16 @@ def generate(root: str | Path, n_scenes: int = DEFAULT_SCENES, workers: int = 1,
     counts = plan(n_scenes, split, test_share)
     _check_share("stacked-share", stacked_share)  # all checked before anything is written
     _check_share("flat-share", flat_share)
-    _check_share("variety", variety)
     _check_share("mesh-share", mesh_share)
-    _check_share("pose-share", pose_share)
     if mesh_share > 0 and not meshes:
         raise DataError("--mesh-share needs the objects: give --object-dir DIR")
     meshes = tuple(sorted(meshes, key=lambda m: m.name))
     targets = check_stacked_targets(stacked_targets)
-    extra = {"variety": variety, "mesh_share": mesh_share, "pose_share": pose_share,
+    extra = {"mesh_share": mesh_share,
              "meshes": [m.name for m in meshes] if mesh_share > 0 else []}
     done = _prepare(root, seed, stacked_share, flat_share, targets, extra)
-    tasks = [SceneTask(str(root), s, i, seed, stacked_share, flat_share, targets, variety,
-                       meshes if mesh_share > 0 else (), mesh_share, pose_share)
+    tasks = [SceneTask(str(root), s, i, seed, stacked_share, flat_share, targets,
+                       meshes if mesh_share > 0 else (), mesh_share)
              for s, n in counts.items()
              for i in range(n) if scene_id(s, i) not in done]
     t0 = time.perf_counter()
@@ -558,16 +516,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--ray", nargs="?", const="local", default=None, metavar="ADDRESS",
                    help="make the scenes as Ray tasks: on the Ray cluster at ADDRESS, or a "
                         "local Ray when no address is given (pip install -e '.[ray]')")
-    p.add_argument("--variety", type=float, default=0.0,
-                   help="share of the objects given a look from outside their palette, and "
-                        "of the scenes lit from a random direction (default 0)")
     p.add_argument("--object-dir", action="append", default=[], metavar="DIR",
                    help="a directory of mesh objects with its objects.toml (repeatable)")
     p.add_argument("--mesh-share", type=float, default=0.0,
                    help="share of the scenes holding one or two of the --object-dir objects")
-    p.add_argument("--pose-share", type=float, default=0.0,
-                   help="share of the scenes holding an instance turned into another pose "
-                        "(a can lying, a bottle standing; objects.poses)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     args = p.parse_args(argv)
     try:
@@ -577,8 +529,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                           args.test_share, progress=not args.quiet,
                           stacked_share=args.stacked_share, flat_share=args.flat_share,
                           stacked_targets=args.stacked_targets, ray_address=args.ray,
-                          variety=args.variety, meshes=meshes, mesh_share=args.mesh_share,
-                          pose_share=args.pose_share)
+                          meshes=meshes, mesh_share=args.mesh_share)
     except (DataError, ClusterError, MeshError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
