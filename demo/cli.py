@@ -17,6 +17,10 @@ import os
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from objects.meshes import MeshObject
 
 
 class OutputError(ValueError):
@@ -196,7 +200,7 @@ def add_object_dirs(p: argparse.ArgumentParser) -> None:
                         "it is cached")
 
 
-def load_objects(dirs: list[Path]) -> list:
+def load_objects(dirs: list[Path]) -> list[MeshObject]:
     """The mesh objects of ``--object-dir`` directories, prepared (a ``MeshError`` says
     what is wrong with one)."""
     from objects.meshes import load_dirs

@@ -67,11 +67,11 @@ def scene_config(args: argparse.Namespace, named: Sequence[str],
         target = named[0]
     chosen = choose_meshes(meshes, args.scene, target, len(objects or ()))
     n_objects = None
-    if args.scene == "clutter":
-        n_objects = max(len(objects) if objects else DEFAULT_OBJECTS, len(chosen))
-        if target is not None and objects and target not in objects and not any(
-                m.category == target for m in chosen):
-            n_objects += 1
+    if args.scene == "clutter":  # --objects: exactly those (and the target); else 6 in all
+        extra = int(target is not None and target not in (objects or ()) and not any(
+            m.category == target for m in chosen))
+        n_objects = (len(objects) + len(chosen) + extra if objects else
+                     max(DEFAULT_OBJECTS, len(chosen) + extra))
         n_objects = min(n_objects, MAX_OBJECTS)
     return SceneConfig(kind=args.scene, objects=objects, target=target, n_objects=n_objects,
                        split="unseen" if args.unseen else "train",

@@ -359,7 +359,8 @@ def prepare(entry: Entry, cache: Path | None = None,
         files.append(mtl)
     poses = []
     for rest in entry.rests:
-        key = _digest(PREPARED, *files, scale, rest, color is None)
+        # the labels depend on the mass and friction the Panda felt: in the key too
+        key = _digest(PREPARED, *files, scale, rest, color is None, mass, entry.friction)
         out = cache / key
         meta = out / "pose.json"
         if not meta.is_file():

@@ -242,3 +242,15 @@ def test_the_labeller_benchmark_compares_labels_and_runs_the_oracle_on_either() 
     labels = label(inst.body.shapes, inst.body.mass, inst.body.friction, max_trials=4)
     assert ok and labels.grasps
     assert oracle_trial("box", 0, labels.grasps)[0]
+
+
+def test_demo_run_puts_the_listed_objects_and_the_users_meshes_on_the_table(
+        objects: dict) -> None:
+    from demo import run
+
+    args = run.parse_args(["--text", "pass me the box", "--objects", "apple,tape"])
+    config = run.scene_config(args, ["box"], list(objects.values()))
+    assert config.n_objects == 5  # apple, tape and the three mesh objects (one is the box)
+    assert {m.name for m in config.meshes} == {"juice_box", "spray_can", "blob"}
+    args = run.parse_args(["--text", "pass me the box"])
+    assert run.scene_config(args, ["box"], [objects["blob"]]).n_objects == 6
