@@ -86,3 +86,22 @@ def test_default_weights_missing(tmp_path: Path, monkeypatch: pytest.MonkeyPatch
     monkeypatch.setattr(checkpoint, "DEFAULT_WEIGHTS", tmp_path / "cgnet_small.pt")
     with pytest.raises(CheckpointError, match="shipped weights"):
         load_model()
+
+
+def test_a_version_1_file_loads_with_its_settings_taken_from_the_config(tmp_path: Path,
+                                                                        model: CGNet):
+    """Version 1 kept the test-time settings in the config; they come out as settings,
+    and a never-shipped check switched on is refused."""
+    path = save_checkpoint(tmp_path / "v2.pt", model, synthetic_vocabulary())
+    raw = torch.load(path, weights_only=True)
+    raw["version"] = 1
+    raw["config"].update(test_flips=["hflip"], box_accept_mass=0.6, box_score="target",
+                         box_probe_margin=0.0)
+    raw.pop("settings", None)
+    torch.save(raw, tmp_path / "v1.pt")
+    loaded = load_checkpoint(tmp_path / "v1.pt").model
+    assert loaded.settings.test_flips == ("hflip",) and loaded.settings.accept_mass == 0.6
+    raw["config"]["box_probe_margin"] = 0.5
+    torch.save(raw, tmp_path / "v1_on.pt")
+    with pytest.raises(CheckpointError, match="box_probe_margin"):
+        load_checkpoint(tmp_path / "v1_on.pt")
