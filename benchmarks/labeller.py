@@ -97,8 +97,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             rows.append({"hand": len(inst.body.grasps), "auto": len(labels.grasps),
                          "tried": labels.tried, "hand_matched": hand_recall,
                          "auto_matched": auto_precision, "oracle_hand": int(hand_ok),
-                         "oracle_auto": int(auto_ok), "trials": 1})
-        n = sum(r["trials"] for r in rows)
+                         "oracle_auto": int(auto_ok)})
+        n = len(rows)
         hand_ok, auto_ok = sum(r["oracle_hand"] for r in rows), sum(r["oracle_auto"] for r in rows)
         per[cat] = {"instances": rows, "oracle_hand": f"{hand_ok}/{n}",
                     "oracle_auto": f"{auto_ok}/{n}",
@@ -109,7 +109,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         vals = [r[key] for c in per.values() for r in c["instances"] if r[key] is not None]
         return round(100 * float(np.mean(vals)), 1) if vals else None
 
-    total = sum(r["trials"] for c in per.values() for r in c["instances"])
+    total = sum(len(c["instances"]) for c in per.values())
     out = {"categories": len(per), "scenes_each": args.seeds,
            "hand_matched": mean("hand_matched"), "auto_matched": mean("auto_matched"),
            "oracle_hand": round(100 * sum(r["oracle_hand"] for c in per.values()

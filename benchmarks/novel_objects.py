@@ -3,7 +3,7 @@ robot hand them over?
 
     python -m benchmarks.novel_objects [--objects-dir benchmarks/novel] [--seeds 6]
         [--checkpoint shipped --checkpoint runs/x/model.pt] [--oracle-seeds 10]
-        [--jsonl FILE]
+        [--json FILE]
 
 The held-out objects are ``benchmarks/novel/objects.toml`` (robosuite's bottle, can,
 cereal box and milk carton, pybullet_data's mug; nameless lemon, bread and 20 random
@@ -38,12 +38,11 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from cgnet.commands import registry_aliases, templates
+from cgnet.commands import registry_aliases, sample_absent, sample_command
 from demo.detectors import CGNetDetector
 from demo.oracle import run_trial
 from demo.session import DemoSession
 from objects.meshes import MeshObject, load_dir
-from objects.model import categories
 from objects.scene import SceneConfig
 
 DEFAULT_DIR = Path(__file__).parent / "novel"
@@ -51,9 +50,7 @@ DEFAULT_DIR = Path(__file__).parent / "novel"
 
 def command(rng: np.random.Generator, category: str) -> str:
     """A test-template command naming ``category`` by a random alias."""
-    pool = templates("test")
-    aliases = registry_aliases()[category]
-    return pool[int(rng.integers(len(pool)))].fill(aliases[int(rng.integers(len(aliases)))])
+    return sample_command(rng, category, registry_aliases(), "test").text
 
 
 def top_on(session: DemoSession, detector: CGNetDetector, text: str
@@ -87,7 +84,6 @@ def run(named: Sequence[MeshObject], nameless: Sequence[MeshObject], checkpoints
     """The CGNet figures for each checkpoint (see the module docstring); ``shape_check``:
     as ``CGNetDetector``'s (None: the shipped check, "none": the network alone)."""
     jobs = list(scenes(named, nameless, seeds))
-    cats = sorted(categories())
     out: dict = {}
     for ckpt in checkpoints:
         detector = CGNetDetector(None if ckpt == "shipped" else ckpt, threads=threads,
@@ -107,9 +103,8 @@ def run(named: Sequence[MeshObject], nameless: Sequence[MeshObject], checkpoints
                 if body is not None and not bodies[body].category:
                     answered_nameless += 1
                 if setting == "clutter":
-                    present = {o.category for o in session.scene.objects}
-                    absent = [c for c in cats if c not in present]
-                    text = command(rng, absent[int(rng.integers(len(absent)))])
+                    present = [o.category for o in session.scene.objects]
+                    text = command(rng, sample_absent(rng, present, registry_aliases()))
                     body, n = top_on(session, detector, text)
                     refused.append(n == 0)
                     absent_trials += 1

@@ -91,6 +91,7 @@ from cgnet.commands import registry_aliases
 from cgnet.data.records import STACKED, DataError
 from cgnet.evaluate import evaluate_scenes
 from cgnet.model import CGNet, CGNetConfig, ConfigError
+from cgnet.model.grasp_head import IGNORED_CATEGORY
 from cgnet.vocab import Vocabulary
 
 DEFAULT_LR = {"resnet50": 1e-4, "small": 1e-3}  # paper; the small net learns from scratch
@@ -100,7 +101,6 @@ DEFAULT_LR = {"resnet50": 1e-4, "small": 1e-3}  # paper; the small net learns fr
 DEFAULT_CATEGORY_WEIGHT = {"resnet50": 0.0, "small": 1.0}
 LAST, FINAL, LOG, PLOT = "last.pt", "model.pt", "log.jsonl", "loss.png"
 DEVICES = ("cpu", "cuda", "auto")
-IGNORED_CATEGORY = -1  # the category index of a nameless object: no category loss
 
 
 @dataclass(frozen=True)

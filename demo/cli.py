@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from objects.meshes import MeshObject
+    from objects.meshes import Entry, MeshObject
 
 
 class OutputError(ValueError):
@@ -179,17 +179,15 @@ def user_errors() -> tuple[type[Exception], ...]:
             SpeechError, ClusterError)
 
 
-def object_dir(text: str) -> Path:
-    """An argparse type: a directory of objects with its manifest (``objects.meshes``), the
-    manifest checked (files there, known categories, numbers that make sense)."""
+def object_dir(text: str) -> list[Entry]:
+    """An argparse type: a directory of objects with its manifest (``objects.meshes``), its
+    checked entries (files there, known categories, numbers that make sense)."""
     from objects.meshes import MeshError, read_manifest
 
-    path = Path(os.path.expanduser(text))
     try:
-        read_manifest(path)
+        return read_manifest(Path(os.path.expanduser(text)))
     except MeshError as e:
         raise argparse.ArgumentTypeError(str(e)) from None
-    return path
 
 
 def add_object_dirs(p: argparse.ArgumentParser) -> None:
@@ -200,9 +198,9 @@ def add_object_dirs(p: argparse.ArgumentParser) -> None:
                         "it is cached")
 
 
-def load_objects(dirs: list[Path]) -> list[MeshObject]:
-    """The mesh objects of ``--object-dir`` directories, prepared (a ``MeshError`` says
-    what is wrong with one)."""
-    from objects.meshes import load_dirs
+def load_objects(manifests: list[list[Entry]]) -> list[MeshObject]:
+    """The mesh objects of ``--object-dir`` directories (their entries, as ``object_dir``
+    read them), prepared (a ``MeshError`` says what is wrong with one)."""
+    from objects.meshes import load_entries
 
-    return load_dirs(dirs) if dirs else []
+    return load_entries([e for entries in manifests for e in entries]) if manifests else []

@@ -50,7 +50,7 @@ from demo.run import named_categories
 from objects.categories.paper_objects import TEST_OBJECTS
 from objects.meshes import MeshObject
 from objects.model import ObjectError, categories, get_category
-from objects.scene import ARRANGEMENTS, KINDS, SceneConfig, flat_lead
+from objects.scene import ARRANGEMENTS, KINDS, SceneConfig, flat_lead, needs_target
 
 SPEC_KEYS = ("id", "experiment", "text", "objects", "target", "seed", "scene", "unseen", "voice",
              "arrangement", "snr_db", "meshes")
@@ -89,9 +89,8 @@ class TrialSpec:
     def scene_config(self) -> SceneConfig:
         n_objects = None
         if self.scene == "clutter" and (self.objects or self.meshes):
-            target = {self.target} if self.target and not any(
-                m.category == self.target for m in self.meshes) else set()
-            n_objects = len(set(self.objects or ()) | target) + len(self.meshes)
+            n_objects = (len(set(self.objects or ())) + len(self.meshes)
+                         + needs_target(self.target, self.objects, self.meshes))
         return SceneConfig(kind=self.scene, objects=self.objects, n_objects=n_objects,
                            target=self.target, split="unseen" if self.unseen else "train",
                            arrangement=self.arrangement, meshes=self.meshes)

@@ -54,7 +54,7 @@ def run_trial(target: str, objects: Sequence[str] | None = None, scene: str = "s
     """
     config = SceneConfig(kind=scene, objects=tuple(objects) if objects else None, target=target,
                          split="unseen" if unseen else "train", arrangement=arrangement,
-                         meshes=tuple(meshes))
+                         meshes=meshes)
     detector = OracleDetector(config.target) if grasp is None else FixedDetector([grasp])
     command = command_for(config.target)
     try:

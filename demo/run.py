@@ -38,7 +38,14 @@ from demo.speech.errors import SpeechError
 from objects.grasps import Grasp, draw_grasps
 from objects.meshes import MeshObject
 from objects.model import ObjectError
-from objects.scene import ARRANGEMENTS, KINDS, MAX_OBJECTS, SceneConfig, choose_meshes
+from objects.scene import (
+    ARRANGEMENTS,
+    KINDS,
+    MAX_OBJECTS,
+    SceneConfig,
+    choose_meshes,
+    needs_target,
+)
 
 STT_ENGINES = ("auto", "vosk", "whisper", "sphinx")
 DEFAULT_OBJECTS = 6  # in the default cluttered scene
@@ -68,8 +75,7 @@ def scene_config(args: argparse.Namespace, named: Sequence[str],
     chosen = choose_meshes(meshes, args.scene, target, len(objects or ()))
     n_objects = None
     if args.scene == "clutter":  # --objects: exactly those (and the target); else 6 in all
-        extra = int(target is not None and target not in (objects or ()) and not any(
-            m.category == target for m in chosen))
+        extra = int(needs_target(target, objects, chosen))
         n_objects = (len(objects) + len(chosen) + extra if objects else
                      max(DEFAULT_OBJECTS, len(chosen) + extra))
         n_objects = min(n_objects, MAX_OBJECTS)

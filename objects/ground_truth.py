@@ -65,7 +65,8 @@ class ProjectedGrasp:
                 and self.blocked_fraction <= MAX_BLOCKED_FRACTION)
 
 
-def _rotate(quat: np.ndarray, v: np.ndarray) -> np.ndarray:
+def rotate(quat: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``v`` turned by the unit quaternion ``quat`` (x, y, z, w)."""
     x, y, z, w = quat
     u = np.array([x, y, z])
     return v + 2.0 * np.cross(u, np.cross(u, v) + w * v)
@@ -89,8 +90,8 @@ def project_annotation(camera: Camera, frame: Frame, body_id: int, table_id: int
     ``supports`` the body ids of the objects it rests on (see ``supports_of``).
     """
     c = camera.config
-    center = pos + _rotate(quat, np.asarray(ann.center, float))
-    closing = _rotate(quat, np.array([np.cos(ann.yaw), np.sin(ann.yaw), 0.0]))
+    center = pos + rotate(quat, np.asarray(ann.center, float))
+    closing = rotate(quat, np.array([np.cos(ann.yaw), np.sin(ann.yaw), 0.0]))
     upright = bool(abs(closing[2]) < np.sin(np.radians(MAX_TILT_DEG)) and 0.0 <= center[2] <= top_z)
     yaw = float(np.arctan2(closing[1], closing[0]))
     (u, v), _ = camera.world_to_pixel(center)

@@ -25,13 +25,13 @@ or CUDA, and what matters is this robot's own hand in this simulation.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import cv2
 import numpy as np
 
-from objects.ground_truth import project_annotation
+from objects.ground_truth import project_annotation, rotate
 from objects.model import MAX_OPENING, GraspAnnotation, quat_z
 from objects.scene import TABLE_NAME, add_table, settle
 from robots.camera import Camera
@@ -182,9 +182,7 @@ def spread(cands: Sequence[Candidate], n: int) -> list[Candidate]:
 def _inverse(pos: np.ndarray, quat: np.ndarray, point: np.ndarray) -> np.ndarray:
     """``point`` (world) in the frame at ``pos``, ``quat``."""
     x, y, z, w = quat
-    u = -np.array([x, y, z])
-    v = np.asarray(point, float) - pos
-    return v + 2.0 * np.cross(u, np.cross(u, v) + w * v)
+    return rotate(np.array([-x, -y, -z, w]), np.asarray(point, float) - pos)
 
 
 def to_annotation(cand: Candidate, camera: Camera, pos: np.ndarray, quat: np.ndarray
@@ -229,16 +227,10 @@ class Bench:
         self.panda.reset(HOME, MAX_OPENING)
         self.sim.set_pose("object", self.pos, self.quat)
 
-    def tilt_deg(self, upright: Sequence[float] = (0.0, 0.0, 1.0)) -> float:
-        """How far [deg] the object's z axis leans after settling (it tipped over)."""
-        x, y, z, w = self.quat
-        zaxis = np.array([2 * (x * z + y * w), 2 * (y * z - x * w), 1 - 2 * (x * x + y * y)])
-        return float(np.degrees(np.arccos(np.clip(zaxis @ np.asarray(upright), -1.0, 1.0))))
-
-    def look(self) -> tuple[np.ndarray, np.ndarray, object]:
+    def look(self) -> tuple[np.ndarray, np.ndarray]:
+        """The heights [m] the camera sees and the object's pixels."""
         frame = self.camera.capture(self.sim)
-        heights = self.camera.config.heights(frame.depth)
-        return heights, frame.seg == self.sim.body_id("object"), frame
+        return self.camera.config.heights(frame.depth), frame.seg == self.sim.body_id("object")
 
     def verify(self, ann: GraspAnnotation) -> bool:
         """Execute ``ann`` as the oracle would; True when the Panda lifted the object."""
@@ -257,20 +249,17 @@ class Bench:
 
 
 def label(shapes: Sequence[Shape], mass: float, friction: float = 0.9,
-          max_trials: int = MAX_TRIALS, progress: Callable[[int, int], None] | None = None
-          ) -> Labels:
+          max_trials: int = MAX_TRIALS) -> Labels:
     """Verified top-down grasps of the object made of ``shapes`` (its body frame: resting
-    on z = 0), in that frame. ``progress(done, total)`` after each trial."""
+    on z = 0), in that frame."""
     with Bench(shapes, mass, friction) as bench:
-        heights, mask, _ = bench.look()
+        heights, mask = bench.look()
         cands = candidates(heights, mask, bench.camera)
         tried = spread(cands, max_trials)
         kept = []
-        for i, cand in enumerate(tried):
+        for cand in tried:
             ann = to_annotation(cand, bench.camera, bench.pos, bench.quat)
             if bench.verify(ann):
                 kept.append(ann)
-            if progress is not None:
-                progress(i + 1, len(tried))
     return Labels(tuple(kept), len(cands), len(tried))
 

@@ -286,14 +286,16 @@ def _read_urdf(path: Path) -> _Urdf:
     return _Urdf(visual, collision, scale, mass if mass and mass > 0 else None, color)
 
 
-def _digest(*parts: object) -> str:
-    h = hashlib.sha256()
+def _digest(*parts: object, base: hashlib._Hash | None = None) -> hashlib._Hash:
+    """A hash of ``parts`` (a file by its bytes, anything else by its repr), continuing
+    ``base`` (a copy of it) when given."""
+    h = base.copy() if base is not None else hashlib.sha256()
     for p in parts:
         if isinstance(p, Path):
             h.update(p.read_bytes())
         else:
             h.update(repr(p).encode())
-    return h.hexdigest()[:20]
+    return h
 
 
 def _load_mesh(path: Path, texture: Path | None):  # noqa: ANN202 - a trimesh.Trimesh
@@ -358,9 +360,11 @@ def prepare(entry: Entry, cache: Path | None = None,
     if mtl.is_file():
         files.append(mtl)
     poses = []
+    files_hash = _digest(PREPARED, *files)  # the files read once, whatever the poses
     for rest in entry.rests:
         # the labels depend on the mass and friction the Panda felt: in the key too
-        key = _digest(PREPARED, *files, scale, rest, color is None, mass, entry.friction)
+        key = _digest(scale, rest, color is None, mass, entry.friction,
+                      base=files_hash).hexdigest()[:20]
         out = cache / key
         meta = out / "pose.json"
         if not meta.is_file():
@@ -447,21 +451,26 @@ def _prepare_pose(entry: Entry, source: Path, urdf: _Urdf | None, scale: Sequenc
         raise
 
 
+def load_entries(entries: Sequence[Entry], cache: Path | None = None,
+                 report: Callable[[str], None] | None = print) -> list[MeshObject]:
+    """The objects of checked manifest entries (``read_manifest``), prepared (the first
+    time: decomposed and labelled, a few seconds each; then from the cache); their names
+    must be unique, which is checked before any is prepared."""
+    names = [e.name for e in entries]
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise MeshError(f"two objects are named {twice[0]!r} (in two manifests); rename one "
+                        "in its manifest")
+    return [prepare(e, cache, report) for e in entries]
+
+
 def load_dir(directory: str | Path, cache: Path | None = None,
              report: Callable[[str], None] | None = print) -> list[MeshObject]:
-    """Every object of a directory's manifest, prepared (the first time: decomposed and
-    labelled, a few seconds each; then from the cache)."""
-    return [prepare(e, cache, report) for e in read_manifest(directory)]
+    """Every object of a directory's manifest, prepared (``load_entries``)."""
+    return load_entries(read_manifest(directory), cache, report)
 
 
 def load_dirs(directories: Sequence[str | Path], cache: Path | None = None,
               report: Callable[[str], None] | None = print) -> list[MeshObject]:
     """``load_dir`` over several directories; object names must be unique across them."""
-    out: list[MeshObject] = []
-    for d in directories:
-        for obj in load_dir(d, cache, report):
-            if any(o.name == obj.name for o in out):
-                raise MeshError(f"two objects are named {obj.name!r} ({d} and an earlier "
-                                "directory); rename one in its manifest")
-            out.append(obj)
-    return out
+    return load_entries([e for d in directories for e in read_manifest(d)], cache, report)

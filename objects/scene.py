@@ -91,7 +91,7 @@ class SceneConfig:
         if self.target is not None:
             target = get_category(self.target).name
             object.__setattr__(self, "target", target)
-            if target not in names and all(m.category != target for m in self.meshes):
+            if needs_target(target, names, self.meshes):
                 names = [target, *names]
         object.__setattr__(self, "objects", tuple(names) if self.objects or names else None)
         given = len(names) + len(self.meshes)
@@ -131,8 +131,7 @@ class SceneObject:
         """How a person is told about it: "pliers", "box (juice_box)", "blob (nameless)"."""
         if not self.mesh:
             return self.category
-        return f"{self.category or 'nameless'} ({self.mesh})" if self.category else \
-            f"{self.mesh} (nameless)"
+        return f"{self.category} ({self.mesh})" if self.category else f"{self.mesh} (nameless)"
 
 
 @dataclass
@@ -157,6 +156,14 @@ class Scene:
     @property
     def categories(self) -> list[str]:
         return [o.category for o in self.objects]
+
+
+def needs_target(target: str | None, objects: Sequence[str] | None,
+                 meshes: Sequence[MeshObject]) -> bool:
+    """Whether a scene holding ``objects`` (categories) and ``meshes`` must have an instance
+    of ``target`` added: none of them is of that category."""
+    return (target is not None and target not in (objects or ())
+            and all(m.category != target for m in meshes))
 
 
 def choose_meshes(meshes: Sequence[MeshObject], kind: str, target: str | None,

@@ -199,25 +199,24 @@ def pick_and_lift(pose: GraspPose, motion: Motion, sense: Sense,
     return picked
 
 
+def _result(outcome: str, stages: dict[str, bool | None], clock: _Clock, blocked: str | None,
+            detail: str | None = None, yaw: float | None = None) -> ExecutionResult:
+    """The primitive's result at its end: what the descent met (``blocked``) said with
+    whatever came of the rest."""
+    clock.lap("end")
+    detail = "; ".join(d for d in (blocked, detail) if d) or None
+    return ExecutionResult(outcome, stages, detail, yaw, clock.sim, clock.wall)
+
+
 def _pick(pose: GraspPose, motion: Motion, sense: Sense, config: PickConfig,
-          stages: dict[str, bool | None], clock: _Clock
-          ) -> tuple[ExecutionResult, np.ndarray, str | None]:
-    """``pick_and_lift``: the result, the object's centre before the pick, and what the
-    descent met (said with whatever comes of the rest)."""
-    blocked: str | None = None
-
-    def result(outcome: str, detail: str | None = None, yaw: float | None = None
-               ) -> ExecutionResult:
-        clock.lap("end")
-        detail = "; ".join(d for d in (blocked, detail) if d) or None
-        return ExecutionResult(outcome, stages, detail, yaw, clock.sim, clock.wall)
-
+          stages: dict[str, bool | None], clock: _Clock) -> tuple[ExecutionResult, np.ndarray]:
+    """``pick_and_lift``: the result (its ``detail``, when lifted, is what the descent
+    met) and the object's centre before the pick."""
     grasp_at = np.asarray(pose.position, float)
     pre = grasp_at.copy()
     pre[2] = max(grasp_at[2] + config.pre_grasp_height, config.min_pre_grasp_z)
     lift = grasp_at.copy()
     lift[2] = max(grasp_at[2] + config.lift_height, config.carry_z)
-    start = np.zeros(3)
     try:
         yaw = motion.best_yaw(grasp_at, pose.yaw)
         motion.open_gripper(pose.opening)
@@ -228,7 +227,7 @@ def _pick(pose: GraspPose, motion: Motion, sense: Sense, config: PickConfig,
             yaw, short = _descend_turned(motion, pre, grasp_at, yaw, config.descent_speed, e)
     except (Unreachable, TrajectoryError) as e:
         _retreat(motion)
-        return result("unreachable", str(e)), start, blocked
+        return _result("unreachable", stages, clock, None, str(e)), np.zeros(3)
     blocked = (f"the descent stopped {short * 1000:.0f} mm short (a finger landed on "
                f"something)" if short > 0.0 else None)
     start = _centre(sense)
@@ -239,7 +238,7 @@ def _pick(pose: GraspPose, motion: Motion, sense: Sense, config: PickConfig,
         _lift(motion, grasp_at, lift, yaw, config)
     except (Unreachable, TrajectoryError) as e:
         _retreat(motion)
-        return result("unreachable", f"lift: {e}", yaw), start, blocked
+        return _result("unreachable", stages, clock, blocked, f"lift: {e}", yaw), start
     other_start = sense.grip() if sense.grip is not None else None
     if other_start is not None:  # the fingers came up with another object: judge that one
         start = np.asarray(other_start, float)
@@ -250,9 +249,9 @@ def _pick(pose: GraspPose, motion: Motion, sense: Sense, config: PickConfig,
         _retreat(motion)
         what = "no contact on both fingers" if not stages["grasped"] else (
             f"object rose {rise:.3f} m (needs {config.min_lift} m) or slipped out")
-        return result("grasp_failed", what, yaw), start, blocked
+        return _result("grasp_failed", stages, clock, blocked, what, yaw), start
     # no "end" lap yet: the handover goes on from here
-    return ExecutionResult("lifted", stages, blocked, yaw, clock.sim, clock.wall), start, blocked
+    return ExecutionResult("lifted", stages, blocked, yaw, clock.sim, clock.wall), start
 
 
 def pick_and_handover(pose: GraspPose, motion: Motion, sense: Sense,
@@ -267,16 +266,14 @@ def pick_and_handover(pose: GraspPose, motion: Motion, sense: Sense,
     """
     stages: dict[str, bool | None] = dict.fromkeys(STAGES)
     clock = _Clock(sense.sim_time)
-    picked, start, blocked = _pick(pose, motion, sense, config, stages, clock)
+    picked, start = _pick(pose, motion, sense, config, stages, clock)
     if picked.outcome != "lifted":
         return picked
-    yaw = picked.yaw
+    yaw, blocked = picked.yaw, picked.detail
 
     def result(outcome: str, detail: str | None = None, yaw: float | None = None
                ) -> ExecutionResult:
-        clock.lap("end")
-        detail = "; ".join(d for d in (blocked, detail) if d) or None
-        return ExecutionResult(outcome, stages, detail, yaw, clock.sim, clock.wall)
+        return _result(outcome, stages, clock, blocked, detail, yaw)
 
     motion.wait(config.hold_s)
     rise = float(_centre(sense)[2] - start[2])

@@ -78,6 +78,9 @@ def reject(probs: Tensor) -> Tensor:
     return torch.maximum(probs[..., BG_CLASS], probs[..., NT_CLASS]) > best
 
 
+
+IGNORED_CATEGORY = -1  # the category index of a nameless object: no category loss
+
 class GraspHead(nn.Module):
     """ROI features + commands -> per-command ranked grasps (and losses given targets)."""
 
@@ -234,7 +237,7 @@ class GraspHead(nn.Module):
             raise ValueError("box_category_classes > 0 needs a 'category' [M] tensor (category "
                              "index of each object) in every target")
         labels = target["category"][target["owner"][matched]] if matched.numel() else matched
-        named = labels >= 0  # a nameless object (category -1) has none to learn
+        named = labels != IGNORED_CATEGORY  # a nameless object has none to learn
         if not bool(named.any()):
             return logits.sum() * 0.0
         return functional.cross_entropy(logits[named], labels[named])
