@@ -7,7 +7,8 @@ A checkpoint is a plain dict that ``torch.load(weights_only=True)`` reads
      "config": CGNetConfig.to_dict(), "settings": InferenceSettings.to_dict(),
      "vocab": Vocabulary.to_dict(),
      "model": state dict (float16 when saved with half=True, loaded back as float32),
-     "train": {...}  # only in a training checkpoint: step, optimizer, rng states, run args
+     "train": {...},  # only in a training checkpoint: step, optimizer, rng states, run args
+     "categories": [...]  # the category head's classes in order (absent in older files)
     }
 
 ``load_model()`` with no path loads the shipped weights
@@ -17,6 +18,7 @@ is read as well: ``split_settings`` moves them out.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -43,19 +45,22 @@ class CheckpointError(RuntimeError):
 
 @dataclass(frozen=True)
 class Checkpoint:
-    """A loaded checkpoint: the model (eval mode), its vocabulary, and the training state
-    (``{}`` for a weights-only file)."""
+    """A loaded checkpoint: the model (eval mode), its vocabulary, the training state
+    (``{}`` for a weights-only file) and the category head's class names (() where the
+    file does not say)."""
 
     model: CGNet
     vocab: Vocabulary
     train: dict
+    categories: tuple[str, ...] = ()
 
 
 def save_checkpoint(path: str | Path, model: CGNet, vocab: Vocabulary, half: bool = False,
-                    train: dict | None = None) -> Path:
+                    train: dict | None = None, categories: Sequence[str] = ()) -> Path:
     """Write ``model`` (its config and weights) and ``vocab`` to ``path`` (atomically).
     ``half`` stores floating-point weights as float16 (half the size); ``train`` is an
-    optional training state of plain values and tensors."""
+    optional training state of plain values and tensors; ``categories`` the names of the
+    category head's classes, in order."""
     if len(vocab) != model.vocab_size:
         raise CheckpointError(f"vocabulary of {len(vocab)} ids for a model built for "
                               f"{model.vocab_size}")
@@ -66,6 +71,11 @@ def save_checkpoint(path: str | Path, model: CGNet, vocab: Vocabulary, half: boo
                "model": state}
     if train is not None:
         payload["train"] = train
+    if categories:
+        if len(categories) != model.config.box_category_classes:
+            raise CheckpointError(f"{len(categories)} category names for a category head of "
+                                  f"{model.config.box_category_classes} classes")
+        payload["categories"] = list(categories)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp")
@@ -140,7 +150,8 @@ def load_checkpoint(path: str | Path, device: str | torch.device = "cpu") -> Che
         raise CheckpointError(f"checkpoint {path}: {e}") from e
     model = CGNet(config, len(vocab), settings)
     load_weights(model, payload, f"checkpoint {path} does not fit its config")
-    return Checkpoint(model.to(device).eval(), vocab, payload.get("train", {}))
+    return Checkpoint(model.to(device).eval(), vocab, payload.get("train", {}),
+                      tuple(payload.get("categories", ())))
 
 
 def load_model(path: str | Path | None = None,

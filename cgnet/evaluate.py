@@ -13,6 +13,13 @@ metrics as fractions, the FPS, the paper's numbers and what the top-ranked
 grasp of the have-target samples was (``top1``: correct, no output, on another
 object, on the target at the wrong angle or the wrong place); the markdown
 table sets the metrics beside the paper's in percent.
+
+    python -m cgnet.evaluate --table [--methods all] [--agnostic PATH] [--retrieval PATH]
+                             --data DIR --json FILE
+
+prints the paper's Table I instead: CGNet and its baselines (``cgnet.baselines``: Agn-Rnd,
+Ret-Gr, CG+Ret, Obj-Gr) on the same split, each network run once per scene, the FPS of
+each method measured back to back on one image, the paper's rows beside them.
 """
 
 from __future__ import annotations
@@ -24,11 +31,23 @@ import sys
 import time
 from collections.abc import Iterable, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
 import torch
 
+from cgnet.baselines import (
+    AGNOSTIC_WEIGHTS,
+    LABELS,
+    PAPER_TABLE,
+    RETRIEVAL_WEIGHTS,
+    BaselineError,
+    Networks,
+    answer,
+    method_fps,
+    methods_of,
+)
 from cgnet.checkpoint import DEFAULT_WEIGHTS, CheckpointError, load_checkpoint
 from cgnet.data.records import STACKED
 from cgnet.metrics import KS, grasp_metrics
@@ -43,6 +62,9 @@ from cgnet.settings import (
 )
 from cgnet.vocab import Vocabulary
 from objects.grasps import angle_diff, draw_grasps, is_correct
+
+if TYPE_CHECKING:
+    from cgnet.data.dataset import CommandGraspDataset
 
 DEFAULT_DATA_DIR = Path(__file__).resolve().parents[1] / "data" / "cgnet"
 # Chen et al. 2021 on VMRD+C (GPU); None = not reported.
@@ -184,6 +206,102 @@ def markdown_table(metrics: dict, fps: float | None, label: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+def predict_methods(networks: Networks, data: CommandGraspDataset, methods: Sequence[str],
+                    max_samples: int | None = None, seed: int = 0, progress: bool = True
+                    ) -> dict[str, list[dict]]:
+    """Per method, one ``predict_scenes``-style record per (scene, command) of ``data``
+    (its ``pred`` the method's ranked grasps), from one pass of each network per scene
+    (``cgnet.baselines``); Obj-Gr is told the category each sample names; Agn-Rnd draws
+    from ``seed``."""
+    from tqdm import tqdm
+
+    rng = np.random.default_rng(seed)
+    records: dict[str, list[dict]] = {m: [] for m in methods}
+    n = 0
+    for i in tqdm(range(len(data)), desc="scenes", disable=not progress, dynamic_ncols=True):
+        item = data[i]
+        out = networks.run(item["image"], item["commands"], item["lengths"])
+        named = [smp.get("category") for smp in data.records[i]["samples"]]
+        scene_grasps, owner = item["grasps"].numpy(), item["owner"].numpy()
+        for c, gt in enumerate(sample_targets(item)):
+            base = {"scene_id": item["scene_id"], "command": c, "target": int(item["target"][c]),
+                    "gt": gt, "scene_grasps": scene_grasps, "owner": owner}
+            for m in methods:
+                records[m].append({**base, "pred": answer(m, out, c, named[c], rng,
+                                                          networks.categories)})
+            n += 1
+        if max_samples is not None and n >= max_samples:
+            break
+    return records
+
+
+def methods_table(results: dict[str, dict]) -> str:
+    """Table I's layout: each method's row under the paper's (where it has one)."""
+    cols = [f"R@{k}" for k in KS] + [f"P@{k}" for k in KS]
+    head = ("| Method | " + " | ".join(cols) + " | No-target | FPS |\n"
+            + "|---" * (len(cols) + 3) + "|")
+    lines = [head]
+    for m, r in results.items():
+        paper = PAPER_TABLE.get(m)
+        if paper is not None:
+            nt = "65.0" if m == "cgnet" else "-"
+            lines.append(f"| {LABELS[m]}, paper (VMRD, GPU) | "
+                         + " | ".join(f"{v:.1f}" for v in paper[:-1]) + f" | {nt} | {paper[-1]} |")
+        vals = [r["metrics"][c] for c in cols] + [r["metrics"]["no_target_success"]]
+        lines.append(f"| **{LABELS[m]}**, this (sim, CPU) | "
+                     + " | ".join("-" if v is None else f"{100 * v:.1f}" for v in vals)
+                     + f" | {r['fps']['fps']:.1f} |")
+    return "\n".join(lines) + "\n"
+
+
+def table_main(args: argparse.Namespace) -> int:
+    """``--table``: every method of ``--methods`` on the same split, FPS back to back."""
+    from cgnet.data.dataset import CommandGraspDataset
+    from cgnet.data.records import DataError
+
+    torch.set_num_threads(args.threads)
+    try:
+        methods = methods_of(args.methods)
+        networks = Networks.load(methods, args.checkpoint, args.agnostic, args.retrieval)
+        data = CommandGraspDataset(args.data, args.split, vocab=networks.vocab, augment=False)
+    except (BaselineError, CheckpointError, DataError) as e:
+        print(f"cgnet.evaluate: {e}", file=sys.stderr)
+        return 2
+    if len(data) == 0:
+        print(f"cgnet.evaluate: no {args.split} scenes in {args.data}", file=sys.stderr)
+        return 2
+    if "cgnet" in networks.models:
+        model = networks.models["cgnet"]
+        model.settings = model.settings.with_text(score=args.box_score,
+                                                  **inference_options(args))
+    records = predict_methods(networks, data, methods, args.max_samples)
+    first = data[0]
+    image = first["image"].permute(1, 2, 0).numpy()
+    category = data.records[0]["samples"][0].get("category")
+    results = {}
+    with torch_threads(args.threads):
+        for m in methods:
+            results[m] = {"metrics": record_metrics(records[m]),
+                          "top1": failure_breakdown(records[m]),
+                          "fps": method_fps(networks, m, image, first["texts"][0], category,
+                                            iters=args.fps_iters)}
+    table = methods_table(results)
+    settings = (networks.models["cgnet"].settings.to_dict() if "cgnet" in networks.models
+                else None)
+    result = {"methods": results, "paper": {m: dict(zip(
+        [f"R@{k}" for k in KS] + [f"P@{k}" for k in KS] + ["fps"], v, strict=True))
+        for m, v in PAPER_TABLE.items()}, "cgnet_settings": settings,
+        "checkpoints": {"cgnet": str(args.checkpoint or DEFAULT_WEIGHTS),
+                        "agnostic": str(args.agnostic or AGNOSTIC_WEIGHTS),
+                        "retrieval": str(args.retrieval or RETRIEVAL_WEIGHTS)},
+        "data": str(args.data), "split": args.split, "threads": args.threads}
+    args.json.parent.mkdir(parents=True, exist_ok=True)
+    args.json.write_text(json.dumps(result, indent=2) + "\n")
+    (args.markdown or args.json.with_suffix(".md")).write_text(table)
+    print(table)
+    return 0
+
+
 def save_sample_images(records: list[dict], out_dir: Path, n: int, top_k: int = 5) -> list[Path]:
     """Annotated PNGs of the top-k grasps (best in red) over the ground truth (grey) for the
     first ``n`` records with a target and the first no-target one (records with images)."""
@@ -269,6 +387,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--box-score", choices=SCORES, default=None,
                    help="what ranks the kept grasps (default: the checkpoint's setting; "
                         "'orientation' = the paper)")
+    p.add_argument("--table", action="store_true",
+                   help="the paper's Table I: every --methods method on the same split "
+                        "(cgnet.baselines), FPS back to back")
+    p.add_argument("--methods", default="all",
+                   help="with --table: comma-separated of cgnet, agn-rnd, ret-gr, cg+ret, "
+                        "obj-gr (default all)")
+    p.add_argument("--agnostic", type=Path, default=None,
+                   help=f"the task-agnostic grasp network (default {AGNOSTIC_WEIGHTS.name})")
+    p.add_argument("--retrieval", type=Path, default=None,
+                   help=f"the object retrieval network (default {RETRIEVAL_WEIGHTS.name})")
     add_inference_options(p)
     args = p.parse_args(argv)
     try:
@@ -276,6 +404,8 @@ def main(argv: list[str] | None = None) -> int:
     except SettingsError as e:
         print(f"cgnet.evaluate: {e}", file=sys.stderr)
         return 2
+    if args.table:
+        return table_main(args)
     from cgnet.data.dataset import CommandGraspDataset
     from cgnet.data.records import DataError
 

@@ -1,5 +1,9 @@
 """Ship a trained checkpoint as the default weights, with the figures its model card quotes.
 
+The baselines' networks (``cgnet.baselines``) ship the same way, ``--out
+cgnet/weights/agnostic.pt`` / ``retrieval.pt``; the retrieval network's figures are on the
+objects' boxes.
+
     python -m cgnet.ship --checkpoint runs/RUN/last.pt [--data data/cgnet]
                          [--out cgnet/weights/cgnet_small.pt]
                          [--test-flips LIST] [--accept-mass M]
@@ -40,11 +44,16 @@ def card_path(weights: Path) -> Path:
 
 
 def evaluate_dir(model: CGNet, vocab: Vocabulary, data: Path) -> dict:
-    """Metrics and the top-1 breakdown of ``model`` on the test split of ``data``."""
-    from cgnet.data.dataset import CommandGraspDataset
+    """Metrics and the top-1 breakdown of ``model`` on the test split of ``data``; an
+    object-retrieval network (``box_task="retrieval"``) is measured on the objects' boxes,
+    a task-agnostic one on the commanded object's grasps as CGNet is (its ranking is the
+    command's whatever it says)."""
+    from cgnet.data.dataset import CommandGraspDataset, with_object_targets
 
-    ds = CommandGraspDataset(data, "test", vocab=vocab, augment=False)
-    records = predict_scenes(model, (ds[i] for i in range(len(ds))))
+    boxes = model.config.box_task == "retrieval"
+    ds = CommandGraspDataset(data, "test", vocab=vocab, augment=False, return_mask=boxes)
+    items = (with_object_targets(ds[i]) if boxes else ds[i] for i in range(len(ds)))
+    records = predict_scenes(model, items)
     return {"metrics": record_metrics(records), "top1": failure_breakdown(records)}
 
 
@@ -55,7 +64,8 @@ def ship(checkpoint: Path, data: Path, out: Path = DEFAULT_WEIGHTS, threads: int
     ``--test-flips``), written into the file; None or absent = the checkpoint's."""
     source = load_checkpoint(checkpoint)
     source.model.settings = source.model.settings.with_text(**settings)
-    save_checkpoint(out, source.model, source.vocab, half=True)
+    save_checkpoint(out, source.model, source.vocab, half=True,
+                    categories=source.categories)
     shipped = load_checkpoint(out)  # measure what was written, float16 rounding included
     with torch_threads(threads):
         test = evaluate_dir(shipped.model, shipped.vocab, data)

@@ -84,8 +84,8 @@ def draw_scene(rng: np.random.Generator, size: int = 128, n_objects: int = 2) ->
 
 
 def scene_item(scene: SyntheticScene, vocab: Vocabulary, sid: str = "synthetic") -> dict:
-    """The dataset item of a scene (``CommandGraspDataset``'s format) plus "category" [M]:
-    each bar's colour index in ``COLOURS``."""
+    """The dataset item of a scene (``CommandGraspDataset``'s format, with its "mask") plus
+    "category" [M]: each bar's colour index in ``COLOURS``."""
     ids, lengths = vocab.encode_batch(scene.texts)
     return {
         "image": torch.from_numpy(np.ascontiguousarray(scene.image.transpose(2, 0, 1))),
@@ -96,6 +96,7 @@ def scene_item(scene: SyntheticScene, vocab: Vocabulary, sid: str = "synthetic")
         "target": torch.tensor(scene.targets, dtype=torch.int64),
         "texts": scene.texts,
         "scene_id": sid,
+        "mask": torch.from_numpy(np.ascontiguousarray(scene.mask)),
         "category": torch.tensor([list(COLOURS).index(n) for n in scene.names]),
     }
 

@@ -213,8 +213,8 @@ def data_roots(data: str | Path | Sequence[str | Path] | None) -> list[Path] | N
     return [Path(data)] if isinstance(data, (str, Path)) else [Path(d) for d in data]
 
 
-def open_data(data: Path | Sequence[Path] | None, tiny: bool, cfg: TrainConfig
-              ) -> tuple[Scenes, Scenes | None, Vocabulary, list[str]]:
+def open_data(data: Path | Sequence[Path] | None, tiny: bool, cfg: TrainConfig,
+              objects: bool = False) -> tuple[Scenes, Scenes | None, Vocabulary, list[str]]:
     """(train scenes, test scenes or None, vocabulary, object categories) of one or more
     dataset dirs (their train splits together; the test scenes from ``cfg.val_data`` when
     given, else from the first dir) or the tiny set. The dirs must share one vocabulary.
@@ -222,8 +222,12 @@ def open_data(data: Path | Sequence[Path] | None, tiny: bool, cfg: TrainConfig
     categories of the object registry, ``cgnet.commands.registry_aliases``; of the train
     scenes where they name others, as the synthetic ones do). With ``cfg.stacked_repeat``
     k > 1 each on-top and partly covered train scene appears k times in an epoch (scatter
-    scenes once)."""
+    scenes once). With ``objects`` the items' grasps are their objects' boxes
+    (``cgnet.data.dataset.with_object_targets``: an object-retrieval network's targets)."""
     if tiny and data is None:
+        if objects:
+            raise DataError("object boxes need generated scenes with masks (--data), not "
+                            "the synthetic ones")
         from cgnet.synthetic import COLOURS, synthetic_scenes, synthetic_vocabulary
 
         train = synthetic_scenes(8, seed=cfg.seed)
@@ -231,22 +235,27 @@ def open_data(data: Path | Sequence[Path] | None, tiny: bool, cfg: TrainConfig
         return (Scenes(train.__getitem__, len(train)), Scenes(test.__getitem__, len(test)),
                 synthetic_vocabulary(), list(COLOURS))
     from cgnet.data.augment import AugmentConfig
-    from cgnet.data.dataset import CommandGraspDataset
+    from cgnet.data.dataset import CommandGraspDataset, with_object_targets
 
     roots = data_roots(data)
     augment = AugmentConfig(object_hue=cfg.object_hue, object_tone=cfg.object_tone,
                             support=cfg.support)
-    sets = [CommandGraspDataset(roots[0], "train", seed=cfg.seed, augment_config=augment)]
+    sets = [CommandGraspDataset(roots[0], "train", seed=cfg.seed, augment_config=augment,
+                                return_mask=objects)]
     for root in roots[1:]:
-        ds = CommandGraspDataset(root, "train", seed=cfg.seed, augment_config=augment)
+        ds = CommandGraspDataset(root, "train", seed=cfg.seed, augment_config=augment,
+                                 return_mask=objects)
         if ds.vocab != sets[0].vocab:
             raise DataError(f"{root} has another vocabulary than {roots[0]}; datasets trained "
                             "together must share one")
         sets.append(ds)
     val_data = Path(cfg.val_data) if cfg.val_data is not None else roots[0]
     try:
-        test_ds = CommandGraspDataset(val_data, "test", vocab=sets[0].vocab, augment=False)
-        test = Scenes(test_ds.__getitem__, len(test_ds)) if len(test_ds) else None
+        test_ds = CommandGraspDataset(val_data, "test", vocab=sets[0].vocab, augment=False,
+                                      return_mask=objects)
+        test_get = ((lambda i: with_object_targets(test_ds[i])) if objects
+                    else test_ds.__getitem__)
+        test = Scenes(test_get, len(test_ds)) if len(test_ds) else None
     except DataError:
         test = None
     order = [(d, i) for d, ds in enumerate(sets) for i, r in enumerate(ds.records)
@@ -264,7 +273,7 @@ def open_data(data: Path | Sequence[Path] | None, tiny: bool, cfg: TrainConfig
 
     def get(k: int) -> dict:
         d, i = order[k]
-        item = sets[d][i]
+        item = with_object_targets(sets[d][i]) if objects else sets[d][i]
         if not with_categories:
             return item
         cats = [index[o["category"]] if o["category"] else IGNORED_CATEGORY
@@ -461,6 +470,12 @@ def config_value(name: str, text: str, current: object) -> object:
 def named_config(name: str, sets: Sequence[str] = (), **overrides: object) -> CGNetConfig:
     """``CGNetConfig.named(name)`` with ``overrides`` and ``--set KEY=VALUE`` texts."""
     base = CGNetConfig.named(name, **overrides)
+    changes = config_changes(sets, base)
+    return CGNetConfig.named(name, **{**overrides, **changes}) if changes else base
+
+
+def config_changes(sets: Sequence[str], base: CGNetConfig) -> dict[str, object]:
+    """The fields ``--set KEY=VALUE`` texts change, typed like ``base``'s values."""
     known = {f.name for f in fields(CGNetConfig)}
     changes: dict[str, object] = {}
     for item in sets:
@@ -470,7 +485,7 @@ def named_config(name: str, sets: Sequence[str] = (), **overrides: object) -> CG
             raise ConfigError(f"--set {item!r}: KEY=VALUE with KEY a CGNetConfig field, one "
                               f"of {', '.join(sorted(known))}")
         changes[key] = config_value(key, text, getattr(base, key))
-    return CGNetConfig.named(name, **{**overrides, **changes}) if changes else base
+    return changes
 
 
 def rng_states(dist: Distributed, device: torch.device) -> dict:
@@ -529,44 +544,47 @@ def train(out: Path, config: CGNetConfig, cfg: TrainConfig,
           data: Path | Sequence[Path] | None = None,
           tiny: bool = False, resume: bool = False, imagenet: Path | None = None,
           progress: bool = True, device: str = "cpu",
-          dist: Distributed | None = None) -> Path:
+          dist: Distributed | None = None, changes: dict[str, object] | None = None) -> Path:
     """Run (or resume) training into ``out``; returns the final weights path. ``device``:
     ``pick_device``'s name; ``dist``: this process's place in a torchrun job (default
-    from the environment; one process without torchrun)."""
+    from the environment; one process without torchrun); ``changes``: config fields set
+    on top of ``cfg.init``'s network (``--set`` with ``--init``: the head's task, the
+    anchors; the weights must still fit)."""
     dist = Distributed.from_env() if dist is None else dist
     where = pick_device(device, dist.local_rank)
     torch.set_num_threads(cfg.threads)
     with process_group(dist, where):
-        return _train(out, config, cfg, data, tiny, resume, imagenet, progress, where, dist)
+        return _train(out, config, cfg, data, tiny, resume, imagenet, progress, where, dist,
+                      changes or {})
 
 
 def _train(out: Path, config: CGNetConfig, cfg: TrainConfig,
            data: Path | Sequence[Path] | None, tiny: bool, resume: bool,
            imagenet: Path | None, progress: bool, device: torch.device,
-           dist: Distributed) -> Path:
+           dist: Distributed, changes: dict[str, object]) -> Path:
     last, log_path = out / LAST, out / LOG
-    train_scenes, test_scenes, vocab, categories = open_data(data, tiny, cfg)
-    roots = data_roots(data)
-    data_name = "the synthetic scenes" if roots is None else " + ".join(map(str, roots))
     if last.exists() and not resume:
         raise CheckpointError(f"{out} already holds a run ({LAST}); pass --resume or use "
                               "another --out")
-    if dist.main:
-        out.mkdir(parents=True, exist_ok=True)
     payload = read_checkpoint(last) if last.exists() else None
+    init = read_checkpoint(cfg.init) if payload is None and cfg.init is not None else None
     if payload is not None:
         config = CGNetConfig.from_dict(split_settings(payload)[0])
-        if Vocabulary.from_dict(payload["vocab"]) != vocab:
-            raise CheckpointError(f"{last} was trained with another vocabulary than {data_name}")
-    init = None
-    if payload is None and cfg.init is not None:
-        init = read_checkpoint(cfg.init)
-        if Vocabulary.from_dict(init["vocab"]) != vocab:
-            raise CheckpointError(f"--init {cfg.init} was trained with another vocabulary "
-                                  f"than {data_name}")
-        config = CGNetConfig.from_dict(split_settings(init)[0])
+    elif init is not None:
+        config = replace(CGNetConfig.from_dict(split_settings(init)[0]), **changes)
         if cfg.category_weight is None and config.box_category_classes:
             cfg = replace(cfg, category_weight=config.box_category_weight)
+    train_scenes, test_scenes, vocab, categories = open_data(
+        data, tiny, cfg, objects=config.box_task == "retrieval")
+    roots = data_roots(data)
+    data_name = "the synthetic scenes" if roots is None else " + ".join(map(str, roots))
+    if dist.main:
+        out.mkdir(parents=True, exist_ok=True)
+    if payload is not None and Vocabulary.from_dict(payload["vocab"]) != vocab:
+        raise CheckpointError(f"{last} was trained with another vocabulary than {data_name}")
+    if init is not None and Vocabulary.from_dict(init["vocab"]) != vocab:
+        raise CheckpointError(f"--init {cfg.init} was trained with another vocabulary "
+                              f"than {data_name}")
     if payload is None:
         config = network_config(config, cfg, categories)
     torch.manual_seed(cfg.seed)
@@ -605,6 +623,9 @@ def _train(out: Path, config: CGNetConfig, cfg: TrainConfig,
         (out / "config.json").write_text(json.dumps({"model": config.to_dict(), **run_args},
                                                     indent=2) + "\n")
 
+    # the category head's class names, where it has the data's (an --init head of others
+    # keeps its count; the names are then unknown)
+    named_heads = categories if len(categories) == config.box_category_classes else ()
     sums: dict[str, float] = {}
     t_last, n_last = time.perf_counter(), 0
     bar = tqdm(range(start, cfg.steps), initial=start, total=cfg.steps,
@@ -638,11 +659,11 @@ def _train(out: Path, config: CGNetConfig, cfg: TrainConfig,
                 if dist.main:
                     save_checkpoint(last, model, vocab, train={
                         "step": done, "optimizer": opt.state_dict(), **rng,
-                        "args": json.dumps(run_args)})
+                        "args": json.dumps(run_args)}, categories=named_heads)
                     plot_log(read_log(log_path), out / PLOT)
     final = out / FINAL
     if dist.main:
-        save_checkpoint(final, model, vocab, half=True)
+        save_checkpoint(final, model, vocab, half=True, categories=named_heads)
         plot_log(read_log(log_path), out / PLOT)
     if dist.world > 1:  # no rank leaves before the files are written
         import torch.distributed as td
@@ -660,7 +681,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--config", choices=("small", "resnet50"), default="small")
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
                    help="override a CGNetConfig field of --config (repeatable; a tuple as "
-                        "16,32,64,128,64; not with --init)")
+                        "16,32,64,128,64; with --init, on top of its network: "
+                        "box_task=agnostic, rpn_anchor_sizes=24,56,120)")
     p.add_argument("--steps", type=int, default=None, help="total steps (default 20000; "
                    "--tiny: 30)")
     p.add_argument("--resume", action="store_true")
@@ -713,8 +735,6 @@ def main(argv: list[str] | None = None) -> int:
         p.error("--data DIR is needed (or --tiny)")
     if args.stacked_repeat < 1:
         p.error(f"--stacked-repeat must be >= 1, got {args.stacked_repeat}")
-    if args.sets and args.init is not None:
-        p.error("--set builds a new network; with --init the network is the checkpoint's")
     tiny = args.tiny
     defaults = ({"steps": 30, "warmup": 5, "log_every": 5, "ckpt_every": 10, "val_every": 10}
                 if tiny else {"steps": 20000, "warmup": 200, "log_every": 20,
@@ -736,9 +756,11 @@ def main(argv: list[str] | None = None) -> int:
         overrides["roi_stride"] = args.roi_stride
     try:
         config = named_config(args.config, args.sets, **overrides)
+        changes = config_changes(args.sets, config) if args.init is not None else {}
         dist = Distributed.from_env()
         final = train(args.out, config, cfg, args.data, tiny, args.resume, args.imagenet,
-                      progress=not args.no_progress, device=args.device, dist=dist)
+                      progress=not args.no_progress, device=args.device, dist=dist,
+                      changes=changes)
     except (CheckpointError, DataError, ConfigError) as e:
         print(f"cgnet.train: {e}", file=sys.stderr)
         return 2

@@ -16,6 +16,11 @@ told, the fields the trial record keeps).
      reads as another category than the command names (on where its weights are shipped
      or given).
 
+- ``BaselineDetector``: the paper's baselines on the robot (``cgnet.baselines``): ``ret-gr``
+  (the cascade: the object retrieval network's box for the command, then the
+  task-agnostic grasps in it, nearest its centre first; its ``object_retrieval`` stage
+  keeps the box for the record) and ``obj-gr`` (the task-agnostic grasps whose object
+  reads as the category the command names, told it by the registry's aliases).
 - ``OracleDetector``: the best visible ground-truth grasps on the target object, as if
   the detector were perfect; it proves the robot side.
 - ``FixedDetector``: given grasps whatever the command (tests, replays).
@@ -171,16 +176,8 @@ class CGNetDetector:
                 "shape_weights": self.shape_weights}
 
     def check(self, text: str) -> None:
-        """Raise ``CommandError`` for a command the network cannot read: empty, or made
-        only of words outside its vocabulary (which all read as ``<unk>``)."""
-        words = self.vocab.tokenize(text)
-        if not words:
-            raise CommandError("the command is empty: say or type what to pass, "
-                               "e.g. 'pass me the pliers'")
-        ids = self.vocab.encode(text)
-        if all(i == UNK_ID for i in ids):
-            raise CommandError(f"no word of {text!r} is known to the model; name an object, "
-                               f"e.g. 'pass me the pliers'")
+        """Raise ``CommandError`` for a command the network cannot read (``check_command``)."""
+        check_command(text, self.vocab)
 
     def unknown_words(self, text: str) -> dict[str, str | None]:
         """The words of ``text`` the network does not know, each with the closest object
@@ -280,6 +277,76 @@ class CGNetDetector:
         answers = [[] if self.names_no_object(t) else g
                    for t, g in zip(texts, self.network(frame, texts), strict=True)]
         return self.shape_keep(frame, texts, answers)[0]
+
+
+def check_command(text: str, vocab: Vocabulary) -> None:
+    """Raise ``CommandError`` for a command a network cannot read: empty, or made only of
+    words outside its vocabulary (which all read as ``<unk>``)."""
+    words = vocab.tokenize(text)
+    if not words:
+        raise CommandError("the command is empty: say or type what to pass, "
+                           "e.g. 'pass me the pliers'")
+    if all(i == UNK_ID for i in vocab.encode(text)):
+        raise CommandError(f"no word of {text!r} is known to the model; name an object, "
+                           f"e.g. 'pass me the pliers'")
+
+
+class BaselineDetector:
+    """One of the paper's baselines (``ROBOT_BASELINES``) on the frame and the command."""
+
+    def __init__(self, method: str, threads: int = 2, agnostic: str | Path | None = None,
+                 retrieval: str | Path | None = None) -> None:
+        """``method``: "ret-gr" or "obj-gr"; ``agnostic`` / ``retrieval``: the networks'
+        weights (default the shipped ``cgnet/weights/agnostic.pt`` / ``retrieval.pt``);
+        missing or wrong weights are a ``CheckpointError`` / ``BaselineError`` here."""
+        import torch
+
+        from cgnet.baselines import BaselineError, Networks
+
+        if method not in ROBOT_BASELINES:
+            raise BaselineError(f"baseline {method!r} unknown on the robot; use one of "
+                                f"{', '.join(ROBOT_BASELINES)}")
+        torch.set_num_threads(threads)
+        self.name = method
+        self.networks = Networks.load([method], agnostic=agnostic, retrieval=retrieval)
+        self.vocab = self.networks.vocab
+        self.weights = {"agnostic": "shipped" if agnostic is None else str(agnostic),
+                        "retrieval": "shipped" if retrieval is None else str(retrieval)}
+
+    def check(self, text: str) -> None:
+        """``check_command`` with the networks' vocabulary."""
+        check_command(text, self.vocab)
+
+    def detect(self, frame: Frame, text: str, session: DemoSession | None = None
+               ) -> Detection:
+        import numpy as np
+
+        from cgnet.baselines import answer, box_of
+        from cgnet.commands import mentions, registry_aliases
+
+        self.check(text)
+        named = mentions(text, registry_aliases())
+        category = named[0] if named else None
+        if self.name == "obj-gr" and category not in self.networks.categories:
+            return Detection([], (Stage("obj_gr", 0, f"Obj-Gr is told the category the "
+                                        f"command names; {text!r} names none it knows"),))
+        out = self.networks.run_texts(frame.rgb, [text])
+        rows = answer(self.name, out, 0, category, np.random.default_rng(0),
+                      self.networks.categories)
+        grasps = [Grasp(*map(float, r[:5]), score=float(r[5])) for r in rows]
+        if self.name == "obj-gr":
+            return Detection(grasps, (Stage("obj_gr", len(grasps), None,
+                                            {"told_category": category}),))
+        box = box_of(out.rows["retrieval"][0])
+        box_list = None if box is None else [round(float(v), 2) for v in box]
+        retrieval = Stage("object_retrieval", 0 if box is None else 1,
+                          None if box is not None else "object retrieval: no box for "
+                          f"{text!r}: the object is not there",
+                          {"retrieval_box": box_list})
+        return Detection(grasps, (retrieval, Stage("grasps_in_box", len(grasps))))
+
+
+ROBOT_BASELINES = ("ret-gr", "obj-gr")  # BaselineDetector's methods
 
 
 class OracleDetector:

@@ -43,6 +43,7 @@ from robots.video import VideoRecorder
 
 Report = Callable[[str], None]
 
+RETRIEVAL_IOU = 0.5  # a retrieval box is on an object at this overlap (detection's rule)
 NUDGE_TOP = 3  # ranked grasps nudged when none comes down clear (0: none; docs/results.md)
 # A clear grasp scored within BALANCE_SCORE of the first clear one is as good to the
 # network; it runs instead when it lies BALANCE_GAIN [m] nearer the middle of all the
@@ -77,6 +78,15 @@ class Heard:
 
 MAX_LAYOUTS = 100  # layouts tried per scene (a visible target refuses some: an apple
 # partly covered by a phone took 57 in the seed-10 multi batch; a scene found sooner is unchanged)
+
+
+def box_iou(a: Sequence[float], b: Sequence[float]) -> float:
+    """Intersection over union of two boxes (x0, y0, x1, y1)."""
+    w = max(0.0, min(a[2], b[2]) - max(a[0], b[0]))
+    h = max(0.0, min(a[3], b[3]) - max(a[1], b[1]))
+    inter = w * h
+    union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter
+    return float(inter / union) if union > 0 else 0.0
 
 
 class DemoSession:
@@ -192,6 +202,31 @@ class DemoSession:
             body = target_body
         return body, body == target_body, correct
 
+    def judge_retrieval(self, frame: Frame, box: list[float] | None,
+                        target_body: str | None) -> dict[str, Any]:
+        """The cascade's object-retrieval stage of a record (``demo.detectors``'
+        ``retrieval_box``, x0 y0 x1 y1 px, or None), judged as a detection: ``retrieved``
+        the category of the object whose visible box (its segmentation's bounds) overlaps
+        it most, ``retrieval_iou`` that overlap, and ``retrieval_correct``: that object is
+        the target at IoU >= ``RETRIEVAL_IOU``, or no box for an absent one."""
+        if box is None:
+            return {"retrieved": None, "retrieval_iou": None,
+                    "retrieval_correct": target_body is None}
+        best, best_iou = None, 0.0
+        for o in self.scene.objects:
+            if o.name in self.handed:
+                continue
+            ys, xs = np.nonzero(frame.seg == self.sim.body_id(o.name))
+            if xs.size == 0:
+                continue
+            seen = (xs.min(), ys.min(), xs.max() + 1, ys.max() + 1)
+            iou = box_iou(box, seen)
+            if iou > best_iou:
+                best, best_iou = o.name, iou
+        return {"retrieved": self.category_of(best), "retrieval_iou": round(best_iou, 3),
+                "retrieval_correct": best is not None and best == target_body
+                and best_iou >= RETRIEVAL_IOU}
+
     def target_body(self, target: str | None) -> str | None:
         """The body of category ``target`` still on the table (None: absent or None)."""
         if target is None:
@@ -235,6 +270,8 @@ class DemoSession:
             record = dict(base, objects=objects, grasps=tuple(g.to_dict() for g in grasps),
                           timings=timings)
             notes: dict[str, Any] = dict(detection.fields)
+            if "retrieval_box" in notes:  # the cascade's first stage, judged like a grasp
+                notes.update(self.judge_retrieval(frame, notes["retrieval_box"], target_body))
             for second in ("relisten", "look_alike", "renamed"):  # demo.hearing's
                 if getattr(heard, second) is not None:
                     notes[second] = getattr(heard, second)

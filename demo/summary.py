@@ -10,6 +10,9 @@ once, by its last record.
   on the commanded object; for an absent object: no grasp output);
 - execution: the commanded object picked up and held 3 s; handover: it was released
   to the person (a wrong object picked and handed over counts for neither);
+- object retrieval (the cascade's records, ``--detector ret-gr``: the paper's "Obj"
+  column): its retrieval box is on the commanded object (IoU >= 0.5 with the object's
+  visible box, and more than with any other; for an absent object: no box);
 - refused: a command naming an object that is not on the table gave no grasp;
 - speech exact: the transcript equals the spoken text after normalisation.
 """
@@ -33,6 +36,7 @@ PAPER_MULTI = {"grasp detection": 7.88, "execution": 7.50}
 PAPER_VOICE = {"speech exact": 19, "grasp detection": 25, "execution": 23}
 VOICE_TRIALS = 33
 MEASURES = ("grasp detection", "execution", "handover")
+RETRIEVAL = "object retrieval"  # the cascade's first stage (Ret-Gr's records only)
 ARRANGEMENT_NAMES = {"scatter": "visible", "on_top": "on top", "covered": "covered"}
 CHART_NAME = "summary.png"
 
@@ -64,6 +68,8 @@ def stage(record: Record, name: str) -> bool:
 def measure(record: Record, name: str) -> bool:
     """Whether the trial succeeded at ``name`` (a ``MEASURES`` entry, "refused" or
     "speech exact")."""
+    if name == RETRIEVAL:
+        return bool(record.get("retrieval_correct"))
     if name == "refused":
         return record.get("outcome") != "error" and not record.get("grasps")
     if name == "speech exact":
@@ -77,6 +83,13 @@ def measure(record: Record, name: str) -> bool:
 def count(records: Sequence[Record], name: str) -> tuple[int, int]:
     """(successes, trials) of ``name`` over ``records``."""
     return sum(measure(r, name) for r in records), len(records)
+
+
+def measures_of(records: Sequence[Record]) -> tuple[str, ...]:
+    """``MEASURES``, after the cascade's object retrieval where records have it."""
+    if any("retrieval_correct" in r for r in records):
+        return (RETRIEVAL, *MEASURES)
+    return MEASURES
 
 
 def cell(records: Sequence[Record], name: str) -> str:
@@ -127,7 +140,7 @@ def per_object_table(records: Sequence[Record], rows: Sequence[Row],
     """Objects as columns, then the mean per object and the paper's mean; one ``Row``
     per line."""
     objects = list(by_key(records, _group_object, TEST_OBJECTS))
-    header = ["", *objects, "mean", "paper"]
+    header = ["", *objects, "mean", "paper (CGNet)"]
     body = []
     for label, name, keep, scale, reported in rows:
         groups = [[r for r in records if _group_object(r) == o and keep(r)] for o in objects]
@@ -149,7 +162,8 @@ def _arranged(arrangement: str) -> Callable[[Record], bool]:
 
 
 def single_section(records: Sequence[Record]) -> list[str]:
-    rows: list[Row] = [(f"{m}, naming it", m, _named, SINGLE_NAMED, True) for m in MEASURES]
+    rows: list[Row] = [(f"{m}, naming it", m, _named, SINGLE_NAMED, True)
+                       for m in measures_of(records)]
     rows.append(("refused, naming another object", "refused", _absent, SINGLE_OTHER, False))
     return ["## Single unseen object", "",
             "Each test object alone on the table; 10 commands name it, 5 name another "
@@ -158,10 +172,11 @@ def single_section(records: Sequence[Record]) -> list[str]:
 
 
 def multi_section(records: Sequence[Record]) -> list[str]:
-    rows: list[Row] = [(m, m, _named, 2 * MULTI_PER_ARRANGEMENT, True) for m in MEASURES]
+    names = measures_of(records)
+    rows: list[Row] = [(m, m, _named, 2 * MULTI_PER_ARRANGEMENT, True) for m in names]
     for arrangement in ("on_top", "covered"):
         rows += [(f"{m}, {ARRANGEMENT_NAMES[arrangement]}", m, _arranged(arrangement),
-                  MULTI_PER_ARRANGEMENT, False) for m in MEASURES[:2]]
+                  MULTI_PER_ARRANGEMENT, False) for m in names[:-1]]
     return ["## Target among 4 distractors", "",
             "Each test object with 4 other objects: 5 trials on top of one, 5 partly "
             "covered by one.", "",
@@ -172,9 +187,10 @@ def voice_section(records: Sequence[Record]) -> list[str]:
     visible = [r for r in records if r.get("arrangement") != "covered"]
     covered = [r for r in records if r.get("arrangement") == "covered"]
     header = ["", f"all (of {len(records)})", f"visible (of {len(visible)})",
-              f"covered (of {len(covered)})", "paper"]
+              f"covered (of {len(covered)})", "paper (CGNet)"]
     rows = [[name, cell(records, name), cell(visible, name), cell(covered, name),
-             _paper(PAPER_VOICE.get(name), VOICE_TRIALS)] for name in ("speech exact", *MEASURES)]
+             _paper(PAPER_VOICE.get(name), VOICE_TRIALS)]
+            for name in ("speech exact", *measures_of(records))]
     voices = Counter(str(r.get("voice")) for r in records)
     return ["## Voice handover", "",
             "Spoken commands (TTS voices: " + ", ".join(f"{v} {n}" for v, n in voices.items())
@@ -184,12 +200,13 @@ def voice_section(records: Sequence[Record]) -> list[str]:
 
 def other_section(records: Sequence[Record]) -> list[str]:
     groups = by_key(records, lambda r: r.get("target") or "(absent)")
-    header = ["target", "trials", *MEASURES, "refused", "speech exact"]
+    names = measures_of(records)
+    header = ["target", "trials", *names, "refused", "speech exact"]
     rows = []
     for target, rs in groups.items():
         named = target != "(absent)"
         spoken = [r for r in rs if r.get("transcript") is not None]
-        rows.append([target, str(len(rs)), *(cell(rs, m) if named else "-" for m in MEASURES),
+        rows.append([target, str(len(rs)), *(cell(rs, m) if named else "-" for m in names),
                      "-" if named else cell(rs, "refused"),
                      cell(spoken, "speech exact") if spoken else "-"])
     return ["## Other trials", "", *table(header, rows)]
@@ -265,6 +282,56 @@ def render(records: Sequence[Record], title: str = "Trials", chart: str | None =
     return "\n".join(lines).rstrip() + "\n"
 
 
+# ---------------------------------------------------------------- detectors side by side
+# the paper's robot tables' columns per detector: the cascade's Obj, Grp, Exe, the others'
+COMPARE_ORDER = ("ret-gr", "obj-gr", "cgnet", "oracle")
+COMPARE_NAMES = {"ret-gr": "Cascade", "obj-gr": "Obj-Gr", "cgnet": "CGNet", "oracle": "oracle"}
+SHORT = {RETRIEVAL: "Obj", "grasp detection": "Grp", "execution": "Exe"}
+
+
+def comparison(batches: Sequence[Sequence[Record]]) -> str:
+    """The paper's robot tables with one column group per detector (Cascade: Obj, Grp,
+    Exe; Obj-Gr, CGNet, the oracle: Grp, Exe), from batches of the same experiment run
+    with different detectors (each batch's records name their ``tool``): per test object
+    (per visibility for voice) the commands naming it, and the mean."""
+    by_tool: dict[str, list[Record]] = {}
+    for records in batches:
+        for r in records:
+            by_tool.setdefault(str(r.get("tool")), []).append(r)
+    tools = sorted(by_tool, key=lambda t: (COMPARE_ORDER + (t,)).index(t))
+    lines = ["# The paper's methods side by side", ""]
+    for experiment in (*SECTIONS, "other"):
+        per_tool = {t: [r for r in rs if (r.get("experiment") or "other") == experiment
+                        and _named(r)] for t, rs in by_tool.items()}
+        if not any(per_tool.values()):
+            continue
+        columns = [(t, m) for t in tools if per_tool[t]
+                   for m in (measures_of(per_tool[t])[:-1])]
+        header = ["", *(f"{COMPARE_NAMES.get(t, t)} {SHORT[m]}" for t, m in columns)]
+        if experiment == "voice":
+            groups = {"visible": lambda r: r.get("arrangement") != "covered",
+                      "covered": lambda r: r.get("arrangement") == "covered",
+                      "all": lambda r: True}
+            rows = [[name, *(cell([r for r in per_tool[t] if keep(r)], m) for t, m in columns)]
+                    for name, keep in groups.items()]
+        else:
+            objects = list(by_key((r for rs in per_tool.values() for r in rs),
+                                  _group_object, TEST_OBJECTS))
+            rows = [[o, *(cell([r for r in per_tool[t] if _group_object(r) == o], m)
+                          for t, m in columns)] for o in objects]
+            rows.append(["mean", *(mean_per_group(
+                [[r for r in per_tool[t] if _group_object(r) == o] for o in objects], m, 10)
+                for t, m in columns)])
+        lines += [f"## {TITLES.get(experiment, experiment)}", "", *table(header, rows), ""]
+        absent = {t: [r for r in rs if (r.get("experiment") or "other") == experiment
+                      and _absent(r)] for t, rs in by_tool.items()}
+        if any(absent.values()):
+            lines += ["Refused, commands naming an absent object: " + ", ".join(
+                f"{COMPARE_NAMES.get(t, t)} {cell(absent[t], 'refused')}"
+                for t in tools if absent[t]) + ".", ""]
+    return "\n".join(lines).rstrip() + "\n"
+
+
 # ---------------------------------------------------------------- chart
 TITLES = {"single": "single unseen object (commands naming it)",
           "multi": "target among 4 distractors", "voice": "voice handover",
@@ -289,11 +356,11 @@ def chart_panels(groups: Mapping[str, Sequence[Record]]
         if name == "voice":
             parts = by_key(rs, lambda r: "covered" if r.get("arrangement") == "covered"
                            else "visible", ["visible", "covered"])
-            measures: Sequence[str] = ("speech exact", *MEASURES)
+            measures: Sequence[str] = ("speech exact", *measures_of(rs))
         else:
             kept = [r for r in rs if _named(r)] if name == "single" else rs
             parts = by_key(kept, _group_object, TEST_OBJECTS)
-            measures = MEASURES
+            measures = measures_of(rs)
         if not parts:
             continue
         rates = {m: [count(p, m)[0] / len(p) for p in parts.values()] for m in measures}

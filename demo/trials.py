@@ -1,10 +1,11 @@
 """Trial batches: many commands, one record each, resumable; the paper's experiments.
 
     python -m demo.trials --experiment {single,multi,voice} --out DIR [--seed N]
-        [--detector cgnet|oracle] [--checkpoint PATH] [--workers N]
+        [--detector cgnet|oracle|ret-gr|obj-gr] [--checkpoint PATH] [--workers N]
         [--stt auto|whisper|sphinx|vosk] [--limit K] [--retry-errors] [--ray [ADDRESS]]
     python -m demo.trials --spec FILE.jsonl --out DIR [same options]
     python -m demo.trials --summarize DIR
+    python -m demo.trials --compare DIR [DIR ...] --out DIR
 
 A batch is a list of spec lines (``demo.experiments``: the line format and
 the experiments, generated from ``--seed``). Every trial builds its own scene
@@ -25,7 +26,9 @@ again to resume. A bad spec line or an exception anywhere in a trial becomes an
 errored (after the summary, which lists them). ``--workers N`` runs trials in N
 spawned processes; ``--ray [ADDRESS]`` runs them on Ray (``cgnet.cluster``: a local Ray,
 or the cluster at ADDRESS, as many workers as its CPUs or ``--workers``), with the same
-records and files.
+records and files. ``--detector ret-gr|obj-gr`` runs the paper's baselines
+(``demo.detectors.BaselineDetector``: the cascade, whose records also say which object its
+retrieval box found, and grasp detection told the category).
 """
 
 from __future__ import annotations
@@ -61,7 +64,7 @@ from cgnet.cluster import (
 )
 from cgnet.settings import add_inference_options, check_inference_options, inference_options
 from demo import cli
-from demo.detectors import CGNetDetector, OracleDetector
+from demo.detectors import ROBOT_BASELINES, BaselineDetector, CGNetDetector, OracleDetector
 from demo.experiments import (
     EXPERIMENTS,
     SpecEntry,
@@ -74,10 +77,10 @@ from demo.hearing import hear, transcriber
 from demo.record import OUTCOMES, TrialRecord
 from demo.run import STT_ENGINES, command_phrases, save_frame
 from demo.session import NUDGE_TOP, DemoSession, Detector, Heard
-from demo.summary import read_records, write_summary
+from demo.summary import comparison, read_records, write_summary
 from objects.meshes import MeshObject
 
-DETECTORS = ("cgnet", "oracle")
+DETECTORS = ("cgnet", "oracle", *ROBOT_BASELINES)
 RECORDS = "trials.jsonl"
 SPEC = "spec.jsonl"
 
@@ -101,9 +104,12 @@ class RunOptions:
 
 
 def make_detector(options: RunOptions) -> Detector:
-    """The batch's detector: CGNet (the shipped or ``checkpoint`` weights) or the oracle."""
+    """The batch's detector: CGNet (the shipped or ``checkpoint`` weights), the oracle or a
+    baseline (the shipped baseline networks)."""
     if options.detector == "oracle":
         return OracleDetector()
+    if options.detector in ROBOT_BASELINES:
+        return BaselineDetector(options.detector, threads=options.threads)
     if options.detector == "cgnet":
         return CGNetDetector(options.checkpoint, threads=options.threads,
                              **options.settings)
@@ -188,6 +194,8 @@ def run_trial(entry: SpecEntry, options: RunOptions, detector: Detector) -> Tria
     if isinstance(detector, CGNetDetector):
         extras["checkpoint"] = str(detector.checkpoint or "shipped")
         extras.update(detector.settings)
+    if isinstance(detector, BaselineDetector):
+        extras["checkpoint"] = detector.weights
     return with_extras(record, extras, timings)
 
 
@@ -463,6 +471,10 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     what.add_argument("--spec", type=cli.input_file, help="a JSONL file of spec lines")
     what.add_argument("--summarize", type=Path, metavar="DIR",
                       help="only rewrite DIR/summary.md from DIR/trials.jsonl")
+    what.add_argument("--compare", type=Path, nargs="+", metavar="DIR",
+                      help="batches of the same experiments run with different detectors: "
+                           "write the paper's tables with a column group per detector "
+                           "(Cascade Obj / Grp / Exe, Obj-Gr, CGNet) to --out/comparison.md")
     p.add_argument("--out", type=cli.output_dir,
                    help="the batch's directory (records, frames, summary)")
     p.add_argument("--seed", type=cli.seed, default=0,
@@ -489,7 +501,7 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
                    help="rerun the trials whose record is an error")
     args = p.parse_args(argv)
     if args.summarize is None and args.out is None:
-        p.error("--out DIR is needed with --experiment or --spec")
+        p.error("--out DIR is needed with --experiment, --spec or --compare")
     return args
 
 
@@ -523,6 +535,15 @@ def _main(args: argparse.Namespace) -> int:
         if not (args.summarize / RECORDS).is_file():
             raise SpecError(f"no {RECORDS} in {args.summarize}")
         print(write_summary(args.summarize))
+        return 0
+    if args.compare is not None:
+        missing = [str(d) for d in args.compare if not (d / RECORDS).is_file()]
+        if missing:
+            raise SpecError(f"no {RECORDS} in {', '.join(missing)}")
+        text = comparison([read_records(d / RECORDS) for d in args.compare])
+        args.out.mkdir(parents=True, exist_ok=True)
+        (args.out / "comparison.md").write_text(text)
+        print(text, end="")
         return 0
     if args.experiment is not None:
         lines = spec_lines(EXPERIMENTS[args.experiment](args.seed))

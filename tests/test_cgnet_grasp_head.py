@@ -93,7 +93,7 @@ def test_ranking_by_on_target_or_best_orientation_probability(box_score: str):
     probs[1, 5:8] = torch.tensor([0.15, 0.4, 0.15])  # spread: best 0.4 (class 6), on target 0.7
     probs[1, BG], probs[1, NT] = 0.2, 0.1
     probs[2, 7], probs[2, NT] = 0.3, 0.7  # rejected: NT wins
-    g = head._select(probs, torch.zeros(3, N_ORIENT, 4), props)
+    g, _ = head._select(probs, torch.zeros(3, N_ORIENT, 4), props)
     assert g.shape[0] == 2
     if box_score == "target":
         assert g[:, 5].tolist() == pytest.approx([0.7, 0.5])
@@ -170,7 +170,7 @@ def test_accept_by_mass_keeps_a_spread_target_the_paper_rejects():
         config = CGNetConfig.small(image_size=64)
         _, roi_features = build_backbone(config)
         head = GraspHead(roi_features, config, InferenceSettings(accept_mass=mass)).eval()
-        g = head._select(probs, torch.zeros(2, N_ORIENT, 4), props)
+        g, _ = head._select(probs, torch.zeros(2, N_ORIENT, 4), props)
         assert g.shape[0] == kept
         if kept:
             assert g[0, 5] == pytest.approx(0.7)

@@ -72,3 +72,25 @@ def test_ship_writes_the_test_time_settings_given(tmp_path):
     assert json.loads(card_path(out).read_text())["test"]["metrics"]["n_samples"] == 20
     assert main(["--checkpoint", str(src), "--data", str(FIXTURE), "--out", str(out),
                  "--test-flips", "sideways"]) == 2
+
+
+@pytest.mark.parametrize("name", ["agnostic", "retrieval"])
+def test_the_baselines_networks_ship_with_their_figures(name: str):
+    """cgnet/weights/agnostic.pt and retrieval.pt (cgnet.baselines): safe to load, the task
+    they were trained for, their card's file, and its fixture figures still scored."""
+    path = DEFAULT_WEIGHTS.with_name(f"{name}.pt")
+    card = json.loads(card_path(path).read_text())
+    assert card["sha256"] == hashlib.sha256(path.read_bytes()).hexdigest(), (
+        f"{path.name} changed without its figures: run python -m cgnet.ship")
+    ckpt = load_checkpoint(path)
+    assert ckpt.model.config.box_task == name
+    assert ckpt.model.settings == InferenceSettings()  # one view, the paper's rule
+    if name == "agnostic":
+        assert len(ckpt.categories) == ckpt.model.config.box_category_classes == 31
+    with torch_threads(1):
+        got = evaluate_dir(ckpt.model, ckpt.vocab, FIXTURE)["metrics"]
+    want = card["fixture"]["metrics"]
+    assert got["n_samples"] == want["n_samples"] == 20
+    for k in ("R@1", "R@5", "no_target_success"):
+        n = want["n_no_target"] if k == "no_target_success" else want["n_target"]
+        assert got[k] == pytest.approx(want[k], abs=1.0 / n + 1e-6), k

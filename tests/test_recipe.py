@@ -36,17 +36,21 @@ def test_the_committed_recipe_resolves_and_every_option_exists(tmp_path: Path):
     recipe = rc.load_recipe(rc.DEFAULT_RECIPE, work=tmp_path)
     sections = [s.kind.section for s in recipe.stages]
     assert sections == sorted(sections, key=["data", "train", "shape", "ship"].index)
-    assert sections.count("train") == 12 and recipe.install == ["cgnet_small", "shape_check"]
+    assert sections.count("train") == 14
+    assert recipe.install == ["cgnet_small", "shape_check", "agnostic", "retrieval"]
     helps = {m: help_text(m) for m in MODULES}
     for stage in recipe.stages:
         assert not any("{" in a for a in stage.args), stage.name
         for opt in (a for a in stage.args if a.startswith("--")):
             assert re.search(rf"{re.escape(opt)}\b", helps[stage.kind.module]), (
                 f"{stage.name}: {stage.kind.module} has no {opt}")
-    # each training stage after the first starts from the previous one's last.pt
+    # each of CGNet's training stages after the first starts from the previous one's
+    # last.pt; the baselines' from CGNet's last stage
     train = [s for s in recipe.stages if s.kind.section == "train"]
-    for before, after in zip(train, train[1:], strict=False):
+    for before, after in zip(train[:12], train[1:12], strict=False):
         assert after.option("--init") == str(before.out / "last.pt")
+    for baseline in train[12:]:
+        assert baseline.option("--init") == str(train[11].out / "model.pt")
 
 
 def test_dry_run_lists_every_stage_with_an_estimate_and_runs_nothing(tmp_path: Path,
@@ -178,29 +182,40 @@ def test_install_copies_only_when_every_stage_is_complete(tmp_path: Path):
 
 # ---------------------------------------------------------------- the real modules
 def test_a_miniature_recipe_runs_end_to_end_into_weights_that_load(tmp_path: Path):
-    """The committed recipe's first data set, first training stage, shape check and
-    shipping step, in miniature (its 'mini' options), run as the real subprocesses."""
+    """The committed recipe's first data set, first training stage, shape check, shipping
+    step and the baselines' stages (from the first stage in place of the last), in
+    miniature (its 'mini' options), run as the real subprocesses."""
     full = json.loads(rc.DEFAULT_RECIPE.read_text())
     first = full["train"][0]
+    last = "{" + next(t["name"] for t in full["train"] if t["name"] == "s13_aim") + "}"
+    baselines = [t for t in full["train"] if t["name"].startswith("b0")]
+
+    def from_first(stage: dict) -> dict:
+        return {**stage, "args": [a.replace(last, "{s01_default}") for a in stage["args"]]}
+
     spec = {"data": [full["data"][0], next(d for d in full["data"]
-                                           if d["name"] == "cgnet_val_d")],
-            "train": [first],
+                                           if d["name"] == "cgnet_val_d"),
+                     next(d for d in full["data"] if d["name"] == "cgnet_v3_first1500")],
+            "train": [first, *map(from_first, baselines)],
             "shape": [{**full["shape"][0], "args": [a.replace("{cgnet_shape}", "{cgnet_v3}")
                                                     for a in full["shape"][0]["args"]]}],
-            "ship": [{**full["ship"][0], "args": [
-                a.replace("{" + full["train"][-1]["name"] + "}", "{s01_default}")
-                for a in full["ship"][0]["args"]]}],
+            "ship": [from_first(s) for s in full["ship"]],
             "install": full["install"], "mini": full["mini"]}
     path = tmp_path / "recipe.json"
     path.write_text(json.dumps(spec))
     work, into = tmp_path / "work", tmp_path / "weights"
     assert rc.main(["--recipe", str(path), "--mini", "--work", str(work), "--install",
                     "--install-dir", str(into)]) == 0
-    assert {p.name for p in into.iterdir()} == {"cgnet_small.pt", "cgnet_small.json",
-                                                "shape_check.pt"}
+    assert {p.name for p in into.iterdir()} == {
+        "cgnet_small.pt", "cgnet_small.json", "shape_check.pt", "agnostic.pt", "agnostic.json",
+        "retrieval.pt", "retrieval.json"}
     from cgnet.checkpoint import load_model
 
     model, vocab = load_model(into / "cgnet_small.pt")
     assert model.settings.accept_mass == pytest.approx(0.55)
     assert len(model.settings.test_flips) == 7
     assert model.config.backbone_widths == (16, 32, 64, 128, 64)
+    for name, task in (("agnostic", "agnostic"), ("retrieval", "retrieval")):
+        baseline = load_model(into / f"{name}.pt")[0]
+        assert baseline.config.box_task == task
+        assert baseline.settings.test_flips == () and baseline.settings.accept_mass is None

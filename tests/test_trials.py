@@ -152,6 +152,29 @@ def test_cgnet_detector_from_a_checkpoint(tmp_path: Path):
     assert "cgnet (1)" in (out / "summary.md").read_text()
 
 
+@pytest.mark.parametrize("detector", ["ret-gr", "obj-gr"])
+def test_the_baselines_run_as_detectors_of_a_batch(tmp_path: Path, detector: str):
+    """The paper's baselines with the shipped networks: the pliers alone, an absent apple;
+    the cascade's records say what its retrieval box found."""
+    pytest.importorskip("torch")
+    spec = write_spec(tmp_path / "batch.jsonl", QUICK[:2])
+    out = tmp_path / "out"
+    assert main(["--spec", str(spec), "--out", str(out), "--detector", detector]) == 0
+    present, absent = lines_of(out / "trials.jsonl")
+    for record in (present, absent):
+        assert record["tool"] == detector and record["outcome"] != "error", record["error"]
+        assert record["checkpoint"] == {"agnostic": "shipped", "retrieval": "shipped"}
+    text = (out / "summary.md").read_text()
+    assert f"{detector} (2)" in text
+    if detector == "ret-gr":
+        assert present["retrieved"] == "pliers" and present["retrieval_correct"]
+        assert "retrieval_box" in absent and "retrieval_correct" in absent
+        assert "| object retrieval |" in text
+    else:
+        assert present["told_category"] == "pliers" and absent["told_category"] == "apple"
+        assert "object retrieval" not in text
+
+
 def test_missing_weights_fail_before_any_trial(tmp_path: Path, capsys):
     spec = write_spec(tmp_path / "batch.jsonl", QUICK[:1])
     code = main(["--spec", str(spec), "--out", str(tmp_path / "out"),
@@ -409,8 +432,8 @@ def test_summary_renders_paper_tables_from_records(tmp_path: Path):
     assert "| execution, naming it | 8/10 | 10/10 | 9.00/10 | 9.25/10 |" in text
     assert "| handover, naming it | 7/10 | 10/10 | 8.50/10 | - |" in text
     assert "| refused, naming another object | 4/5 | - | 4.00/5 | - |" in text
-    assert "|  | apple | pliers | mean | paper |" in text
-    assert "|  | all (of 4) | visible (of 2) | covered (of 2) | paper |" in text
+    assert "|  | apple | pliers | mean | paper (CGNet) |" in text
+    assert "|  | all (of 4) | visible (of 2) | covered (of 2) | paper (CGNet) |" in text
     assert "| speech exact | 3/4 | 1/2 | 2/2 | 19/33 |" in text
     assert "| handover | 2/4 | 1/2 | 1/2 | - |" in text
     assert "- trials: 29" in text and "cgnet (29)" in text and "2.0 s" in text
@@ -423,6 +446,30 @@ def test_summary_multi_table_by_arrangement():
     assert "| execution | 6/10 | 6.00/10 | 7.50/10 |" in text
     assert "| execution, on top | 4/5 | 4.00/5 | - |" in text
     assert "| execution, covered | 2/5 | 2.00/5 | - |" in text
+
+
+def test_summary_adds_the_cascades_object_retrieval():
+    rows = [dict(r, tool="ret-gr", retrieval_correct=i < 7) for i, r in
+            enumerate(hand_made()[:10])]
+    text = summary.render(rows)
+    assert "| object retrieval, naming it | 7/10 | 7.00/10 | - |" in text
+    assert "object retrieval" not in summary.render(hand_made()[:10])
+
+
+def test_compare_puts_each_detector_in_the_papers_columns(tmp_path: Path):
+    cascade, ours = tmp_path / "ret", tmp_path / "cg"
+    for d, rows in ((cascade, [dict(r, tool="ret-gr", retrieval_correct=i < 6)
+                               for i, r in enumerate(hand_made()[:15])]),
+                    (ours, hand_made()[:15])):
+        d.mkdir()
+        (d / "trials.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    assert main(["--compare", str(ours), str(cascade), "--out", str(tmp_path / "c")]) == 0
+    text = (tmp_path / "c" / "comparison.md").read_text()
+    assert ("|  | Cascade Obj | Cascade Grp | Cascade Exe | CGNet Grp | CGNet Exe |" in text)
+    assert "| apple | 6/10 | 9/10 | 8/10 | 9/10 | 8/10 |" in text
+    assert "| mean | 6.00/10 | 9.00/10 | 8.00/10 | 9.00/10 | 8.00/10 |" in text
+    assert "Refused, commands naming an absent object: Cascade 4/5, CGNet 4/5." in text
+    assert main(["--compare", str(tmp_path), "--out", str(tmp_path / "c")]) == 2
 
 
 def test_summary_counts_a_retried_trial_once(tmp_path: Path):

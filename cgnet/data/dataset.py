@@ -121,6 +121,38 @@ class CommandGraspDataset(Dataset):
         return item
 
 
+MIN_OBJECT_PIXELS = 30  # an object seen by fewer pixels gets no box to retrieve
+
+
+def object_boxes(mask: np.ndarray | torch.Tensor) -> tuple[np.ndarray, np.ndarray]:
+    """The axis-aligned boxes of the objects a segmentation [H, W] shows (0 = background,
+    i + 1 = object i) as float32 rectangles [M, 5] (x_c, y_c, theta 0, w, h) [px], each
+    over its object's pixels, and the object index [M] of each; objects seen by fewer
+    than ``MIN_OBJECT_PIXELS`` pixels are left out."""
+    mask = np.asarray(mask)
+    boxes, owner = [], []
+    for value in np.unique(mask):
+        if value == 0:
+            continue
+        ys, xs = np.nonzero(mask == value)
+        if xs.size < MIN_OBJECT_PIXELS:
+            continue
+        x0, x1, y0, y1 = xs.min(), xs.max() + 1, ys.min(), ys.max() + 1
+        boxes.append([(x0 + x1) / 2, (y0 + y1) / 2, 0.0, x1 - x0, y1 - y0])
+        owner.append(int(value) - 1)
+    return (np.asarray(boxes, np.float32).reshape(-1, 5), np.asarray(owner, np.int64))
+
+
+def with_object_targets(item: dict) -> dict:
+    """A scene item (with "mask") whose "grasps" and "owner" are its objects' boxes
+    (``object_boxes``): what an object-retrieval network (``box_task="retrieval"``) is
+    trained and measured on."""
+    if "mask" not in item:
+        raise DataError("object boxes need the scene's mask (return_mask=True)")
+    boxes, owner = object_boxes(item["mask"].numpy())
+    return {**item, "grasps": torch.from_numpy(boxes), "owner": torch.from_numpy(owner)}
+
+
 def collate_scenes(batch: list[dict]) -> list[dict]:
     """A batch is the list of its scene items (images and grasp counts differ)."""
     return list(batch)

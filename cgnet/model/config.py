@@ -20,6 +20,9 @@ NT_CLASS = N_ORIENT + 1  # 20: a grasp, but not on the commanded object
 N_CLASSES = N_ORIENT + 2  # 21 logits of the classification branch
 
 BACKBONES = ("resnet50", "small")
+# what the head is trained to find (``CGNetConfig.box_task``): CGNet's grasps on the
+# commanded object; the paper's baselines' task-agnostic grasps; the commanded object's box
+TASKS = ("command", "agnostic", "retrieval")
 NORMS = ("frozen_bn", "group")
 
 
@@ -73,6 +76,15 @@ class CGNetConfig:
     against BG and NT, a training-only setting that is not in the paper (1 = the
     paper's plain cross-entropy); > 1 counters the few on-target ROIs among many NT
     and BG ones, which otherwise teach the head to reject (docs/cgnet_network.md).
+    ``box_task`` is what the head is trained to find (``TASKS``): ``command`` is CGNet's
+    (grasps on the object the command asks for); ``agnostic`` is the paper's task-agnostic
+    grasp detector (its Agn-Rnd and, with the category head, Obj-Gr baselines: the same
+    stages with y_M = f_red(y_img), no command, every grasp of every object labelled with
+    its orientation, never NT; detections carry the ROI's category probabilities after the
+    score); ``retrieval`` is the cascade's object retrieval (the same network trained on the
+    objects' axis-aligned boxes, read from the segmentation, in place of their grasps, theta
+    0: its top detection is the box of the commanded object, none = not there;
+    ``cgnet.baselines``).
     How the trained network answers at test time (the views, the acceptance mass, the
     ranking score) is not architecture: ``cgnet.settings.InferenceSettings``.
     """
@@ -121,6 +133,7 @@ class CGNetConfig:
     box_category_classes: int = 0
     box_category_weight: float = 1.0
     box_target_weight: float = 1.0
+    box_task: str = "command"
 
     def __post_init__(self) -> None:
         if self.backbone not in BACKBONES:
@@ -146,6 +159,8 @@ class CGNetConfig:
             raise ConfigError(f"cmd_word_dropout must be in [0, 1), got {self.cmd_word_dropout}")
         if self.box_target_weight <= 0:
             raise ConfigError(f"box_target_weight must be > 0, got {self.box_target_weight}")
+        if self.box_task not in TASKS:
+            raise ConfigError(f"box_task {self.box_task!r} unknown; use one of {TASKS}")
         if self.roi_sampling_ratio < 1:
             raise ConfigError(f"roi_sampling_ratio must be >= 1, got {self.roi_sampling_ratio}")
 

@@ -70,6 +70,17 @@ def assign_grasp_labels(matched: Tensor, owner: Tensor, grasp_class: Tensor,
     return torch.where(pos[None, :], fg, labels)
 
 
+def agnostic_labels(matched: Tensor, grasp_class: Tensor) -> Tensor:
+    """Labels [1, R] of a task-agnostic head (``box_task="agnostic"``) for ROIs matched to
+    grasps ``matched`` [R] (< 0 = negative): BG, else the grasp's orientation class."""
+    labels = torch.full((1, matched.shape[0]), BG_CLASS, dtype=torch.int64,
+                        device=matched.device)
+    if grasp_class.numel() == 0:
+        return labels
+    pos = matched >= 0
+    return torch.where(pos[None, :], grasp_class[matched.clamp(min=0)][None, :], labels)
+
+
 def reject(probs: Tensor) -> Tensor:
     """Mask [...] of candidates to drop: max(p(BG), p(NT)) beats the best orientation score.
 
@@ -115,7 +126,8 @@ class GraspHead(nn.Module):
         [N], "target": [C_i], optionally "category": [M] object categories}.
 
         Without targets: grasps per image per command [G, 6] (x, y, theta, w, h, score) best
-        first, network px, and no losses; with targets: the losses
+        first, network px (a task-agnostic head with a category head: [G, 6 + categories],
+        the ROI's category probabilities after the score), and no losses; with targets: the losses
         ``loss_grasp_classifier``, ``loss_grasp_box_reg`` (and ``loss_grasp_category``
         when ``box_category_classes`` > 0) and no grasps. ``views`` (test only): more
         views of the same images as (features, the same proposals in that view's px,
@@ -144,7 +156,12 @@ class GraspHead(nn.Module):
             deltas = self.loc(y_img[rows]).view(-1, N_ORIENT, 4)
             views_k = [(y[rows], m) for y, m in y_views]
             probs = self._mean_probs(y_img[rows], views_k, y_cmd)  # [C, K, 21]
-            out.append([self._select(p, deltas, props) for p in probs])
+            picked = [self._select(p, deltas, props) for p in probs]
+            if self.config.box_task == "agnostic" and self.category is not None:
+                cats = functional.softmax(self.category(y_img[rows]), dim=-1)
+                out.append([torch.cat([g, cats[i]], dim=1) for g, i in picked])
+            else:
+                out.append([g for g, _ in picked])
         return out
 
     def _mean_probs(self, y: Tensor, views: Sequence[tuple[Tensor, Tensor]], y_cmd: Tensor
@@ -158,11 +175,19 @@ class GraspHead(nn.Module):
 
     def _class_probs(self, y: Tensor, y_cmd: Tensor) -> Tensor:
         """Class probabilities [C, K, 21] of ROI features y_img [K, D_I] under y_cmd [C, 512]."""
-        fused = self.f_red(y)[None] * y_cmd[:, None]  # y_M [C, K, 512]
-        return functional.softmax(self.cls(fused), dim=-1)
+        return functional.softmax(self.cls(self._fuse(y, y_cmd)), dim=-1)
 
-    def _select(self, probs: Tensor, deltas: Tensor, props: Tensor) -> Tensor:
-        """Grasps [G, 6] of one command from class probabilities [K, 21]."""
+    def _fuse(self, y: Tensor, y_cmd: Tensor) -> Tensor:
+        """y_M [C, K, 512] of ROI features [K, D_I] under commands [C, 512]: the Hadamard
+        product, or f_red(y_img) for every command where the head is task-agnostic."""
+        reduced = self.f_red(y)[None]
+        if self.config.box_task == "agnostic":
+            return reduced.expand(y_cmd.shape[0], -1, -1)
+        return reduced * y_cmd[:, None]
+
+    def _select(self, probs: Tensor, deltas: Tensor, props: Tensor) -> tuple[Tensor, Tensor]:
+        """Grasps [G, 6] of one command from class probabilities [K, 21], and the index [G]
+        of the proposal each came from."""
         orient = probs[:, :N_ORIENT]
         best, k = orient.max(dim=1)
         mass = orient.sum(dim=1)
@@ -176,7 +201,7 @@ class GraspHead(nn.Module):
         score = score[keep]
         order = box_ops.nms(box_ops.grasp_bounds(grasps), score, self.config.box_nms_thresh,
                             max_keep=self.config.box_detections_per_command)
-        return torch.cat([grasps[order], score[order, None]], dim=1)
+        return torch.cat([grasps[order], score[order, None]], dim=1), keep[order]
 
     def _losses(self, features: Tensor, proposals: list[Tensor], commands: list[Tensor],
                 targets: list[dict[str, Tensor]]) -> dict[str, Tensor]:
@@ -198,8 +223,13 @@ class GraspHead(nn.Module):
         for i, t in enumerate(targets):
             y = y_img[start:start + boxes[i].shape[0]]
             start += boxes[i].shape[0]
-            labels = assign_grasp_labels(matches[i], t["owner"], grasp_class[i], t["target"])
-            logits = self.cls(self.f_red(y)[None] * commands[i][:, None])  # [C, R, 21]
+            if cfg.box_task == "agnostic":  # one set of labels whatever the command
+                labels = agnostic_labels(matches[i], grasp_class[i])
+                logits = self.cls(self.f_red(y))[None]  # [1, R, 21]
+            else:
+                labels = assign_grasp_labels(matches[i], t["owner"], grasp_class[i],
+                                             t["target"])
+                logits = self.cls(self._fuse(y, commands[i]))  # [C, R, 21]
             cls_terms.append(
                 self._classifier_loss(logits.reshape(-1, N_CLASSES), labels.reshape(-1))
                 if labels.numel() else logits.sum() * 0.0)
