@@ -145,7 +145,6 @@ class Outputs:
     ranked rows [G, 6+] (the agnostic network's are the same for every command)."""
 
     rows: dict[str, list[np.ndarray]]
-    seconds: dict[str, float]
 
 
 class Networks:
@@ -173,8 +172,9 @@ class Networks:
             path = Path(paths[name])
             if not path.is_file():
                 raise CheckpointError(
-                    f"the {name} network's weights {path} are missing; rebuild them with "
-                    "make weights (cgnet/recipe.json) or pass --" + name + " PATH")
+                    f"the {name} network's weights {path} are missing; restore them with git "
+                    "checkout cgnet/weights or rebuild them with make weights "
+                    "(cgnet/recipe.json)")
             ckpt = load_checkpoint(path)
             if ckpt.model.config.box_task != tasks[name]:
                 raise BaselineError(f"{path} is a {ckpt.model.config.box_task!r} network, "
@@ -185,7 +185,13 @@ class Networks:
             if name != "cgnet":
                 ckpt.model.configure(test_flips=(), accept_mass=None)
             if name == "agnostic":
-                names = ckpt.categories
+                names = ckpt.categories or registry_categories()
+                if len(names) != ckpt.model.config.box_category_classes:
+                    raise BaselineError(
+                        f"{path}: its category head has {ckpt.model.config.box_category_classes}"
+                        f" classes and {'names' if ckpt.categories else 'no names'} for "
+                        f"{len(ckpt.categories)}; Obj-Gr needs a head whose classes it can "
+                        "name (a checkpoint cgnet.train wrote with the data's categories)")
             models[name] = ckpt.model
         if "obj-gr" in methods and not models["agnostic"].config.box_category_classes:
             raise BaselineError("Obj-Gr needs an agnostic network with a category head")
@@ -194,16 +200,14 @@ class Networks:
     def run(self, image: torch.Tensor, tokens: torch.Tensor, lengths: torch.Tensor
             ) -> Outputs:
         """Every network on one image uint8 [3, H, W] and its commands' ids [C, L]."""
-        rows, seconds = {}, {}
+        rows = {}
         for name, model in self.models.items():
-            t0 = time.perf_counter()
             if name == "agnostic":  # the command is not read: one pass serves them all
                 one = model.detect([image], [tokens[:1]], [lengths[:1]])[0][0].numpy()
                 rows[name] = [one] * tokens.shape[0]
             else:
                 rows[name] = [d.numpy() for d in model.detect([image], [tokens], [lengths])[0]]
-            seconds[name] = time.perf_counter() - t0
-        return Outputs(rows, seconds)
+        return Outputs(rows)
 
     def run_texts(self, image: np.ndarray, texts: Sequence[str]) -> Outputs:
         """``run`` on an RGB uint8 image [H, W, 3] and command texts."""
@@ -218,6 +222,7 @@ def answer(method: str, out: Outputs, command: int, category: str | None,
     ``category`` is what the command names (Obj-Gr is told it, and finds nothing for one
     outside ``names``, the category head's classes, default ``registry_categories()``;
     the others ignore it)."""
+    check_method(method)
     rows = {name: r[command] for name, r in out.rows.items()}
     if method == "cgnet":
         return rows["cgnet"][:, :6]
@@ -227,12 +232,11 @@ def answer(method: str, out: Outputs, command: int, category: str | None,
         return ret_gr(rows["retrieval"], rows["agnostic"])
     if method == "cg+ret":
         return cg_ret(rows["cgnet"], rows["retrieval"])
-    if method == "obj-gr":  # a category its classifier does not have: never seen
-        names = tuple(names or registry_categories())
-        if category not in names:
-            return rows["agnostic"][:0, :6]
-        return obj_gr(rows["agnostic"], names.index(category))
-    raise BaselineError(f"method {method!r} unknown; use one of {', '.join(METHODS)}")
+    # obj-gr; a category its classifier does not have it never finds
+    names = tuple(names or registry_categories())
+    if category not in names:
+        return rows["agnostic"][:0, :6]
+    return obj_gr(rows["agnostic"], names.index(category))
 
 
 def method_fps(networks: Networks, method: str, image: np.ndarray, text: str,

@@ -156,7 +156,8 @@ def load_checkpoint(path: str | Path, device: str | torch.device = "cpu") -> Che
 
 def load_model(path: str | Path | None = None,
                device: str | torch.device = "cpu") -> tuple[CGNet, Vocabulary]:
-    """(model in eval mode, vocabulary) from ``path``, by default the shipped weights."""
+    """(model in eval mode, vocabulary) from ``path``, by default the shipped weights; a
+    baseline's network (``check_cgnet``) is a ``CheckpointError``."""
     if path is None:
         path = DEFAULT_WEIGHTS
         if not path.is_file():
@@ -164,4 +165,15 @@ def load_model(path: str | Path | None = None,
                                   "git checkout cgnet/weights, rebuild them with make "
                                   "weights, or pass a checkpoint of your own")
     ckpt = load_checkpoint(path, device)
+    check_cgnet(ckpt.model, path)
     return ckpt.model, ckpt.vocab
+
+
+def check_cgnet(model: CGNet, path: str | Path) -> None:
+    """Raise ``CheckpointError`` unless ``model`` is CGNet itself (``box_task="command"``),
+    not one of the baselines' networks (``cgnet.baselines``)."""
+    task = model.config.box_task
+    if task != "command":
+        raise CheckpointError(f"{path} is the baselines' {task} network, not CGNet's grasp "
+                              "detector; the baselines run in python -m cgnet.evaluate --table "
+                              "and demo.trials --detector ret-gr|obj-gr")

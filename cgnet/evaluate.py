@@ -48,7 +48,7 @@ from cgnet.baselines import (
     method_fps,
     methods_of,
 )
-from cgnet.checkpoint import DEFAULT_WEIGHTS, CheckpointError, load_checkpoint
+from cgnet.checkpoint import DEFAULT_WEIGHTS, CheckpointError, check_cgnet, load_checkpoint
 from cgnet.data.records import STACKED
 from cgnet.metrics import KS, grasp_metrics
 from cgnet.model import CGNet
@@ -67,9 +67,10 @@ if TYPE_CHECKING:
     from cgnet.data.dataset import CommandGraspDataset
 
 DEFAULT_DATA_DIR = Path(__file__).resolve().parents[1] / "data" / "cgnet"
-# Chen et al. 2021 on VMRD+C (GPU); None = not reported.
-PAPER = {"R@1": 0.749, "R@3": None, "R@5": 0.910, "R@10": None, "P@1": 0.761, "P@3": None,
-         "P@5": None, "P@10": None, "no_target_success": 0.650, "fps": 8.7}
+# Chen et al. 2021 on VMRD+C (GPU): its Table I row (cgnet.baselines) and no-target success
+PAPER = {**{name: round(value / 100, 4) for name, value in zip(
+    [f"R@{k}" for k in KS] + [f"P@{k}" for k in KS], PAPER_TABLE["cgnet"][:-1], strict=True)},
+    "no_target_success": 0.650, "fps": PAPER_TABLE["cgnet"][-1]}
 
 
 def sample_targets(item: dict) -> list[np.ndarray]:
@@ -244,7 +245,7 @@ def methods_table(results: dict[str, dict]) -> str:
     for m, r in results.items():
         paper = PAPER_TABLE.get(m)
         if paper is not None:
-            nt = "65.0" if m == "cgnet" else "-"
+            nt = f"{100 * PAPER['no_target_success']:.1f}" if m == "cgnet" else "-"
             lines.append(f"| {LABELS[m]}, paper (VMRD, GPU) | "
                          + " | ".join(f"{v:.1f}" for v in paper[:-1]) + f" | {nt} | {paper[-1]} |")
         vals = [r["metrics"][c] for c in cols] + [r["metrics"]["no_target_success"]]
@@ -412,6 +413,7 @@ def main(argv: list[str] | None = None) -> int:
     torch.set_num_threads(args.threads)
     try:
         ckpt = load_checkpoint(args.checkpoint or DEFAULT_WEIGHTS)
+        check_cgnet(ckpt.model, args.checkpoint or DEFAULT_WEIGHTS)
         data = CommandGraspDataset(args.data, args.split, vocab=ckpt.vocab, augment=False)
     except (CheckpointError, DataError) as e:
         print(f"cgnet.evaluate: {e}", file=sys.stderr)

@@ -100,6 +100,9 @@ DEFAULT_LR = {"resnet50": 1e-4, "small": 1e-3}  # paper; the small net learns fr
 # collapse to a constant without it (see docs/cgnet_network.md).
 DEFAULT_CATEGORY_WEIGHT = {"resnet50": 0.0, "small": 1.0}
 LAST, FINAL, LOG, PLOT = "last.pt", "model.pt", "log.jsonl", "loss.png"
+# the config fields --set may change on top of an --init checkpoint's network: what the
+# head is trained to find and the anchors of the RPN (cgnet.baselines' networks)
+INIT_SETTABLE = ("box_task", "rpn_anchor_sizes", "rpn_aspect_ratios")
 DEVICES = ("cpu", "cuda", "auto")
 
 
@@ -225,13 +228,13 @@ def open_data(data: Path | Sequence[Path] | None, tiny: bool, cfg: TrainConfig,
     scenes once). With ``objects`` the items' grasps are their objects' boxes
     (``cgnet.data.dataset.with_object_targets``: an object-retrieval network's targets)."""
     if tiny and data is None:
-        if objects:
-            raise DataError("object boxes need generated scenes with masks (--data), not "
-                            "the synthetic ones")
+        from cgnet.data.dataset import with_object_targets
         from cgnet.synthetic import COLOURS, synthetic_scenes, synthetic_vocabulary
 
         train = synthetic_scenes(8, seed=cfg.seed)
         test = synthetic_scenes(4, seed=cfg.seed + 1)
+        if objects:
+            train, test = ([with_object_targets(it) for it in s] for s in (train, test))
         return (Scenes(train.__getitem__, len(train)), Scenes(test.__getitem__, len(test)),
                 synthetic_vocabulary(), list(COLOURS))
     from cgnet.data.augment import AugmentConfig
@@ -568,8 +571,17 @@ def _train(out: Path, config: CGNetConfig, cfg: TrainConfig,
                               "another --out")
     payload = read_checkpoint(last) if last.exists() else None
     init = read_checkpoint(cfg.init) if payload is None and cfg.init is not None else None
+    refused = sorted(set(changes) - set(INIT_SETTABLE))
+    if refused:
+        raise ConfigError(f"--set {', '.join(refused)} with --init: the network is the "
+                          f"checkpoint's; on top of it only {', '.join(INIT_SETTABLE)} can "
+                          "change (the head's task and the RPN's anchors, which it retrains)")
     if payload is not None:
         config = CGNetConfig.from_dict(split_settings(payload)[0])
+        other = sorted(k for k, v in changes.items() if getattr(config, k) != v)
+        if other:
+            raise CheckpointError(f"{last} was started with other {', '.join(other)} than "
+                                  "--set gives; resume with the run's own settings")
     elif init is not None:
         config = replace(CGNetConfig.from_dict(split_settings(init)[0]), **changes)
         if cfg.category_weight is None and config.box_category_classes:
@@ -585,6 +597,10 @@ def _train(out: Path, config: CGNetConfig, cfg: TrainConfig,
     if init is not None and Vocabulary.from_dict(init["vocab"]) != vocab:
         raise CheckpointError(f"--init {cfg.init} was trained with another vocabulary "
                               f"than {data_name}")
+    named_init = init.get("categories") if init is not None else None
+    if named_init and list(named_init) != list(categories):
+        raise CheckpointError(f"--init {cfg.init} names other categories than {data_name} "
+                              "(its category head would be relabelled)")
     if payload is None:
         config = network_config(config, cfg, categories)
     torch.manual_seed(cfg.seed)

@@ -164,9 +164,11 @@ def input_file(text: str) -> Path:
 
 def user_errors() -> tuple[type[Exception], ...]:
     """The errors that say what was wrong with the input (a command, an object, a
-    setting, a checkpoint, a recording, a speech model, a Ray address): an entry point
-    prints ``error: MESSAGE`` and exits 2 for them, never a traceback. Imported when
-    asked, so that the entry points parse their arguments before torch loads."""
+    setting, a checkpoint or a baseline's weights, a recording, a speech model, a Ray
+    address): an entry point prints ``error: MESSAGE`` and exits 2 for them, never a
+    traceback. Imported when asked, so that the entry points parse their arguments before
+    torch loads."""
+    from cgnet.baselines import BaselineError
     from cgnet.checkpoint import CheckpointError
     from cgnet.cluster import ClusterError
     from cgnet.settings import SettingsError
@@ -176,7 +178,7 @@ def user_errors() -> tuple[type[Exception], ...]:
     from objects.model import ObjectError
 
     return (CommandError, ObjectError, SettingsError, ShapeError, CheckpointError,
-            SpeechError, ClusterError)
+            SpeechError, ClusterError, BaselineError)
 
 
 def object_dir(text: str) -> list[Entry]:

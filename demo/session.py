@@ -80,15 +80,6 @@ MAX_LAYOUTS = 100  # layouts tried per scene (a visible target refuses some: an 
 # partly covered by a phone took 57 in the seed-10 multi batch; a scene found sooner is unchanged)
 
 
-def box_iou(a: Sequence[float], b: Sequence[float]) -> float:
-    """Intersection over union of two boxes (x0, y0, x1, y1)."""
-    w = max(0.0, min(a[2], b[2]) - max(a[0], b[0]))
-    h = max(0.0, min(a[3], b[3]) - max(a[1], b[1]))
-    inter = w * h
-    union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter
-    return float(inter / union) if union > 0 else 0.0
-
-
 class DemoSession:
     """A scene with the Panda, served command by command.
 
@@ -212,6 +203,10 @@ class DemoSession:
         if box is None:
             return {"retrieved": None, "retrieval_iou": None,
                     "retrieval_correct": target_body is None}
+        import torch
+
+        from cgnet.model.box_ops import box_iou
+
         best, best_iou = None, 0.0
         for o in self.scene.objects:
             if o.name in self.handed:
@@ -219,8 +214,9 @@ class DemoSession:
             ys, xs = np.nonzero(frame.seg == self.sim.body_id(o.name))
             if xs.size == 0:
                 continue
-            seen = (xs.min(), ys.min(), xs.max() + 1, ys.max() + 1)
-            iou = box_iou(box, seen)
+            seen = [[xs.min(), ys.min(), xs.max() + 1, ys.max() + 1]]
+            iou = float(box_iou(torch.tensor([box], dtype=torch.float32),
+                                torch.tensor(seen, dtype=torch.float32))[0, 0])
             if iou > best_iou:
                 best, best_iou = o.name, iou
         return {"retrieved": self.category_of(best), "retrieval_iou": round(best_iou, 3),

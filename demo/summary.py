@@ -297,7 +297,8 @@ def comparison(batches: Sequence[Sequence[Record]]) -> str:
     by_tool: dict[str, list[Record]] = {}
     for records in batches:
         for r in records:
-            by_tool.setdefault(str(r.get("tool")), []).append(r)
+            if r.get("tool") and not r.get("bad_spec"):
+                by_tool.setdefault(str(r["tool"]), []).append(r)
     tools = sorted(by_tool, key=lambda t: (COMPARE_ORDER + (t,)).index(t))
     lines = ["# The paper's methods side by side", ""]
     for experiment in (*SECTIONS, "other"):
@@ -319,8 +320,10 @@ def comparison(batches: Sequence[Sequence[Record]]) -> str:
                                   _group_object, TEST_OBJECTS))
             rows = [[o, *(cell([r for r in per_tool[t] if _group_object(r) == o], m)
                           for t, m in columns)] for o in objects]
+            scale = {"single": SINGLE_NAMED, "multi": 2 * MULTI_PER_ARRANGEMENT}.get(
+                experiment, 10)
             rows.append(["mean", *(mean_per_group(
-                [[r for r in per_tool[t] if _group_object(r) == o] for o in objects], m, 10)
+                [[r for r in per_tool[t] if _group_object(r) == o] for o in objects], m, scale)
                 for t, m in columns)])
         lines += [f"## {TITLES.get(experiment, experiment)}", "", *table(header, rows), ""]
         absent = {t: [r for r in rs if (r.get("experiment") or "other") == experiment

@@ -556,6 +556,10 @@ def _main(args: argparse.Namespace) -> int:
     for entry in entries:
         if entry.error:
             print(f"error: {entry.error} (recorded as an error trial)", file=sys.stderr)
+    if args.detector in ROBOT_BASELINES and (args.checkpoint is not None or any(
+            v is not None for v in inference_options(args).values())):
+        raise SpecError(f"--checkpoint and the inference and shape options are CGNet's; "
+                        f"--detector {args.detector} runs the shipped baselines' networks")
     options = RunOptions(out=args.out, detector=args.detector, checkpoint=args.checkpoint,
                          stt=args.stt, vosk_model=args.vosk_model,
                          threads=max(1, (os.cpu_count() or 2) // (args.workers or 1)),

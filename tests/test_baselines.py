@@ -219,3 +219,27 @@ def test_table_refuses_unknown_methods_and_wrong_weights(tiny_weights, tmp_path:
                           str(tmp_path / "none.pt")]) == 2
     assert "agnostic network's weights" in capsys.readouterr().err
     assert not (tmp_path / "t.json").exists()
+
+
+def test_init_refuses_to_change_what_its_weights_mean(tiny_weights, tmp_path: Path, capsys):
+    assert train.main([*TINY, "--data", str(tiny_weights["data"]), "--out",
+                       str(tmp_path / "r"), "--init", str(tiny_weights["cgnet"]),
+                       "--set", "roi_stride=8"]) == 2
+    assert "only box_task, rpn_anchor_sizes, rpn_aspect_ratios can change" in \
+        capsys.readouterr().err
+
+
+def test_a_baselines_network_is_never_taken_for_cgnet(tiny_weights, tmp_path: Path, capsys):
+    from cgnet.checkpoint import CheckpointError, load_model
+    from demo import trials
+
+    with pytest.raises(CheckpointError, match="the baselines' retrieval network, not CGNet"):
+        load_model(tiny_weights["retrieval"])
+    assert evaluate.main(["--checkpoint", str(tiny_weights["agnostic"]), "--data",
+                          str(tiny_weights["data"]), "--json", str(tmp_path / "m.json")]) == 2
+    assert "agnostic network, not CGNet's grasp detector" in capsys.readouterr().err
+    spec = tmp_path / "s.jsonl"
+    spec.write_text(json.dumps({"text": "pass me the pliers"}) + "\n")
+    assert trials.main(["--spec", str(spec), "--out", str(tmp_path / "o"), "--detector",
+                        "ret-gr", "--checkpoint", str(tiny_weights["cgnet"])]) == 2
+    assert "are CGNet's; --detector ret-gr runs" in capsys.readouterr().err

@@ -215,7 +215,9 @@ def test_a_miniature_recipe_runs_end_to_end_into_weights_that_load(tmp_path: Pat
     assert model.settings.accept_mass == pytest.approx(0.55)
     assert len(model.settings.test_flips) == 7
     assert model.config.backbone_widths == (16, 32, 64, 128, 64)
+    from cgnet.checkpoint import load_checkpoint
+
     for name, task in (("agnostic", "agnostic"), ("retrieval", "retrieval")):
-        baseline = load_model(into / f"{name}.pt")[0]
+        baseline = load_checkpoint(into / f"{name}.pt").model
         assert baseline.config.box_task == task
         assert baseline.settings.test_flips == () and baseline.settings.accept_mass is None
