@@ -49,6 +49,29 @@ def pytest_collection_modifyitems(config, items):
                 item.add_marker(pytest.mark.skip(reason="; ".join(reasons)))
 
 
+def overfit(model, items: list[dict], steps: int, lr: float):
+    """``model`` trained on the scene ``items`` for ``steps`` Adam steps, the learning rate
+    falling linearly from ``lr`` to 0 (the overfit tests); returned in eval mode."""
+    import torch
+
+    opt = torch.optim.Adam(model.parameters(), lr=lr)
+    model.train()
+    for step in range(steps):
+        for group in opt.param_groups:
+            group["lr"] = lr * (1 - step / steps)
+        loss = sum(model.losses(items).values())
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    return model.eval()
+
+
+@pytest.fixture(scope="session")
+def overfit_trainer():
+    """``overfit``, for the tests that train a network on a few scenes."""
+    return overfit
+
+
 @pytest.fixture
 def sim():
     with Sim() as s:

@@ -88,37 +88,24 @@ def test_object_boxes_cover_each_objects_pixels():
 
 
 # ------------------------------------------------------------------ overfit
-def _overfit(config: CGNetConfig, items: list[dict]) -> CGNet:
-    torch.manual_seed(0)
-    model = CGNet(config, len(synthetic_vocabulary()))
-    opt = torch.optim.Adam(model.parameters(), lr=LR)
-    model.train()
-    for step in range(STEPS):
-        for group in opt.param_groups:
-            group["lr"] = LR * (1 - step / STEPS)
-        loss = sum(model.losses(items).values())
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
-    return model.eval()
-
-
 @pytest.fixture(scope="module")
-def overfit() -> tuple[Networks, list[dict]]:
-    return overfit_networks()
-
-
-def overfit_networks() -> tuple[Networks, list[dict]]:
+def overfit(overfit_trainer) -> tuple[Networks, list[dict]]:
     """The agnostic and the retrieval networks trained on two scenes of two bars each."""
     items = synthetic_scenes(2, seed=0, size=SIZE)
     base = dict(image_size=SIZE, cmd_word_dropout=0.0)
+    vocab = len(synthetic_vocabulary())
+
+    def trained(config: CGNetConfig, scenes: list[dict]) -> CGNet:
+        torch.manual_seed(0)
+        return overfit_trainer(CGNet(config, vocab), scenes, STEPS, LR)
+
     with torch_threads(1):
-        agnostic = _overfit(CGNetConfig.small(**base, rpn_anchor_sizes=(12.0, 20.0, 32.0),
-                                              box_task="agnostic",
-                                              box_category_classes=len(COLOURS)), items)
-        retrieval = _overfit(CGNetConfig.small(**base, rpn_anchor_sizes=(16.0, 28.0, 44.0),
-                                               box_task="retrieval"),
-                             [with_object_targets(it) for it in items])
+        agnostic = trained(CGNetConfig.small(**base, rpn_anchor_sizes=(12.0, 20.0, 32.0),
+                                             box_task="agnostic",
+                                             box_category_classes=len(COLOURS)), items)
+        retrieval = trained(CGNetConfig.small(**base, rpn_anchor_sizes=(16.0, 28.0, 44.0),
+                                              box_task="retrieval"),
+                            [with_object_targets(it) for it in items])
     names = [f"{c} bar" for c in COLOURS]
     return Networks({"agnostic": agnostic, "retrieval": retrieval}, synthetic_vocabulary(),
                     names), items

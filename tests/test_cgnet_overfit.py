@@ -24,21 +24,12 @@ pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 @pytest.mark.slow
-def test_overfits_two_scenes():
+def test_overfits_two_scenes(overfit_trainer):
     torch.manual_seed(0)
     items = synthetic_scenes(2, seed=0, size=SIZE)  # 2 bars + 1 absent colour per scene
     config = CGNetConfig.small(image_size=SIZE, rpn_anchor_sizes=(12.0, 20.0, 32.0),
                                cmd_word_dropout=0.0)
-    model = CGNet(config, len(synthetic_vocabulary()))
-    opt = torch.optim.Adam(model.parameters(), lr=LR)
-    model.train()
-    for step in range(STEPS):
-        for group in opt.param_groups:
-            group["lr"] = LR * (1 - step / STEPS)
-        loss = sum(model.losses(items).values())
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
+    model = overfit_trainer(CGNet(config, len(synthetic_vocabulary())), items, STEPS, LR)
     metrics = evaluate_scenes(model, items)
     assert metrics["n_target"] == 4 and metrics["n_no_target"] == 2
     assert metrics["R@1"] >= 0.75

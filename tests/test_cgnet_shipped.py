@@ -42,17 +42,21 @@ def test_the_figures_belong_to_the_shipped_file(card: dict):
     assert card["test"]["metrics"]["n_samples"] >= 1800  # the whole default test split
 
 
-def test_shipped_weights_score_their_fixture_figures(card: dict):
-    ckpt = load_checkpoint(DEFAULT_WEIGHTS)
+def scores_its_fixture_figures(ckpt, card: dict) -> None:
+    """The checkpoint's figures on the 20-sample fixture are its card's, within one
+    sample's worth (float rounding can flip a near tie)."""
     with torch_threads(1):
         got = evaluate_dir(ckpt.model, ckpt.vocab, FIXTURE)["metrics"]
     want = card["fixture"]["metrics"]
     assert got["n_samples"] == want["n_samples"] == 20
-    # within one sample's worth (float rounding can flip a near tie)
     for k in ("R@1", "R@5", "no_target_success"):
         n = want["n_no_target"] if k == "no_target_success" else want["n_target"]
         assert got[k] == pytest.approx(want[k], abs=1.0 / n + 1e-6), k
     assert got["P@1"] == pytest.approx(want["P@1"], abs=0.1), "P@1"
+
+
+def test_shipped_weights_score_their_fixture_figures(card: dict):
+    scores_its_fixture_figures(load_checkpoint(DEFAULT_WEIGHTS), card)
 
 
 def test_ship_writes_the_test_time_settings_given(tmp_path):
@@ -87,10 +91,4 @@ def test_the_baselines_networks_ship_with_their_figures(name: str):
     assert ckpt.model.settings == InferenceSettings()  # one view, the paper's rule
     if name == "agnostic":
         assert len(ckpt.categories) == ckpt.model.config.box_category_classes == 31
-    with torch_threads(1):
-        got = evaluate_dir(ckpt.model, ckpt.vocab, FIXTURE)["metrics"]
-    want = card["fixture"]["metrics"]
-    assert got["n_samples"] == want["n_samples"] == 20
-    for k in ("R@1", "R@5", "no_target_success"):
-        n = want["n_no_target"] if k == "no_target_success" else want["n_target"]
-        assert got[k] == pytest.approx(want[k], abs=1.0 / n + 1e-6), k
+    scores_its_fixture_figures(ckpt, card)
