@@ -19,7 +19,8 @@ table sets the metrics beside the paper's in percent.
 
 prints the paper's Table I instead: CGNet and its baselines (``cgnet.baselines``: Agn-Rnd,
 Ret-Gr, CG+Ret, Obj-Gr) on the same split, each network run once per scene, the FPS of
-each method measured back to back on one image, the paper's rows beside them.
+each method measured back to back on one image, the paper's rows beside them; the JSON,
+the table (.md) and a chart (.png) of R@1, P@1 and no-target per method.
 """
 
 from __future__ import annotations
@@ -255,6 +256,40 @@ def methods_table(results: dict[str, dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def save_methods_chart(results: dict[str, dict], path: Path) -> Path:
+    """Table I as a picture: R@1, P@1 and no-target success per method, the paper's R@1
+    and P@1 as marks where it reports them."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    measures = [("R@1", "R@1", 0), ("P@1", "P@1", 4), ("no-target", "no_target_success", None)]
+    fig, ax = plt.subplots(figsize=(9, 3.6))
+    width = 0.8 / len(measures)
+    names = list(results)
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for j, (label, key, paper_at) in enumerate(measures):
+        xs = [i + (j - 1) * width for i in range(len(names))]
+        ax.bar(xs, [100 * (results[m]["metrics"][key] or 0) for m in names], width,
+               label=label, color=colours[j])
+        if paper_at is not None:
+            marks = [(x, PAPER_TABLE[m][paper_at]) for x, m in zip(xs, names, strict=True)
+                     if m in PAPER_TABLE]
+            ax.scatter([x for x, _ in marks], [v for _, v in marks], marker="_", s=300,
+                       color="black", label="paper" if j == 0 else None, zorder=3)
+    ax.set_xticks(range(len(names)), [LABELS[m] for m in names])
+    ax.set_ylabel("%")
+    ax.set_ylim(0, 100)
+    ax.set_title("CGNet and the paper's baselines on the simulated test split")
+    ax.legend(fontsize=8, loc="center left", bbox_to_anchor=(1.0, 0.5))
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
 def table_main(args: argparse.Namespace) -> int:
     """``--table``: every method of ``--methods`` on the same split, FPS back to back."""
     from cgnet.data.dataset import CommandGraspDataset
@@ -299,6 +334,7 @@ def table_main(args: argparse.Namespace) -> int:
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(result, indent=2) + "\n")
     (args.markdown or args.json.with_suffix(".md")).write_text(table)
+    save_methods_chart(results, args.json.with_suffix(".png"))
     print(table)
     return 0
 

@@ -185,6 +185,7 @@ def test_table_has_every_method_and_column(tiny_weights, tmp_path: Path):
         assert set(r["metrics"]) >= {"R@1", "R@3", "R@5", "R@10", "P@1", "P@3", "P@5",
                                      "P@10", "no_target_success"}
         assert r["fps"]["fps"] > 0
+    assert out.with_suffix(".png").stat().st_size > 1000
     table = out.with_suffix(".md").read_text()
     for label in ("Agn-Rnd", "Ret-Gr", "CGNet", "CG+Ret", "Obj-Gr"):
         assert f"| **{label}**, this" in table
