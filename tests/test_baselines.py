@@ -121,7 +121,7 @@ def _on(item: dict, grasp: np.ndarray, target: int) -> bool:
 def test_each_baseline_finds_the_commanded_bar_and_refuses_an_absent_one(overfit):
     networks, items = overfit
     rng = np.random.default_rng(0)
-    found = {"ret-gr": 0, "obj-gr": 0}
+    found = {"ret-gr": 0, "obj-gr": 0, "cg+ret": 0}
     with torch_threads(1):
         for item in items:
             out = networks.run(item["image"], item["commands"], item["lengths"])
@@ -130,6 +130,9 @@ def test_each_baseline_finds_the_commanded_bar_and_refuses_an_absent_one(overfit
                 category = text.removeprefix("pass me the ")
                 answers = {m: answer(m, out, c, category, rng, networks.categories)
                            for m in ("agn-rnd", "ret-gr", "obj-gr")}
+                # CG+Ret's filter on a trained retrieval box (the agnostic grasps standing in
+                # for CGNet's, whose own overfit test is tests/test_cgnet_overfit.py)
+                answers["cg+ret"] = cg_ret(out.rows["agnostic"][c], out.rows["retrieval"][c])
                 assert len(answers["agn-rnd"]) > 0  # it never reads the command
                 for m in found:
                     if target < 0:
@@ -138,7 +141,7 @@ def test_each_baseline_finds_the_commanded_bar_and_refuses_an_absent_one(overfit
                         found[m] += 1
                 box = box_of(out.rows["retrieval"][c])
                 assert (box is None) == (target < 0), text
-    assert found["ret-gr"] >= 3 and found["obj-gr"] >= 3, found  # of the 4 bars
+    assert min(found.values()) >= 3, found  # of the 4 bars
 
 
 # ------------------------------------------------------------------ Table I
