@@ -30,9 +30,10 @@ from cgnet.model.threads import torch_threads
 from cgnet.synthetic import COLOURS, synthetic_scenes, synthetic_vocabulary, write_synthetic_dataset
 
 SIZE = 96
-# 200 and 250 steps found 4 of 4 bars with both baselines on this machine, 300 found 4 and
-# 3, 150 too few: the float rounding of a CPU moves a near tie (tests/test_cgnet_overfit.py)
-STEPS = 250
+# 200 and 250 steps found 4 of 4 bars with Ret-Gr and Obj-Gr on this machine, 300 found 4
+# and 3, 150 too few: the float rounding of a CPU moves a near tie
+# (tests/test_cgnet_overfit.py); the test asks for 3 of 4
+STEPS = 200
 LR = 3e-3
 
 
