@@ -30,7 +30,6 @@ functions of those outputs, so a table of five methods costs three network passe
 from __future__ import annotations
 
 import functools
-import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -39,6 +38,7 @@ import numpy as np
 import torch
 
 from cgnet.checkpoint import DEFAULT_WEIGHTS, CheckpointError, load_checkpoint
+from cgnet.metrics import frames_per_second
 from cgnet.model import CGNet
 from cgnet.model.box_ops import grasp_bounds
 from cgnet.vocab import Vocabulary
@@ -134,8 +134,9 @@ def obj_gr(agnostic: np.ndarray, category: int) -> np.ndarray:
     keep = probs.argmax(axis=1) == category
     rows = agnostic[keep]
     score = rows[:, 5] * probs[keep, category]
-    out = rows[np.argsort(-score, kind="stable"), :6].copy()
-    out[:, 5] = np.sort(score)[::-1]
+    order = np.argsort(-score, kind="stable")
+    out = rows[order, :6].copy()
+    out[:, 5] = score[order]
     return out
 
 
@@ -209,6 +210,25 @@ class Networks:
                 rows[name] = [d.numpy() for d in model.detect([image], [tokens], [lengths])[0]]
         return Outputs(rows)
 
+    def answer(self, method: str, out: Outputs, command: int, category: str | None,
+               rng: np.random.Generator) -> np.ndarray:
+        """The ranked grasps [G, 6] ``method`` gives for command ``command`` of ``out``;
+        ``category`` is what the command names (Obj-Gr is told it, and finds nothing for
+        one outside ``categories``, its classifier's; the others ignore it)."""
+        check_method(method)
+        rows = {name: r[command] for name, r in out.rows.items()}
+        if method == "cgnet":
+            return rows["cgnet"][:, :6]
+        if method == "agn-rnd":
+            return agn_rnd(rows["agnostic"], rng)
+        if method == "ret-gr":
+            return ret_gr(rows["retrieval"], rows["agnostic"])
+        if method == "cg+ret":
+            return cg_ret(rows["cgnet"], rows["retrieval"])
+        if category not in self.categories:  # obj-gr: a class its classifier lacks
+            return rows["agnostic"][:0, :6]
+        return obj_gr(rows["agnostic"], self.categories.index(category))
+
     def run_texts(self, image: np.ndarray, texts: Sequence[str]) -> Outputs:
         """``run`` on an RGB uint8 image [H, W, 3] and command texts."""
         ids, lengths = self.vocab.encode_batch(list(texts))
@@ -216,49 +236,16 @@ class Networks:
         return self.run(img, torch.from_numpy(ids), torch.from_numpy(lengths))
 
 
-def answer(method: str, out: Outputs, command: int, category: str | None,
-           rng: np.random.Generator, names: Sequence[str] | None = None) -> np.ndarray:
-    """The ranked grasps [G, 6] ``method`` gives for command ``command`` of ``out``;
-    ``category`` is what the command names (Obj-Gr is told it, and finds nothing for one
-    outside ``names``, the category head's classes, default ``registry_categories()``;
-    the others ignore it)."""
-    check_method(method)
-    rows = {name: r[command] for name, r in out.rows.items()}
-    if method == "cgnet":
-        return rows["cgnet"][:, :6]
-    if method == "agn-rnd":
-        return agn_rnd(rows["agnostic"], rng)
-    if method == "ret-gr":
-        return ret_gr(rows["retrieval"], rows["agnostic"])
-    if method == "cg+ret":
-        return cg_ret(rows["cgnet"], rows["retrieval"])
-    # obj-gr; a category its classifier does not have it never finds
-    names = tuple(names or registry_categories())
-    if category not in names:
-        return rows["agnostic"][:0, :6]
-    return obj_gr(rows["agnostic"], names.index(category))
-
-
 def method_fps(networks: Networks, method: str, image: np.ndarray, text: str,
                category: str | None, iters: int = 20, warmup: int = 3) -> dict[str, float]:
     """Frames per second of one method on one image and command: the networks it needs
-    (only those) and its choice, 1 / median time, as ``cgnet.evaluate.measure_fps``."""
+    (only those) and its choice (``cgnet.metrics.frames_per_second``)."""
     subset = Networks({n: networks.models[n] for n in NETWORKS[method]}, networks.vocab,
                       networks.categories)
     rng = np.random.default_rng(0)
-
-    def once() -> None:
-        answer(method, subset.run_texts(image, [text]), 0, category, rng, subset.categories)
-
-    for _ in range(warmup):
-        once()
-    times = []
-    for _ in range(iters):
-        t0 = time.perf_counter()
-        once()
-        times.append(time.perf_counter() - t0)
-    med = float(np.median(times))
-    return {"fps": 1.0 / med, "median_s": med, "min_s": min(times), "iters": iters}
+    return frames_per_second(
+        lambda: subset.answer(method, subset.run_texts(image, [text]), 0, category, rng),
+        iters, warmup)
 
 
 def methods_of(text: str) -> tuple[str, ...]:

@@ -27,9 +27,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import statistics
 import sys
-import time
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -45,13 +43,12 @@ from cgnet.baselines import (
     RETRIEVAL_WEIGHTS,
     BaselineError,
     Networks,
-    answer,
     method_fps,
     methods_of,
 )
 from cgnet.checkpoint import DEFAULT_WEIGHTS, CheckpointError, check_cgnet, load_checkpoint
 from cgnet.data.records import STACKED
-from cgnet.metrics import KS, grasp_metrics
+from cgnet.metrics import KS, frames_per_second, grasp_metrics
 from cgnet.model import CGNet
 from cgnet.model.threads import torch_threads
 from cgnet.settings import (
@@ -68,9 +65,10 @@ if TYPE_CHECKING:
     from cgnet.data.dataset import CommandGraspDataset
 
 DEFAULT_DATA_DIR = Path(__file__).resolve().parents[1] / "data" / "cgnet"
+TABLE_COLUMNS = [f"R@{k}" for k in KS] + [f"P@{k}" for k in KS]  # Table I's, before FPS
 # Chen et al. 2021 on VMRD+C (GPU): its Table I row (cgnet.baselines) and no-target success
 PAPER = {**{name: round(value / 100, 4) for name, value in zip(
-    [f"R@{k}" for k in KS] + [f"P@{k}" for k in KS], PAPER_TABLE["cgnet"][:-1], strict=True)},
+    TABLE_COLUMNS, PAPER_TABLE["cgnet"][:-1], strict=True)},
     "no_target_success": 0.650, "fps": PAPER_TABLE["cgnet"][-1]}
 
 
@@ -79,6 +77,16 @@ def sample_targets(item: dict) -> list[np.ndarray]:
     grasps, owner = item["grasps"].numpy(), item["owner"].numpy()
     return [grasps[owner == t] if t >= 0 else np.zeros((0, 5), np.float32)
             for t in item["target"].tolist()]
+
+
+def command_records(item: dict) -> list[dict]:
+    """Per command of a scene item, what its evaluation record holds besides ``pred``:
+    scene_id, command (its index in the scene), text, target, ``gt`` (``sample_targets``)
+    and the scene's grasps and owners (``top1_outcome``)."""
+    scene_grasps, owner = item["grasps"].numpy(), item["owner"].numpy()
+    return [{"scene_id": item["scene_id"], "command": c, "text": item["texts"][c],
+             "target": int(item["target"][c]), "gt": gt, "scene_grasps": scene_grasps,
+             "owner": owner} for c, gt in enumerate(sample_targets(item))]
 
 
 def predict_scenes(model: CGNet, scenes: Iterable[dict], max_samples: int | None = None,
@@ -92,13 +100,8 @@ def predict_scenes(model: CGNet, scenes: Iterable[dict], max_samples: int | None
     for n, item in enumerate(scenes):
         dets = model.detect([item["image"]], [item["commands"]], [item["lengths"]])[0]
         image = item["image"] if n < keep_images else None
-        scene_grasps, owner = item["grasps"].numpy(), item["owner"].numpy()
-        for c, gt in enumerate(sample_targets(item)):
-            records.append({"scene_id": item["scene_id"], "command": c,
-                            "text": item["texts"][c],
-                            "target": int(item["target"][c]), "pred": dets[c].numpy(),
-                            "gt": gt, "image": image, "scene_grasps": scene_grasps,
-                            "owner": owner})
+        records += [{**base, "pred": dets[c].numpy(), "image": image}
+                    for c, base in enumerate(command_records(item))]
         if max_samples is not None and len(records) >= max_samples:
             break
     return records
@@ -177,18 +180,10 @@ def per_category(records: Sequence[dict], named: dict[str, list[str]]) -> dict[s
 def measure_fps(model: CGNet, vocab: Vocabulary, image: np.ndarray, text: str,
                 iters: int = 20, warmup: int = 3, threads: int = 2) -> dict[str, float]:
     """Frames per second of ``model.predict`` (batch 1, one command) with ``threads`` torch
-    threads: 1 / median time, plus the median and fastest times [s]."""
+    threads (``cgnet.metrics.frames_per_second``)."""
     with torch_threads(threads):
-        for _ in range(warmup):
-            model.predict(image, text, vocab)
-        times = []
-        for _ in range(iters):
-            t0 = time.perf_counter()
-            model.predict(image, text, vocab)
-            times.append(time.perf_counter() - t0)
-    med = statistics.median(times)
-    return {"fps": 1.0 / med, "median_s": med, "min_s": min(times), "iters": iters,
-            "threads": threads}
+        fps = frames_per_second(lambda: model.predict(image, text, vocab), iters, warmup)
+    return {**fps, "threads": threads}
 
 
 def markdown_table(metrics: dict, fps: float | None, label: str) -> str:
@@ -224,13 +219,9 @@ def predict_methods(networks: Networks, data: CommandGraspDataset, methods: Sequ
         item = data[i]
         out = networks.run(item["image"], item["commands"], item["lengths"])
         named = [smp.get("category") for smp in data.records[i]["samples"]]
-        scene_grasps, owner = item["grasps"].numpy(), item["owner"].numpy()
-        for c, gt in enumerate(sample_targets(item)):
-            base = {"scene_id": item["scene_id"], "command": c, "target": int(item["target"][c]),
-                    "gt": gt, "scene_grasps": scene_grasps, "owner": owner}
+        for c, base in enumerate(command_records(item)):
             for m in methods:
-                records[m].append({**base, "pred": answer(m, out, c, named[c], rng,
-                                                          networks.categories)})
+                records[m].append({**base, "pred": networks.answer(m, out, c, named[c], rng)})
             n += 1
         if max_samples is not None and n >= max_samples:
             break
@@ -239,7 +230,7 @@ def predict_methods(networks: Networks, data: CommandGraspDataset, methods: Sequ
 
 def methods_table(results: dict[str, dict]) -> str:
     """Table I's layout: each method's row under the paper's (where it has one)."""
-    cols = [f"R@{k}" for k in KS] + [f"P@{k}" for k in KS]
+    cols = TABLE_COLUMNS
     head = ("| Method | " + " | ".join(cols) + " | No-target | FPS |\n"
             + "|---" * (len(cols) + 3) + "|")
     lines = [head]
@@ -324,9 +315,9 @@ def table_main(args: argparse.Namespace) -> int:
     table = methods_table(results)
     settings = (networks.models["cgnet"].settings.to_dict() if "cgnet" in networks.models
                 else None)
-    result = {"methods": results, "paper": {m: dict(zip(
-        [f"R@{k}" for k in KS] + [f"P@{k}" for k in KS] + ["fps"], v, strict=True))
-        for m, v in PAPER_TABLE.items()}, "cgnet_settings": settings,
+    result = {"methods": results, "paper": {m: dict(zip([*TABLE_COLUMNS, "fps"], v, strict=True))
+                                            for m, v in PAPER_TABLE.items()},
+              "cgnet_settings": settings,
         "checkpoints": {"cgnet": str(args.checkpoint or DEFAULT_WEIGHTS),
                         "agnostic": str(args.agnostic or AGNOSTIC_WEIGHTS),
                         "retrieval": str(args.retrieval or RETRIEVAL_WEIGHTS)},

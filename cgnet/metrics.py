@@ -22,7 +22,8 @@ count (no have-target or no no-target samples).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import time
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -88,3 +89,18 @@ def grasp_metrics(predictions: Sequence[np.ndarray], targets: Sequence[np.ndarra
     out["n_target"] = len(flags)
     out["n_no_target"] = len(empty_counts)
     return out
+
+
+def frames_per_second(call: Callable[[], object], iters: int = 20, warmup: int = 3
+                      ) -> dict[str, float]:
+    """How fast ``call`` (one frame's whole prediction) runs: after ``warmup`` calls,
+    1 / the median of ``iters`` timed calls, with the median and fastest times [s]."""
+    for _ in range(warmup):
+        call()
+    times = []
+    for _ in range(iters):
+        t0 = time.perf_counter()
+        call()
+        times.append(time.perf_counter() - t0)
+    med = float(np.median(times))
+    return {"fps": 1.0 / med, "median_s": med, "min_s": min(times), "iters": iters}

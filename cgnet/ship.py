@@ -48,12 +48,11 @@ def evaluate_dir(model: CGNet, vocab: Vocabulary, data: Path) -> dict:
     object-retrieval network (``box_task="retrieval"``) is measured on the objects' boxes,
     a task-agnostic one on the commanded object's grasps as CGNet is (its ranking is the
     command's whatever it says)."""
-    from cgnet.data.dataset import CommandGraspDataset, with_object_targets
+    from cgnet.data.dataset import CommandGraspDataset
 
-    boxes = model.config.box_task == "retrieval"
-    ds = CommandGraspDataset(data, "test", vocab=vocab, augment=False, return_mask=boxes)
-    items = (with_object_targets(ds[i]) if boxes else ds[i] for i in range(len(ds)))
-    records = predict_scenes(model, items)
+    ds = CommandGraspDataset(data, "test", vocab=vocab, augment=False,
+                             object_targets=model.config.box_task == "retrieval")
+    records = predict_scenes(model, (ds[i] for i in range(len(ds))))
     return {"metrics": record_metrics(records), "top1": failure_breakdown(records)}
 
 

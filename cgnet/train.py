@@ -238,16 +238,16 @@ def open_data(data: Path | Sequence[Path] | None, tiny: bool, cfg: TrainConfig,
         return (Scenes(train.__getitem__, len(train)), Scenes(test.__getitem__, len(test)),
                 synthetic_vocabulary(), list(COLOURS))
     from cgnet.data.augment import AugmentConfig
-    from cgnet.data.dataset import CommandGraspDataset, with_object_targets
+    from cgnet.data.dataset import CommandGraspDataset
 
     roots = data_roots(data)
     augment = AugmentConfig(object_hue=cfg.object_hue, object_tone=cfg.object_tone,
                             support=cfg.support)
     sets = [CommandGraspDataset(roots[0], "train", seed=cfg.seed, augment_config=augment,
-                                return_mask=objects)]
+                                object_targets=objects)]
     for root in roots[1:]:
         ds = CommandGraspDataset(root, "train", seed=cfg.seed, augment_config=augment,
-                                 return_mask=objects)
+                                 object_targets=objects)
         if ds.vocab != sets[0].vocab:
             raise DataError(f"{root} has another vocabulary than {roots[0]}; datasets trained "
                             "together must share one")
@@ -255,10 +255,8 @@ def open_data(data: Path | Sequence[Path] | None, tiny: bool, cfg: TrainConfig,
     val_data = Path(cfg.val_data) if cfg.val_data is not None else roots[0]
     try:
         test_ds = CommandGraspDataset(val_data, "test", vocab=sets[0].vocab, augment=False,
-                                      return_mask=objects)
-        test_get = ((lambda i: with_object_targets(test_ds[i])) if objects
-                    else test_ds.__getitem__)
-        test = Scenes(test_get, len(test_ds)) if len(test_ds) else None
+                                      object_targets=objects)
+        test = Scenes(test_ds.__getitem__, len(test_ds)) if len(test_ds) else None
     except DataError:
         test = None
     order = [(d, i) for d, ds in enumerate(sets) for i, r in enumerate(ds.records)
@@ -276,7 +274,7 @@ def open_data(data: Path | Sequence[Path] | None, tiny: bool, cfg: TrainConfig,
 
     def get(k: int) -> dict:
         d, i = order[k]
-        item = with_object_targets(sets[d][i]) if objects else sets[d][i]
+        item = sets[d][i]
         if not with_categories:
             return item
         cats = [index[o["category"]] if o["category"] else IGNORED_CATEGORY
@@ -468,13 +466,6 @@ def config_value(name: str, text: str, current: object) -> object:
     except (ValueError, TypeError) as e:
         raise ConfigError(f"--set {name}={text}: not a value for {name} "
                           f"(now {current!r})") from e
-
-
-def named_config(name: str, sets: Sequence[str] = (), **overrides: object) -> CGNetConfig:
-    """``CGNetConfig.named(name)`` with ``overrides`` and ``--set KEY=VALUE`` texts."""
-    base = CGNetConfig.named(name, **overrides)
-    changes = config_changes(sets, base)
-    return CGNetConfig.named(name, **{**overrides, **changes}) if changes else base
 
 
 def config_changes(sets: Sequence[str], base: CGNetConfig) -> dict[str, object]:
@@ -771,8 +762,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.roi_stride:
         overrides["roi_stride"] = args.roi_stride
     try:
-        config = named_config(args.config, args.sets, **overrides)
-        changes = config_changes(args.sets, config) if args.init is not None else {}
+        base = CGNetConfig.named(args.config, **overrides)
+        changes = config_changes(args.sets, base)
+        # a new network takes the changes; an --init one takes them on top of its own
+        config, changes = (base, changes) if args.init is not None else (
+            replace(base, **changes), {})
         dist = Distributed.from_env()
         final = train(args.out, config, cfg, args.data, tiny, args.resume, args.imagenet,
                       progress=not args.no_progress, device=args.device, dist=dist,

@@ -321,7 +321,7 @@ class BaselineDetector:
                ) -> Detection:
         import numpy as np
 
-        from cgnet.baselines import answer, box_of
+        from cgnet.baselines import box_of
         from cgnet.commands import mentions, registry_aliases
 
         self.check(text)
@@ -331,8 +331,7 @@ class BaselineDetector:
             return Detection([], (Stage("obj_gr", 0, f"Obj-Gr is told the category the "
                                         f"command names; {text!r} names none it knows"),))
         out = self.networks.run_texts(frame.rgb, [text])
-        rows = answer(self.name, out, 0, category, np.random.default_rng(0),
-                      self.networks.categories)
+        rows = self.networks.answer(self.name, out, 0, category, np.random.default_rng(0))
         grasps = [Grasp(*map(float, r[:5]), score=float(r[5])) for r in rows]
         if self.name == "obj-gr":
             return Detection(grasps, (Stage("obj_gr", len(grasps), None,

@@ -207,18 +207,21 @@ class DemoSession:
 
         from cgnet.model.box_ops import box_iou
 
-        best, best_iou = None, 0.0
+        names, seen = [], []
         for o in self.scene.objects:
             if o.name in self.handed:
                 continue
             ys, xs = np.nonzero(frame.seg == self.sim.body_id(o.name))
-            if xs.size == 0:
-                continue
-            seen = [[xs.min(), ys.min(), xs.max() + 1, ys.max() + 1]]
-            iou = float(box_iou(torch.tensor([box], dtype=torch.float32),
-                                torch.tensor(seen, dtype=torch.float32))[0, 0])
-            if iou > best_iou:
-                best, best_iou = o.name, iou
+            if xs.size:
+                names.append(o.name)
+                seen.append([xs.min(), ys.min(), xs.max() + 1, ys.max() + 1])
+        best, best_iou = None, 0.0
+        if names:
+            ious = box_iou(torch.tensor([box], dtype=torch.float32),
+                           torch.tensor(seen, dtype=torch.float32))[0]
+            k = int(ious.argmax())
+            if float(ious[k]) > 0:
+                best, best_iou = names[k], float(ious[k])
         return {"retrieved": self.category_of(best), "retrieval_iou": round(best_iou, 3),
                 "retrieval_correct": best is not None and best == target_body
                 and best_iou >= RETRIEVAL_IOU}

@@ -15,7 +15,6 @@ from cgnet import evaluate, train
 from cgnet.baselines import (
     Networks,
     agn_rnd,
-    answer,
     box_of,
     cg_ret,
     inside,
@@ -129,7 +128,7 @@ def test_each_baseline_finds_the_commanded_bar_and_refuses_an_absent_one(overfit
             for c, (text, target) in enumerate(zip(item["texts"], item["target"].tolist(),
                                                    strict=True)):
                 category = text.removeprefix("pass me the ")
-                answers = {m: answer(m, out, c, category, rng, networks.categories)
+                answers = {m: networks.answer(m, out, c, category, rng)
                            for m in ("agn-rnd", "ret-gr", "obj-gr")}
                 # CG+Ret's filter on a trained retrieval box (the agnostic grasps standing in
                 # for CGNet's, whose own overfit test is tests/test_cgnet_overfit.py)

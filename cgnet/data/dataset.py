@@ -9,7 +9,9 @@ backbone pass can serve every command of the image::
      -1 (no target), "texts": list[str], "scene_id": str}
 
 (+ "mask": uint8 [H, W], 0 = background, i + 1 = object i, with
-``return_mask=True``). Batches are lists of items (``collate_scenes``).
+``return_mask=True``; with ``object_targets=True`` "grasps" and "owner" are the objects'
+boxes, ``object_boxes``, an object-retrieval network's targets). Batches are lists of
+items (``collate_scenes``).
 Train items are augmented (``augment.py``) from ``[seed, epoch, index]``;
 call ``set_epoch`` to draw new augmentations each epoch.
 
@@ -78,7 +80,8 @@ class CommandGraspDataset(Dataset):
 
     def __init__(self, root: str | Path, split: str = "train", vocab: Vocabulary | None = None,
                  augment: bool | None = None, seed: int = 0, max_len: int | None = None,
-                 return_mask: bool = False, augment_config: AugmentConfig | None = None) -> None:
+                 return_mask: bool = False, augment_config: AugmentConfig | None = None,
+                 object_targets: bool = False) -> None:
         self.root = Path(root)
         self.split = check_split(split)
         self.records = read_index(self.root, split)
@@ -89,6 +92,7 @@ class CommandGraspDataset(Dataset):
         self.epoch = 0
         self.max_len = max_len
         self.return_mask = return_mask
+        self.object_targets = object_targets
 
     def set_epoch(self, epoch: int) -> None:
         self.epoch = int(epoch)
@@ -100,10 +104,13 @@ class CommandGraspDataset(Dataset):
         r = self.records[i]
         image = read_image(self.root / r["image"])
         grasps, owner = scene_grasps(r)
-        mask = read_mask(self.root / r["mask"]) if (self.augment or self.return_mask) else None
+        needs_mask = self.augment or self.return_mask or self.object_targets
+        mask = read_mask(self.root / r["mask"]) if needs_mask else None
         if self.augment:
             rng = np.random.default_rng([self.seed, self.epoch, i])
             image, mask, grasps = augment(image, mask, grasps, rng, self.augment_config)
+        if self.object_targets:  # the boxes of the objects as the (augmented) mask shows
+            grasps, owner = object_boxes(mask)
         texts = [s["text"] for s in r["samples"]]
         ids, lengths = self.vocab.encode_batch(texts, self.max_len)
         item = {
@@ -146,7 +153,8 @@ def object_boxes(mask: np.ndarray | torch.Tensor) -> tuple[np.ndarray, np.ndarra
 def with_object_targets(item: dict) -> dict:
     """A scene item (with "mask") whose "grasps" and "owner" are its objects' boxes
     (``object_boxes``): what an object-retrieval network (``box_task="retrieval"``) is
-    trained and measured on."""
+    trained and measured on (a dataset gives them with ``object_targets=True``; this is
+    for items made otherwise, the synthetic ones)."""
     if "mask" not in item:
         raise DataError("object boxes need the scene's mask (return_mask=True)")
     boxes, owner = object_boxes(item["mask"].numpy())

@@ -89,8 +89,8 @@ def reject(probs: Tensor) -> Tensor:
     return torch.maximum(probs[..., BG_CLASS], probs[..., NT_CLASS]) > best
 
 
-
 IGNORED_CATEGORY = -1  # the category index of a nameless object: no category loss
+
 
 class GraspHead(nn.Module):
     """ROI features + commands -> per-command ranked grasps (and losses given targets)."""
@@ -225,7 +225,7 @@ class GraspHead(nn.Module):
             start += boxes[i].shape[0]
             if cfg.box_task == "agnostic":  # one set of labels whatever the command
                 labels = agnostic_labels(matches[i], grasp_class[i])
-                logits = self.cls(self.f_red(y))[None]  # [1, R, 21]
+                logits = self.cls(self._fuse(y, commands[i][:1]))  # [1, R, 21]
             else:
                 labels = assign_grasp_labels(matches[i], t["owner"], grasp_class[i],
                                              t["target"])
