@@ -10,6 +10,9 @@ settings; a checkpoint carries the settings it was shipped with.
   spreads its mass over several angles so that no single one beats NT. None = the paper.
 - ``score``: what ranks the kept grasps: ``"target"`` (the on-target probability) or
   ``"orientation"`` (the best class alone, the paper's).
+- ``view_rois``: with views, only each command's ``view_rois`` ROIs of most on-target
+  probability in the frame are seen again in the views (and only they can answer); None =
+  every proposal. The views' backbones still run; their ROI heads shrink to these ROIs.
 
 The shipped weights answer with all eight views, mass 0.55 and the target score
 (docs/decisions.md says what each bought). ``add_inference_options`` puts the same
@@ -43,6 +46,7 @@ class InferenceSettings:
     test_flips: tuple[str, ...] = ()
     accept_mass: float | None = None
     score: str = "target"
+    view_rois: int | None = None
 
     def __post_init__(self) -> None:
         flips = tuple(self.test_flips)
@@ -55,11 +59,16 @@ class InferenceSettings:
                                 f"{self.accept_mass}")
         if self.score not in SCORES:
             raise SettingsError(f"score {self.score!r} unknown; use one of {SCORES}")
+        if self.view_rois is not None and (isinstance(self.view_rois, bool)
+                                           or not isinstance(self.view_rois, int)
+                                           or self.view_rois < 1):
+            raise SettingsError(f"view ROIs must be a whole number >= 1 or None, got "
+                                f"{self.view_rois!r}")
 
     def to_dict(self) -> dict:
         """Plain values (a list for the flips): what checkpoints and trial records carry."""
         return {"test_flips": list(self.test_flips), "accept_mass": self.accept_mass,
-                "score": self.score}
+                "score": self.score, "view_rois": self.view_rois}
 
     @classmethod
     def from_dict(cls, d: dict) -> InferenceSettings:
@@ -71,10 +80,13 @@ class InferenceSettings:
         return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
 
     def with_text(self, test_flips: str | None = None, accept_mass: str | None = None,
-                  score: str | None = None) -> InferenceSettings:
+                  score: str | None = None, view_rois: str | None = None
+                  ) -> InferenceSettings:
         """These settings with the ones given as text replaced ("hflip,rot180" / "0.6" /
-        "orientation"; "none" = off; None keeps the current one)."""
+        "orientation" / "64"; "none" = off; None keeps the current one)."""
         changes: dict[str, object] = {}
+        if view_rois is not None:
+            changes["view_rois"] = parse_count(view_rois, "view ROIs", "every proposal")
         if test_flips is not None:
             changes["test_flips"] = parse_flips(test_flips)
         if accept_mass is not None:
@@ -109,8 +121,21 @@ def parse_fraction(text: str, what: str, off: str) -> float | None:
     return value
 
 
+def parse_count(text: str, what: str, off: str) -> int | None:
+    """A whole number >= 1 from text, or None for "none" (``off`` says what none means)."""
+    if text.strip().lower() == "none":
+        return None
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise SettingsError(f"{what} {text!r}: a whole number >= 1, or 'none' ({off})")
+    return value
+
+
 # the options' keywords, as ``InferenceSettings.with_text`` and ``CGNetDetector`` take them
-NETWORK_OPTIONS = ("test_flips", "accept_mass")
+NETWORK_OPTIONS = ("test_flips", "accept_mass", "view_rois")
 SHAPE_OPTIONS = ("shape_check", "shape_weights")  # the detector's check after the network
 
 
@@ -125,6 +150,10 @@ def add_inference_options(p: argparse.ArgumentParser, shape: bool = False) -> No
     p.add_argument("--accept-mass", default=None, metavar="M",
                    help="also answer with ROIs whose on-target mass is above M (0-1); "
                         "'none' = the paper's rule alone (default: the weights' setting)")
+    p.add_argument("--view-rois", default=None, metavar="N",
+                   help="with views, look again only at each command's N most on-target "
+                        "ROIs of the frame; 'none' = every proposal (default: the weights' "
+                        "setting)")
     if shape:
         p.add_argument("--shape-check", default=None, metavar="T",
                        help="drop grasps whose object the height-map check (cgnet.shape) "

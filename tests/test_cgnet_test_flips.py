@@ -1,6 +1,7 @@
-"""Test-time views (``InferenceSettings.test_flips``: mirrors, turns, transposes) and the
-mass acceptance's parsing: the settings, the pixel and class maps, and that the averaged
-probabilities are the same whichever view of the frame is given."""
+"""Test-time views (``InferenceSettings.test_flips``: mirrors, turns, transposes), the
+ROIs the views look at again (``view_rois``) and the mass acceptance's parsing: the
+settings, the pixel and class maps, and that the averaged probabilities are the same
+whichever view of the frame is given."""
 
 from __future__ import annotations
 
@@ -39,6 +40,16 @@ def test_parse_and_validate():
     assert InferenceSettings.from_dict({}) == base  # every setting has the paper's default
     with pytest.raises(SettingsError, match="unknown"):
         InferenceSettings.from_dict({"views": []})
+    assert base.with_text(view_rois="32").view_rois == 32
+    assert base.with_text(view_rois="none").view_rois is None
+    for bad in ("0", "-3", "2.5", "many"):
+        with pytest.raises(SettingsError, match="view ROIs"):
+            base.with_text(view_rois=bad)
+    for bad in (0, True, 2.5):
+        with pytest.raises(SettingsError, match="view ROIs"):
+            InferenceSettings(view_rois=bad)
+    few = InferenceSettings(test_flips=FLIPS, accept_mass=0.55, view_rois=32)
+    assert InferenceSettings.from_dict(few.to_dict()) == few
 
 
 def test_mirror_maps_each_class_to_the_negated_angle():
@@ -162,3 +173,32 @@ def test_a_frame_that_is_not_square_gets_the_views_that_keep_its_shape(monkeypat
     monkeypatch.setattr(model.backbone, "forward", lambda x: calls.append(x.shape) or real(x))
     model.detect([item["image"][:, :, : SIZE - 16]], [item["commands"]], [item["lengths"]])
     assert len(calls) == 1 + len(set(FLIPS) - QUARTER)  # the frame, then 3 views
+
+
+def test_view_rois_look_again_only_at_each_commands_most_on_target_rois(monkeypatch):
+    """With ``view_rois`` = n the views pool only each command's n ROIs of most on-target
+    probability in the frame, and only those answer, each with the probabilities it has
+    when every ROI is looked at again; n at least the proposals is every ROI."""
+    model = _model(FLIPS)
+    item = synthetic_scenes(1, seed=5, size=SIZE)[0]
+    g = torch.Generator().manual_seed(3)
+    xy = torch.rand(12, 2, generator=g) * 40
+    boxes = torch.cat([xy, xy + 8 + torch.rand(12, 2, generator=g) * 16], dim=1)
+    every = _answers(model, item["image"], boxes, item, monkeypatch)
+    model.configure(view_rois=12)
+    assert all(torch.equal(a, b) for a, b in zip(
+        every, _answers(model, item["image"], boxes, item, monkeypatch), strict=True))
+    pooled = []
+    real = model.grasp_head._roi_feats
+    monkeypatch.setattr(model.grasp_head, "_roi_feats",
+                        lambda f, b: pooled.append(sum(len(x) for x in b)) or real(f, b))
+    model.configure(view_rois=3)
+    few = _answers(model, item["image"], boxes, item, monkeypatch)
+    n_commands = item["commands"].shape[0]
+    assert pooled[0] == 12 and len(pooled) == 1 + len(FLIPS)  # the frame's, then a view's
+    assert all(3 <= n <= 3 * n_commands for n in pooled[1:])  # the commands' candidates
+    assert sum(len(a) for a in few) > 0
+    for answer, full in zip(few, every, strict=True):
+        assert len(answer) <= 3
+        rows = {tuple(r) for r in full.round(decimals=4).tolist()}
+        assert {tuple(r) for r in answer.round(decimals=4).tolist()} <= rows

@@ -15,6 +15,7 @@ from demo import run
 from demo.detectors import FixedDetector
 from demo.session import DemoSession
 from objects.scene import SceneConfig
+from robots import video
 from robots.video import read_frames
 
 SHIPPED_SHAPE = 0.02  # the shipped shape check's threshold (docs/results.md)
@@ -64,27 +65,32 @@ def test_detection_settings_reach_the_network():
 
     shipped = CGNetDetector()  # the weights' own settings (docs/results.md)
     assert shipped.settings == {"test_flips": list(FLIPS), "accept_mass": 0.55,
-                                "score": "target", "shape_check": SHIPPED_SHAPE,
-                                "shape_weights": "shipped"}
-    paper = CGNetDetector(test_flips="none", accept_mass="none", shape_check="none")
+                                "score": "target", "view_rois": 32,
+                                "shape_check": SHIPPED_SHAPE, "shape_weights": "shipped"}
+    paper = CGNetDetector(test_flips="none", accept_mass="none", shape_check="none",
+                          view_rois="none")
     assert paper.settings == {"test_flips": [], "accept_mass": None, "score": "target",
-                              "shape_check": None, "shape_weights": None}
+                              "view_rois": None, "shape_check": None, "shape_weights": None}
     assert paper.model.grasp_head.settings.accept_mass is None  # what the head reads
     tuned = CGNetDetector(test_flips="rot180", accept_mass="0.7")
     assert tuned.settings == {"test_flips": ["rot180"], "accept_mass": 0.7, "score": "target",
-                              "shape_check": SHIPPED_SHAPE, "shape_weights": "shipped"}
+                              "view_rois": 32, "shape_check": SHIPPED_SHAPE,
+                              "shape_weights": "shipped"}
     assert tuned.model.grasp_head.settings.test_flips == ("rot180",)
 
 
-def test_oracle_run_writes_an_mp4_of_the_execution(tmp_path: Path):
+def test_oracle_run_writes_an_mp4_of_the_execution(tmp_path: Path, monkeypatch):
+    # 6 frames a simulated second instead of 30: the same file, a fifth of the rendering
+    default = video.VideoConfig
+    monkeypatch.setattr(video, "VideoConfig", lambda: default(fps=6))
     out = tmp_path / "demo"
     assert run.main(["--oracle", "--text", "hand me the banana", "--scene", "single",
                      "--seed", "0", "--out", str(out), "--video"]) == 0
     record = _record(out)
     assert record["outcome"] == "handed_over" and record["stages"]["handover"] is True
     frames = read_frames(out / "trial.mp4")
-    assert len(frames) > 60 and frames[0].shape == (360, 480, 3)
-    change = [np.abs(f.astype(int) - frames[0].astype(int)).mean() for f in frames[::10]]
+    assert len(frames) > 60 and frames[0].shape == (360, 480, 3)  # ~19 s of robot time
+    change = [np.abs(f.astype(int) - frames[0].astype(int)).mean() for f in frames[::2]]
     assert max(change) > 3.0  # the arm moved in view
     sheet = cv2.imread(str(out / "trial_video.png"))
     assert sheet.shape == (2 * 360, 3 * 480, 3)

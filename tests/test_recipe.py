@@ -213,7 +213,7 @@ def test_a_miniature_recipe_runs_end_to_end_into_weights_that_load(tmp_path: Pat
 
     model, vocab = load_model(into / "cgnet_small.pt")
     assert model.settings.accept_mass == pytest.approx(0.55)
-    assert len(model.settings.test_flips) == 7
+    assert len(model.settings.test_flips) == 7 and model.settings.view_rois == 32
     assert model.config.backbone_widths == (16, 32, 64, 128, 64)
     from cgnet.checkpoint import load_checkpoint
 

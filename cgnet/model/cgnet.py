@@ -171,7 +171,7 @@ class CGNet(nn.Module):
 
     def configure(self, **changes: object) -> None:
         """Replace test-time settings (``InferenceSettings`` fields: ``test_flips``,
-        ``accept_mass``, ``score``), validated; the weights are the same."""
+        ``accept_mass``, ``score``, ``view_rois``), validated; the weights are the same."""
         self.settings = dataclasses.replace(self.settings, **changes)
 
     def load_imagenet(self, weights: dict[str, Tensor] | str) -> list[str]:

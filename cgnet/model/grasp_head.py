@@ -22,8 +22,10 @@ sum of its orientation probabilities (``score="target"``, the default) or
 p(k*) (``"orientation"``, the paper); NMS on the grasps' bounds; ranked by
 score. ``accept_mass`` also keeps a candidate whose on-target mass is above it.
 With ``test_flips`` the class probabilities are first averaged over views of
-the image (mirrors, turns: ``CGNet``, ``cgnet.model.views``). These three are the
-head's ``settings`` (``cgnet.settings.InferenceSettings``), not its config.
+the image (mirrors, turns: ``CGNet``, ``cgnet.model.views``); with ``view_rois`` = n
+only each command's n most on-target ROIs of the frame are pooled in the views and may
+answer. These four are the head's ``settings`` (``cgnet.settings.InferenceSettings``),
+not its config.
 """
 
 from __future__ import annotations
@@ -148,30 +150,57 @@ class GraspHead(nn.Module):
                 views: Sequence[tuple[Tensor, list[Tensor], Tensor]] = ()
                 ) -> list[list[Tensor]]:
         y_img = self._roi_feats(features, proposals)
-        y_views = [(self._roi_feats(f, p), m) for f, p, m in views]
-        out, start = [], 0
+        frames, start = [], 0  # per image: its ROI features, class probabilities, candidates
         for props, y_cmd in zip(proposals, commands, strict=True):
-            rows = slice(start, start + props.shape[0])
+            y = y_img[start:start + props.shape[0]]
             start += props.shape[0]
-            deltas = self.loc(y_img[rows]).view(-1, N_ORIENT, 4)
-            views_k = [(y[rows], m) for y, m in y_views]
-            probs = self._mean_probs(y_img[rows], views_k, y_cmd)  # [C, K, 21]
-            picked = [self._select(p, deltas, props) for p in probs]
+            probs = self._class_probs(y, y_cmd)  # [C, K, 21]
+            frames.append((y, probs, self._candidates(probs, bool(views))))
+        sums = [probs.gather(1, picks[..., None].expand(-1, -1, N_CLASSES))
+                for _, probs, picks in frames]  # [C, M, 21] per image
+        if views:
+            self._add_views(views, frames, commands, sums)
+        out = []
+        for props, (y, _, picks), total in zip(proposals, frames, sums, strict=True):
+            deltas = self.loc(y).view(-1, N_ORIENT, 4)
+            picked = []
+            for p, rois in zip(total / (1 + len(views)), picks, strict=True):
+                grasps, i = self._select(p, deltas[rois], props[rois])
+                picked.append((grasps, rois[i]))
             if self.config.box_task == "agnostic" and self.category is not None:
-                cats = functional.softmax(self.category(y_img[rows]), dim=-1)
+                cats = functional.softmax(self.category(y), dim=-1)
                 out.append([torch.cat([g, cats[i]], dim=1) for g, i in picked])
             else:
                 out.append([g for g, _ in picked])
         return out
 
-    def _mean_probs(self, y: Tensor, views: Sequence[tuple[Tensor, Tensor]], y_cmd: Tensor
-                    ) -> Tensor:
-        """Class probabilities [C, K, 21] of ROI features y [K, D_I] under y_cmd [C, 512],
-        averaged with the same ROIs in ``views`` (each with its class map [21, 21])."""
-        probs = self._class_probs(y, y_cmd)
-        for y_v, mapping in views:
-            probs = probs + self._class_probs(y_v, y_cmd) @ mapping
-        return probs / (1 + len(views))
+    def _candidates(self, probs: Tensor, views: bool) -> Tensor:
+        """The ROIs [C, M] each command may answer with, from the frame's class
+        probabilities [C, K, 21]: every one, or with views and ``settings.view_rois`` = n,
+        its n of most on-target probability."""
+        c, k = probs.shape[:2]
+        n = self.settings.view_rois
+        if not views or n is None or n >= k:
+            return torch.arange(k, device=probs.device).expand(c, k)
+        return probs[..., :N_ORIENT].sum(dim=-1).topk(n, dim=1).indices
+
+    def _add_views(self, views: Sequence[tuple[Tensor, list[Tensor], Tensor]],
+                   frames: list[tuple[Tensor, Tensor, Tensor]], commands: list[Tensor],
+                   sums: list[Tensor]) -> None:
+        """Add to ``sums`` (per image [C, M, 21]) each view's class probabilities of the
+        same candidate ROIs, mapped to the frame's classes; the views pool only the ROIs
+        some command of their image may answer with."""
+        seen = [torch.unique(picks) for _, _, picks in frames]  # sorted ROI indices
+        where = [torch.searchsorted(s, picks.contiguous())
+                 for s, (_, _, picks) in zip(seen, frames, strict=True)]
+        for feats, boxes, mapping in views:
+            y_v = self._roi_feats(feats, [b[s] for b, s in zip(boxes, seen, strict=True)])
+            start = 0
+            for i, (s, pos, y_cmd) in enumerate(zip(seen, where, commands, strict=True)):
+                probs = self._class_probs(y_v[start:start + s.numel()], y_cmd)
+                start += s.numel()
+                sums[i] = sums[i] + probs.gather(1, pos[..., None].expand(-1, -1, N_CLASSES)
+                                                 ) @ mapping
 
     def _class_probs(self, y: Tensor, y_cmd: Tensor) -> Tensor:
         """Class probabilities [C, K, 21] of ROI features y_img [K, D_I] under y_cmd [C, 512]."""
