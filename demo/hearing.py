@@ -142,6 +142,11 @@ def _sentence(words: Sequence[str]) -> str:
     return text[:1].upper() + text[1:] + "."
 
 
+RELISTEN_SPELLED = 5  # names most like the heard words in spelling, in the first pass
+RELISTEN_SHORTLIST = 3  # categories whose every name is then listened for
+RELISTEN_WIDEN = 3  # best names then tried in place of the run widened by a word
+
+
 def relisten(transcriber: Transcriber, audio: np.ndarray, rate: int, text: str,
              vocab: Vocabulary | None = None,
              report: Callable[[str], None] | None = None) -> Relistened | None:
@@ -152,15 +157,19 @@ def relisten(transcriber: Transcriber, audio: np.ndarray, rate: int, text: str,
     object name ("could you pass me the stanner", "the grip strength in her": the network
     would only guess at the first and reads the second in pieces), and only with a
     recogniser that can score sentences (whisper: ``WhisperTranscriber.sentence_scores``).
-    Every registry alias is put in place of the first run of such words, the run widened
-    by up to one word on either side ("hand grippa" -> "hand gripper"), and each sentence
-    is scored on the audio without the prompt, as are the heard words. The best sentence is
-    taken when it leads every sentence naming another category by ``RELISTEN_MARGIN`` and
-    the heard words do not explain the audio better by more than ``RELISTEN_SLACK`` (a
-    word heard far more clearly than any object name, "hammer", stays unknown):
-    ``taken``. None when not asked. ``report`` is told before the scoring starts (about
-    12 s on two cores for the ~500 sentences). docs/decisions.md has how
-    often each happens."""
+    Object names are put in place of the first run of such words and each sentence is
+    scored on the audio without the prompt, as are the heard words, in three passes: each
+    category's first name and the ``RELISTEN_SPELLED`` names spelled most like the run
+    (``difflib``); every name of the ``RELISTEN_SHORTLIST`` categories that scored best;
+    the ``RELISTEN_WIDEN`` best names in place of the run widened by up to one word on
+    either side ("hand grippa" -> "hand gripper"). The best sentence is taken when it
+    leads every scored sentence naming another category by ``RELISTEN_MARGIN`` and the
+    heard words do not explain the audio better by more than ``RELISTEN_SLACK`` (a word
+    heard far more clearly than any object name, "hammer", stays unknown): ``taken``. None
+    when not asked. ``report`` is told before the scoring starts (about 60 sentences,
+    about 1 s on one thread). docs/decisions.md has how often each happens."""
+    import difflib
+
     from cgnet.commands import mentions, registry_aliases, training_vocabulary
     from demo.detectors import object_words
     from demo.speech import normalize_text
@@ -180,21 +189,43 @@ def relisten(transcriber: Transcriber, audio: np.ndarray, rate: int, text: str,
     first = last = odd_at[0]
     while last + 1 < len(words) and last + 1 in odd_at:
         last += 1
-    names = {a: c for c, aliases in registry_aliases().items() for a in aliases}
-    candidates: dict[str, tuple[str, str]] = {}
-    for lo in (first, first - 1):
-        for hi in (last + 1, last + 2):
-            if lo < 0 or hi > len(words):
-                continue
-            for alias, category in names.items():
-                sentence = _sentence([*words[:lo], *normalize_text(alias).split(), *words[hi:]])
-                candidates.setdefault(sentence, (alias, category))
-    own = _sentence(words)
-    texts = [own, *candidates]
     if report is not None:
         report(f"speech: {text!r} names no object the model knows; listening again for "
-               f"an object name ({len(texts)} sentences)")
-    scores = dict(zip(texts, scorer(audio, rate, texts), strict=True))
+               "an object name")
+    aliases = registry_aliases()
+    names = {a: c for c, group in aliases.items() for a in group}
+    candidates: dict[str, tuple[str, str]] = {}  # sentence -> (alias, category)
+    own = _sentence(words)
+    scores = {own: scorer(audio, rate, [own])[0]}
+
+    def listen(pairs: Iterable[tuple[str, int, int]]) -> None:
+        """Score the sentences with each alias in place of words[lo:hi]."""
+        new: dict[str, tuple[str, str]] = {}
+        for alias, lo, hi in pairs:
+            if 0 <= lo and hi <= len(words):
+                sentence = _sentence([*words[:lo], *normalize_text(alias).split(),
+                                      *words[hi:]])
+                if sentence not in candidates:
+                    new.setdefault(sentence, (alias, names[alias]))
+        scores.update(zip(new, scorer(audio, rate, list(new)), strict=True))
+        candidates.update(new)
+
+    def best_first(by: str) -> list[str]:  # categories or aliases, best scored first
+        best: dict[str, float] = {}
+        for sentence, (alias, category) in candidates.items():
+            key = category if by == "category" else alias
+            best[key] = max(best.get(key, -math.inf), scores[sentence])
+        return sorted(best, key=best.__getitem__, reverse=True)
+
+    run = " ".join(words[first:last + 1])
+    spelled = sorted(names, key=lambda a: -difflib.SequenceMatcher(
+        None, run, normalize_text(a)).ratio())[:RELISTEN_SPELLED]
+    listen((a, first, last + 1) for a in [*(group[0] for group in aliases.values()),
+                                          *spelled])
+    listen((a, first, last + 1) for c in best_first("category")[:RELISTEN_SHORTLIST]
+           for a in aliases[c])
+    listen((a, lo, hi) for a in best_first("alias")[:RELISTEN_WIDEN]
+           for lo in (first, first - 1) for hi in (last + 1, last + 2))
     best = max(candidates, key=scores.__getitem__)
     alias, category = candidates[best]
     rival = max((scores[t] for t, (_, c) in candidates.items() if c != category),
