@@ -142,9 +142,9 @@ def _sentence(words: Sequence[str]) -> str:
     return text[:1].upper() + text[1:] + "."
 
 
-RELISTEN_CONTEXT = 600  # encoder frames (20 ms) the relisten scores attend to: 12 s
-RELISTEN_SPELLED = 3  # names spelled most like each widened run, in the second pass
-RELISTEN_WIDEN = 5  # categories whose best name is then tried in every widened run
+RELISTEN_SPELLED = 5  # names most like the heard words in spelling, in the first pass
+RELISTEN_SHORTLIST = 3  # categories whose every name is then listened for
+RELISTEN_WIDEN = 5  # categories whose best name is then tried in the widened run
 
 
 def relisten(transcriber: Transcriber, audio: np.ndarray, rate: int, text: str,
@@ -157,18 +157,18 @@ def relisten(transcriber: Transcriber, audio: np.ndarray, rate: int, text: str,
     object name ("could you pass me the stanner", "the grip strength in her": the network
     would only guess at the first and reads the second in pieces), and only with a
     recogniser that can score sentences (whisper: ``WhisperTranscriber.sentence_scores``).
-    Object names are put in place of the first run of such words, or of the run widened
-    by up to one word on either side ("hand grippa" -> "hand gripper"), and each sentence
-    is scored on the audio without the prompt (the first ``RELISTEN_CONTEXT`` encoder
-    frames), as are the heard words, in three passes: every name in place of the run;
-    the ``RELISTEN_SPELLED`` names spelled most like each widened run (``difflib``) in
-    its place; the best name of each of the ``RELISTEN_WIDEN`` best categories in every
-    widened run. The best sentence is taken when it leads every scored sentence naming
-    another category by ``RELISTEN_MARGIN`` and the heard words do not explain the audio
-    better by more than ``RELISTEN_SLACK`` (a word heard far more clearly than any object
-    name, "hammer", stays unknown): ``taken``. None when not asked. ``report`` is told
-    before the scoring starts (about 160 sentences, about 1.2 s on one thread).
-    docs/decisions.md has how often each happens."""
+    Object names are put in place of the first run of such words and each sentence is
+    scored on the audio without the prompt, as are the heard words, in three passes: each
+    category's first name and the ``RELISTEN_SPELLED`` names spelled most like the run
+    (``difflib``); every name of the ``RELISTEN_SHORTLIST`` categories that scored best;
+    the best name of each of the ``RELISTEN_WIDEN`` best categories in place of the run
+    widened by up to one word on either side ("hand grippa" -> "hand gripper"). The best
+    sentence is taken when it leads every scored sentence naming another category by
+    ``RELISTEN_MARGIN`` and the heard words do not explain the audio better by more than
+    ``RELISTEN_SLACK`` (a word heard far more clearly than any object name, "hammer",
+    stays unknown): ``taken``. None when not asked. ``report`` is told before the scoring
+    starts (about 70 sentences, about 1 s on one thread). docs/decisions.md has how often
+    each happens."""
     import difflib
 
     from cgnet.commands import mentions, registry_aliases, training_vocabulary
@@ -197,34 +197,37 @@ def relisten(transcriber: Transcriber, audio: np.ndarray, rate: int, text: str,
     names = {a: c for c, group in aliases.items() for a in group}
     candidates: dict[str, tuple[str, str]] = {}  # sentence -> (alias, category)
     own = _sentence(words)
-    scores = {own: scorer(audio, rate, [own], context=RELISTEN_CONTEXT)[0]}
+    scores = {own: scorer(audio, rate, [own])[0]}
 
     def listen(pairs: Iterable[tuple[str, int, int]]) -> None:
         """Score the sentences with each alias in place of words[lo:hi]."""
         new: dict[str, tuple[str, str]] = {}
         for alias, lo, hi in pairs:
-            sentence = _sentence([*words[:lo], *normalize_text(alias).split(), *words[hi:]])
-            if sentence not in candidates:
-                new.setdefault(sentence, (alias, names[alias]))
-        scores.update(zip(new, scorer(audio, rate, list(new), context=RELISTEN_CONTEXT),
-                          strict=True))
+            if 0 <= lo and hi <= len(words):
+                sentence = _sentence([*words[:lo], *normalize_text(alias).split(),
+                                      *words[hi:]])
+                if sentence not in candidates:
+                    new.setdefault(sentence, (alias, names[alias]))
+        scores.update(zip(new, scorer(audio, rate, list(new)), strict=True))
         candidates.update(new)
 
-    def leaders(n: int) -> list[str]:
-        """The best-scored name of each of the n best-scored categories."""
-        best: dict[str, tuple[float, str]] = {}
+    def best_first(by: str) -> list[str]:  # categories or aliases, best scored first
+        best: dict[str, float] = {}
         for sentence, (alias, category) in candidates.items():
-            best[category] = max(best.get(category, (-math.inf, alias)),
-                                 (scores[sentence], alias))
-        return [alias for _, alias in sorted(best.values(), reverse=True)[:n]]
+            key = category if by == "category" else alias
+            best[key] = max(best.get(key, -math.inf), scores[sentence])
+        return sorted(best, key=best.__getitem__, reverse=True)
 
-    widened = [(lo, hi) for lo in (first, first - 1) for hi in (last + 1, last + 2)
-               if (lo, hi) != (first, last + 1) and lo >= 0 and hi <= len(words)]
-    listen((a, first, last + 1) for a in names)
-    listen((a, lo, hi) for lo, hi in widened for a in sorted(
-        names, key=lambda a: -difflib.SequenceMatcher(
-            None, " ".join(words[lo:hi]), normalize_text(a)).ratio())[:RELISTEN_SPELLED])
-    listen((a, lo, hi) for a in leaders(RELISTEN_WIDEN) for lo, hi in widened)
+    run = " ".join(words[first:last + 1])
+    spelled = sorted(names, key=lambda a: -difflib.SequenceMatcher(
+        None, run, normalize_text(a)).ratio())[:RELISTEN_SPELLED]
+    listen((a, first, last + 1) for a in [*(group[0] for group in aliases.values()),
+                                          *spelled])
+    listen((a, first, last + 1) for c in best_first("category")[:RELISTEN_SHORTLIST]
+           for a in aliases[c])
+    listen((next(a for a in best_first("alias") if names[a] == c), lo, hi)
+           for c in best_first("category")[:RELISTEN_WIDEN]
+           for lo in (first, first - 1) for hi in (last + 1, last + 2))
     best = max(candidates, key=scores.__getitem__)
     alias, category = candidates[best]
     rival = max((scores[t] for t, (_, c) in candidates.items() if c != category),

@@ -52,7 +52,7 @@ class Scripted(Transcriber):
     def _recognize(self, audio):
         return self.heard, None
 
-    def sentence_scores(self, audio, rate, texts, context=None):
+    def sentence_scores(self, audio, rate, texts):
         self.asked += list(texts)
         return [-self.scale * _differ(normalize_text(t), self.said) for t in texts]
 
@@ -60,7 +60,7 @@ class Scripted(Transcriber):
 class Deaf(Scripted):
     """Scores every sentence alike: no object name stands out."""
 
-    def sentence_scores(self, audio, rate, texts, context=None):
+    def sentence_scores(self, audio, rate, texts):
         return [0.0] * len(texts)
 
 
@@ -73,19 +73,6 @@ def test_an_unknown_word_is_replaced_by_the_object_name_the_audio_supports():
     assert again.margin >= RELISTEN_MARGIN and again.gap <= RELISTEN_SLACK
     assert again.heard == ear.heard and again.to_dict()["taken"] is True
     assert "'spanner'" in again.describe()
-
-
-def test_relisten_scores_each_sentence_once_and_not_every_name_everywhere():
-    """Three passes (docs/decisions.md): about 160 sentences, not the ~500 of every name in
-    every widening of the run."""
-    from cgnet.commands import registry_aliases
-
-    ear = Scripted("Could you pass me the stanner, please?", "could you pass me the spanner please")
-    again = relisten(ear, *AUDIO, ear.heard)
-    assert again is not None and again.taken and again.alias == "spanner"
-    assert len(ear.asked) == len(set(ear.asked))
-    every_name = sum(len(a) for a in registry_aliases().values())
-    assert every_name < len(ear.asked) <= every_name + 30 < 3 * every_name
 
 
 @pytest.mark.parametrize(("heard", "said", "category"), [

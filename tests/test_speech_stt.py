@@ -68,12 +68,6 @@ def test_whisper_encodes_an_utterance_once_for_transcript_and_scores(pliers, mon
     said, other = recogniser.sentence_scores(audio, rate, ["Pass me the pliers.",
                                                             "Pass me the tape."])
     assert len(calls) == 1 and said > other
-    # the decoder on the first 600 encoder frames (12 s) only: nearly the same scores,
-    # the same order, the same encoding
-    near, other_near = recogniser.sentence_scores(audio, rate, ["Pass me the pliers.",
-                                                                "Pass me the tape."],
-                                                  context=600)
-    assert near > other_near and abs(near - said) < 1.0 and len(calls) == 1
     half = audio[: len(audio) // 2]
     assert recogniser.sentence_scores(half, rate, ["Pass me the pliers."])[0] != said
     assert len(calls) == 2

@@ -302,31 +302,19 @@ class WhisperTranscriber(Transcriber):
         frames = min(features.shape[-1] - 1, model.feature_extractor.nb_max_frames)
         return model.encode(pad_or_trim(features[:, :frames])), frames
 
-    def sentence_scores(self, audio: np.ndarray, rate: int, texts: Sequence[str],
-                        context: int | None = None) -> list[float]:
+    def sentence_scores(self, audio: np.ndarray, rate: int, texts: Sequence[str]) -> list[float]:
         """How well each of ``texts`` explains ``audio`` (float32 mono at ``rate`` [Hz]):
         the summed log-probability of its tokens, each given the audio and the tokens
         before it (teacher-forced, ctranslate2's ``Whisper.align``), without the prompt.
 
         A second opinion on words the beam search wrote: the prompt biases the decoder
-        towards the demo's example commands, and this asks the audio alone. About 16 ms
-        a text (the first 30 s of audio are used). ``context``: the decoder attends only
-        to the encoder's first ``context`` frames of 20 ms (never fewer than the
-        utterance's; None = all 1,500): 600 gives scores within about 0.5 of the full
-        window's in half the time (docs/decisions.md, "Speech")."""
+        towards the demo's example commands, and this asks the audio alone. About 30 ms
+        a text on two threads (the first 30 s of audio are used)."""
         samples = resample(as_mono(audio), rate, ENGINE_RATE)
         if not len(samples) or not texts:
             return [-math.inf] * len(texts)
         tokenizer = self.tokenizer
         encoded, frames = self.encode(samples)
-        if context is not None:
-            import ctranslate2
-
-            full = np.asarray(encoded)
-            kept = min(full.shape[1], max(int(context), frames // 2 + 1))
-            if kept < full.shape[1]:
-                encoded = ctranslate2.StorageView.from_array(
-                    np.ascontiguousarray(full[:, :kept]))
         start = [*tokenizer.sot_sequence, tokenizer.no_timestamps]
         scores = []
         for text in texts:
