@@ -52,7 +52,7 @@ def test_typed_command_on_the_shipped_weights(tmp_path: Path, capsys):
 
 @pytest.mark.parametrize(("option", "value", "message"), [
     ("--test-flips", "hflip,turn", "test flips"), ("--accept-mass", "1.5", "accept mass"),
-    ("--shape-check", "2", "shape check")])
+    ("--view-rois", "0", "view ROIs"), ("--shape-check", "2", "shape check")])
 def test_bad_detection_setting_is_a_clear_error(option: str, value: str, message: str,
                                                 capsys):
     assert run.main(["--text", "pass me the apple", option, value]) == 2
