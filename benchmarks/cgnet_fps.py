@@ -1,7 +1,8 @@
 """CGNet inference speed on this machine: FPS of the small and the ResNet-50 configs, as JSON.
 
     python -m benchmarks.cgnet_fps [--configs small,resnet50] [--threads 2] [--iters 20]
-        [--resnet50-iters 2] [--checkpoint PATH [--test-flips LIST] [--accept-mass M]]
+        [--resnet50-iters 2] [--checkpoint PATH [--test-flips LIST] [--accept-mass M]
+        [--view-rois N]]
 
 FPS = 1 / median time of the whole ``model.predict`` (tokenising, resizing,
 normalising, backbone, command encoder, RPN, the head on the test ROIs
@@ -31,7 +32,12 @@ from cgnet.evaluate import measure_fps
 from cgnet.model import CGNet, CGNetConfig
 from cgnet.model.backbone import rpn_features
 from cgnet.model.threads import torch_threads
-from cgnet.settings import add_inference_options, inference_options
+from cgnet.settings import (
+    SettingsError,
+    add_inference_options,
+    check_inference_options,
+    inference_options,
+)
 from cgnet.synthetic import draw_scene, synthetic_vocabulary
 
 
@@ -52,6 +58,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--checkpoint", default=None, help="weights for the small config")
     add_inference_options(p)
     args = p.parse_args(argv)
+    try:
+        check_inference_options(args)
+    except SettingsError as e:
+        p.error(str(e))
     settings = {k: v for k, v in inference_options(args).items() if v is not None}
     if settings and not args.checkpoint:
         p.error("the test-time options set a checkpoint's settings: give --checkpoint")

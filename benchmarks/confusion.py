@@ -4,7 +4,7 @@ instances alone, asked for every category, as JSON and a matrix picture.
     python -m benchmarks.confusion [--split unseen|train] [--scenes K] [--seed S]
                                    [--categories all|test|NAME,NAME] [--phrasings P]
                                    [--checkpoint CKPT]
-                                   [--test-flips LIST] [--accept-mass M]
+                                   [--test-flips LIST] [--accept-mass M] [--view-rois N]
                                    [--shape-check T] [--shape-weights FILE]
                                    [--json FILE] [--png FILE] [--threads T]
 
@@ -44,7 +44,12 @@ from tqdm import tqdm
 
 from benchmarks.report import emit
 from cgnet.commands import registry_aliases, sample_command
-from cgnet.settings import add_inference_options, inference_options
+from cgnet.settings import (
+    SettingsError,
+    add_inference_options,
+    check_inference_options,
+    inference_options,
+)
 from demo.detectors import CGNetDetector
 from demo.experiments import TEST_OBJECTS, TrialSpec
 from demo.session import DemoSession
@@ -190,6 +195,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--no-progress", action="store_true")
     add_inference_options(p, shape=True)
     args = p.parse_args(argv)
+    try:
+        check_inference_options(args)
+    except SettingsError as e:
+        p.error(str(e))
     known = sorted(registry_aliases())
     if args.categories == "all":
         cats = known

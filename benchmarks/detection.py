@@ -2,7 +2,7 @@
 finds its target in, refuses, or points at another object.
 
     python -m benchmarks.detection --experiment multi|single [--seed S] [--checkpoint CKPT]
-                                   [--test-flips LIST] [--accept-mass M]
+                                   [--test-flips LIST] [--accept-mass M] [--view-rois N]
                                    [--shape-check T] [--shape-weights FILE]
                                    [--limit K] [--nudge-top K] [--compare BATCH_DIR]
                                    [--json FILE]
@@ -40,7 +40,12 @@ from typing import Any
 from tqdm import tqdm
 
 from benchmarks.report import emit
-from cgnet.settings import add_inference_options, inference_options
+from cgnet.settings import (
+    SettingsError,
+    add_inference_options,
+    check_inference_options,
+    inference_options,
+)
 from demo.detectors import CGNetDetector
 from demo.experiments import TrialSpec, experiment_specs
 from demo.session import NUDGE_TOP, DemoSession, Detector
@@ -105,6 +110,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                         "records' transcripts are the trials' texts")
     add_inference_options(p, shape=True)
     args = p.parse_args(argv)
+    try:
+        check_inference_options(args)
+    except SettingsError as e:
+        p.error(str(e))
     for batch in (args.compare, args.transcripts):
         if batch is not None and not (batch / "trials.jsonl").is_file():
             p.error(f"{batch}: no trials.jsonl there (not a batch dir)")

@@ -14,9 +14,10 @@ settings; a checkpoint carries the settings it was shipped with.
   probability in the frame are seen again in the views (and only they can answer); None =
   every proposal. The views' backbones still run; their ROI heads shrink to these ROIs.
 
-The shipped weights answer with all eight views, mass 0.55 and the target score
-(docs/decisions.md says what each bought). ``add_inference_options`` puts the same
-settings on a command line (``--test-flips``, ``--accept-mass``) for every entry point,
+The shipped weights answer with all eight views, mass 0.55, the target score and 32
+view ROIs (docs/decisions.md says what each bought). ``add_inference_options`` puts the
+same settings on a command line (``--test-flips``, ``--accept-mass``, ``--view-rois``)
+for every entry point,
 with the demo detector's ``--shape-check`` / ``--shape-weights``.
 
 Importing this module does not import torch (demo.run parses its arguments first).
@@ -140,7 +141,7 @@ SHAPE_OPTIONS = ("shape_check", "shape_weights")  # the detector's check after t
 
 
 def add_inference_options(p: argparse.ArgumentParser, shape: bool = False) -> None:
-    """``--test-flips`` and ``--accept-mass`` (default: the weights' own settings);
+    """``--test-flips``, ``--accept-mass`` and ``--view-rois`` (default: the weights' own);
     ``shape``: also ``--shape-check`` and ``--shape-weights``, the height-map check of
     ``cgnet.shape`` that the demo's detector runs after the network."""
     p.add_argument("--test-flips", default=None, metavar="LIST",
@@ -172,8 +173,8 @@ def inference_options(args: argparse.Namespace) -> dict[str, str | None]:
 
 def check_inference_options(args: argparse.Namespace) -> None:
     """Raise ``SettingsError`` for a bad ``--test-flips`` / ``--accept-mass`` /
-    ``--shape-check`` or a ``--shape-weights`` file that is not there, before any work
-    (what a weights file holds is checked when ``cgnet.shape`` loads it)."""
+    ``--view-rois`` / ``--shape-check`` or a ``--shape-weights`` file that is not there,
+    before any work (what a weights file holds is checked when ``cgnet.shape`` loads it)."""
     InferenceSettings().with_text(**{k: getattr(args, k) for k in NETWORK_OPTIONS
                                      if hasattr(args, k)})
     if getattr(args, "shape_check", None) is not None:

@@ -6,15 +6,15 @@ objects' boxes.
 
     python -m cgnet.ship --checkpoint runs/RUN/last.pt [--data data/cgnet]
                          [--out cgnet/weights/cgnet_small.pt]
-                         [--test-flips LIST] [--accept-mass M]
+                         [--test-flips LIST] [--accept-mass M] [--view-rois N]
 
 Writes the weights as float16 with their config and vocabulary
 (``save_checkpoint(..., half=True)``), then evaluates *the written file* on the
 whole test split of ``--data`` and on the 20-sample fixture the tests use
 (``tests/data/cgnet_test20``: the first test scenes of the default dataset), and
 writes both sets of metrics next to the weights (``cgnet_small.json``).
-``--test-flips`` / ``--accept-mass`` write those test-time settings into the shipped
-file (``cgnet.settings.InferenceSettings``; default: the checkpoint's).
+``--test-flips`` / ``--accept-mass`` / ``--view-rois`` write those test-time settings into
+the shipped file (``cgnet.settings.InferenceSettings``; default: the checkpoint's).
 ``tests/test_cgnet_shipped.py`` checks that the shipped file still scores its
 fixture figures, so weights and card cannot drift apart.
 """

@@ -167,7 +167,7 @@ def relisten(transcriber: Transcriber, audio: np.ndarray, rate: int, text: str,
     ``RELISTEN_MARGIN`` and the heard words do not explain the audio better by more than
     ``RELISTEN_SLACK`` (a word heard far more clearly than any object name, "hammer",
     stays unknown): ``taken``. None when not asked. ``report`` is told before the scoring
-    starts (about 60 sentences, about 1 s on one thread). docs/decisions.md has how often
+    starts (40-65 sentences, about 1 s on one thread). docs/decisions.md has how often
     each happens."""
     import difflib
 

@@ -202,3 +202,37 @@ def test_view_rois_look_again_only_at_each_commands_most_on_target_rois(monkeypa
         assert len(answer) <= 3
         rows = {tuple(r) for r in full.round(decimals=4).tolist()}
         assert {tuple(r) for r in answer.round(decimals=4).tolist()} <= rows
+
+
+def test_view_rois_are_the_frames_most_on_target_and_batching_does_not_matter(monkeypatch):
+    """The ROIs that may answer under ``view_rois`` = n are exactly each command's n of most
+    on-target mass in the frame alone; two images batched answer as each does alone."""
+    model = _model(FLIPS)
+    items = synthetic_scenes(2, seed=5, size=SIZE)
+    item = items[0]
+    g = torch.Generator().manual_seed(3)
+    xy = torch.rand(12, 2, generator=g) * 40
+    boxes = torch.cat([xy, xy + 8 + torch.rand(12, 2, generator=g) * 16], dim=1)
+    seen = []
+    real = model.grasp_head._select
+    monkeypatch.setattr(model.grasp_head, "_select",
+                        lambda p, d, b: seen.append((p, b)) or real(p, d, b))
+    model.configure(test_flips=())
+    _answers(model, item["image"], boxes, item, monkeypatch)
+    frame = [p[:, :19].sum(dim=1) for p, _ in seen]  # each command's ROI masses
+    assert all(len(set(m.round(decimals=4).tolist())) > 6 for m in frame)  # no ties
+    seen.clear()
+    model.configure(test_flips=FLIPS, view_rois=4)
+    _answers(model, item["image"], boxes, item, monkeypatch)
+    for mass, (_, candidates) in zip(frame, seen, strict=True):
+        top = boxes[mass.argsort(descending=True)[:4]]
+        assert {tuple(b) for b in candidates.tolist()} == {tuple(b) for b in top.tolist()}
+    monkeypatch.undo()
+    model.configure(test_flips=FLIPS, view_rois=4)
+    images = [it["image"] for it in items]
+    both = model.detect(images, [it["commands"] for it in items],
+                        [it["lengths"] for it in items])
+    for it, batched in zip(items, both, strict=True):
+        alone = model.detect([it["image"]], [it["commands"]], [it["lengths"]])[0]
+        for a, b in zip(alone, batched, strict=True):
+            assert torch.allclose(a, b, atol=1e-4)

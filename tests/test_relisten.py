@@ -75,6 +75,29 @@ def test_an_unknown_word_is_replaced_by_the_object_name_the_audio_supports():
     assert "'spanner'" in again.describe()
 
 
+def test_relisten_scores_each_sentence_once_and_not_every_name_everywhere():
+    """Three passes (docs/decisions.md): 40-65 sentences, not the ~500 of every name in
+    every widening of the run; the said name is among them though the category's first
+    name ("wrench") is spelled nothing like it."""
+    from cgnet.commands import registry_aliases
+
+    ear = Scripted("Could you pass me the stanner, please?", "could you pass me the spanner please")
+    again = relisten(ear, *AUDIO, ear.heard)
+    assert again is not None and again.taken and again.alias == "spanner"
+    assert len(ear.asked) == len(set(ear.asked))
+    every_name = sum(len(a) for a in registry_aliases().values())
+    assert len(registry_aliases()) < len(ear.asked) <= 70 < every_name
+
+
+def test_every_name_of_the_best_scored_categories_is_listened_for(monkeypatch):
+    """A name neither first in its category nor spelled like the heard word ("mug" for
+    "zzq") is found in the second pass: every name of the best-scored categories."""
+    monkeypatch.setattr(hearing, "RELISTEN_SPELLED", 0)  # no help from the spelling
+    ear = Scripted("Could you pass me the zzq please?", "could you pass me the mug please")
+    again = relisten(ear, *AUDIO, ear.heard)
+    assert again is not None and again.taken and (again.alias, again.category) == ("mug", "cup")
+
+
 @pytest.mark.parametrize(("heard", "said", "category"), [
     ("Pass me the hand grippa.", "Pass me the hand gripper.", "wrist developer"),  # "hand" known
     ("Pass me the banan a.", "Pass me the banana.", "banana")])  # "a" known

@@ -154,8 +154,9 @@ class GraspHead(nn.Module):
         for props, y_cmd in zip(proposals, commands, strict=True):
             y = y_img[start:start + props.shape[0]]
             start += props.shape[0]
-            probs = self._class_probs(y, y_cmd)  # [C, K, 21]
-            frames.append((y, probs, self._candidates(probs, bool(views))))
+            logits = self.cls(self._fuse(y, y_cmd))  # [C, K, 21]
+            probs = functional.softmax(logits, dim=-1)
+            frames.append((y, probs, self._candidates(logits, bool(views))))
         sums = [probs.gather(1, picks[..., None].expand(-1, -1, N_CLASSES))
                 for _, probs, picks in frames]  # [C, M, 21] per image
         if views:
@@ -174,15 +175,18 @@ class GraspHead(nn.Module):
                 out.append([g for g, _ in picked])
         return out
 
-    def _candidates(self, probs: Tensor, views: bool) -> Tensor:
-        """The ROIs [C, M] each command may answer with, from the frame's class
-        probabilities [C, K, 21]: every one, or with views and ``settings.view_rois`` = n,
-        its n of most on-target probability."""
-        c, k = probs.shape[:2]
+    def _candidates(self, logits: Tensor, views: bool) -> Tensor:
+        """The ROIs [C, M] each command may answer with, from the frame's class logits
+        [C, K, 21]: every one, or with views and ``settings.view_rois`` = n, its n of most
+        on-target probability (ranked by its log-odds, which do not round to 1 as the
+        probability does; ties by ROI order)."""
+        c, k = logits.shape[:2]
         n = self.settings.view_rois
         if not views or n is None or n >= k:
-            return torch.arange(k, device=probs.device).expand(c, k)
-        return probs[..., :N_ORIENT].sum(dim=-1).topk(n, dim=1).indices
+            return torch.arange(k, device=logits.device).expand(c, k)
+        odds = (torch.logsumexp(logits[..., :N_ORIENT], dim=-1)
+                - torch.logsumexp(logits[..., N_ORIENT:], dim=-1))
+        return odds.sort(dim=1, descending=True, stable=True).indices[:, :n]
 
     def _add_views(self, views: Sequence[tuple[Tensor, list[Tensor], Tensor]],
                    frames: list[tuple[Tensor, Tensor, Tensor]], commands: list[Tensor],
