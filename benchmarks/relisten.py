@@ -21,17 +21,18 @@ benchmarks.relisten``.
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 import sys
 import time
 
 import numpy as np
 
+from benchmarks.report import emit
 from cgnet.commands import registry_aliases
 from demo.experiments import spoken_command
-from demo.hearing import relisten, second_opinions
+from demo.hearing import name_checks, relisten
 from demo.speech import synthesize
+from demo.speech.errors import SpeechError
 from demo.speech.stt import WhisperTranscriber
 from demo.trials import phrases
 
@@ -65,8 +66,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--threads", type=int, default=1, help="whisper's CPU threads")
     p.add_argument("--limit", type=int, default=None, help="the first N utterances only")
     args = p.parse_args(argv)
-    recogniser = WhisperTranscriber(phrases=list(phrases()), cpu_threads=args.threads)
-    items = utterances(tuple(v for v in args.voices.split(",") if v))[: args.limit]
+    voices = tuple(v for v in args.voices.split(",") if v)
+    try:  # every voice speaks and whisper loads, before any work
+        for voice in voices:
+            synthesize("pass me the pliers", voice)
+        recogniser = WhisperTranscriber(phrases=list(phrases()), cpu_threads=args.threads)
+    except SpeechError as e:
+        p.error(str(e))
+    items = utterances(voices)[: args.limit]
     asked: list[dict] = []
     for n, item in enumerate(items, 1):
         audio, rate = synthesize(item["text"], item["voice"], snr_db=args.snr,
@@ -75,10 +82,10 @@ def main(argv: list[str] | None = None) -> int:
         t0 = time.perf_counter()
         found = relisten(recogniser, audio, rate, heard.text)
         seconds = time.perf_counter() - t0
-        if found is not None:
+        if found is not None:  # the rest of the speech stage: the name checks
             t1 = time.perf_counter()
-            second_opinions(recogniser, audio, rate, heard.text)
-            stage = heard.seconds + time.perf_counter() - t1
+            name_checks(recogniser, audio, rate, found.text if found.taken else heard.text)
+            stage = heard.seconds + seconds + time.perf_counter() - t1
             asked.append({**item, "heard": heard.text, "taken": found.taken,
                           "took": found.category if found.taken else None,
                           "text_taken": found.text if found.taken else None,
@@ -101,7 +108,7 @@ def main(argv: list[str] | None = None) -> int:
         "threads": args.threads, "snr_db": args.snr, "machine": platform.machine(),
         "cases": asked,
     }
-    print(json.dumps(report, indent=1))
+    emit(report, indent=1)
     return 0
 
 

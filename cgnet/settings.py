@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -109,30 +110,30 @@ def parse_flips(text: str) -> tuple[str, ...]:
     return flips
 
 
-def parse_fraction(text: str, what: str, off: str) -> float | None:
-    """A number in (0, 1) from text, or None for "none" (``off`` says what none means)."""
+def _parse_number(text: str, kind: Callable[[str], float], valid: Callable[[float], bool],
+                  rule: str, what: str, off: str) -> float | None:
+    """``kind(text)`` where ``valid``, None for "none"; else a ``SettingsError`` saying
+    ``rule`` (``off`` says what none means)."""
     if text.strip().lower() == "none":
         return None
     try:
-        value = float(text)
+        value = kind(text)
     except ValueError:
-        value = float("nan")
-    if not 0.0 < value < 1.0:
-        raise SettingsError(f"{what} {text!r}: a number in (0, 1), or 'none' ({off})")
+        value = None
+    if value is None or not valid(value):
+        raise SettingsError(f"{what} {text!r}: {rule}, or 'none' ({off})")
     return value
+
+
+def parse_fraction(text: str, what: str, off: str) -> float | None:
+    """A number in (0, 1) from text, or None for "none" (``off`` says what none means)."""
+    return _parse_number(text, float, lambda v: 0.0 < v < 1.0, "a number in (0, 1)", what,
+                         off)
 
 
 def parse_count(text: str, what: str, off: str) -> int | None:
     """A whole number >= 1 from text, or None for "none" (``off`` says what none means)."""
-    if text.strip().lower() == "none":
-        return None
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 1:
-        raise SettingsError(f"{what} {text!r}: a whole number >= 1, or 'none' ({off})")
-    return value
+    return _parse_number(text, int, lambda v: v >= 1, "a whole number >= 1", what, off)
 
 
 # the options' keywords, as ``InferenceSettings.with_text`` and ``CGNetDetector`` take them

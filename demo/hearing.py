@@ -89,6 +89,16 @@ def second_opinions(recogniser: Transcriber, audio: np.ndarray, rate: int, text:
         if report is not None:
             report(f"speech ({time.perf_counter() - t0:.2f} s): {again.describe()}")
         text = again.text if again.taken else text
+    text, alike, named = name_checks(recogniser, audio, rate, text, report)
+    return text, again, alike, named
+
+
+def name_checks(recogniser: Transcriber, audio: np.ndarray, rate: int, text: str,
+                report: Callable[[str], None] | None = None
+                ) -> tuple[str, Renamed | None, Renamed | None]:
+    """The object name of a transcript checked against other objects' look-alike names
+    (``look_alike``), then against its own other names (``rename``): (the transcript
+    taken, what each found)."""
     found: list[Renamed | None] = []
     for second in (look_alike, rename):
         t1 = time.perf_counter()
@@ -97,7 +107,7 @@ def second_opinions(recogniser: Transcriber, audio: np.ndarray, rate: int, text:
             if report is not None:
                 report(f"speech ({time.perf_counter() - t1:.2f} s): {found[-1].describe()}")
             text = found[-1].text
-    return text, again, found[0], found[1]
+    return text, found[0], found[1]
 
 
 RELISTEN_MARGIN = 3.0  # [log-prob] the best object name's lead over every other category's
@@ -197,10 +207,10 @@ def relisten(transcriber: Transcriber, audio: np.ndarray, rate: int, text: str,
     names = {a: c for c, group in aliases.items() for a in group}
     candidates: dict[str, tuple[str, str]] = {}  # sentence -> (alias, category)
     own = _sentence(words)
-    scores = {own: scorer(audio, rate, [own])[0]}
+    scores: dict[str, float] = {}
 
-    def listen(pairs: Iterable[tuple[str, int, int]]) -> None:
-        """Score the sentences with each alias in place of words[lo:hi]."""
+    def listen(pairs: Iterable[tuple[str, int, int]], also: Sequence[str] = ()) -> None:
+        """Score the sentences with each alias in place of words[lo:hi] (and ``also``)."""
         new: dict[str, tuple[str, str]] = {}
         for alias, lo, hi in pairs:
             if 0 <= lo and hi <= len(words):
@@ -208,7 +218,8 @@ def relisten(transcriber: Transcriber, audio: np.ndarray, rate: int, text: str,
                                       *words[hi:]])
                 if sentence not in candidates:
                     new.setdefault(sentence, (alias, names[alias]))
-        scores.update(zip(new, scorer(audio, rate, list(new)), strict=True))
+        texts = [*also, *new]
+        scores.update(zip(texts, scorer(audio, rate, texts), strict=True))
         candidates.update(new)
 
     def best_first(by: str) -> list[str]:  # categories or aliases, best scored first
@@ -221,13 +232,15 @@ def relisten(transcriber: Transcriber, audio: np.ndarray, rate: int, text: str,
     run = " ".join(words[first:last + 1])
     spelled = sorted(names, key=lambda a: -difflib.SequenceMatcher(
         None, run, normalize_text(a)).ratio())[:RELISTEN_SPELLED]
-    listen((a, first, last + 1) for a in [*(group[0] for group in aliases.values()),
-                                          *spelled])
+    listen(((a, first, last + 1) for a in [*(group[0] for group in aliases.values()),
+                                           *spelled]), also=[own])
     listen((a, first, last + 1) for c in best_first("category")[:RELISTEN_SHORTLIST]
            for a in aliases[c])
-    listen((next(a for a in best_first("alias") if names[a] == c), lo, hi)
-           for c in best_first("category")[:RELISTEN_WIDEN]
-           for lo in (first, first - 1) for hi in (last + 1, last + 2))
+    by_alias = best_first("alias")
+    leaders = [next(a for a in by_alias if names[a] == c)
+               for c in best_first("category")[:RELISTEN_WIDEN]]
+    listen((a, lo, hi) for a in leaders for lo in (first, first - 1)
+           for hi in (last + 1, last + 2))
     best = max(candidates, key=scores.__getitem__)
     alias, category = candidates[best]
     rival = max((scores[t] for t, (_, c) in candidates.items() if c != category),

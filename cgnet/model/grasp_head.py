@@ -154,7 +154,7 @@ class GraspHead(nn.Module):
         for props, y_cmd in zip(proposals, commands, strict=True):
             y = y_img[start:start + props.shape[0]]
             start += props.shape[0]
-            logits = self.cls(self._fuse(y, y_cmd))  # [C, K, 21]
+            logits = self._class_logits(y, y_cmd)  # [C, K, 21]
             probs = functional.softmax(logits, dim=-1)
             frames.append((y, probs, self._candidates(logits, bool(views))))
         sums = [probs.gather(1, picks[..., None].expand(-1, -1, N_CLASSES))
@@ -206,9 +206,13 @@ class GraspHead(nn.Module):
                 sums[i] = sums[i] + probs.gather(1, pos[..., None].expand(-1, -1, N_CLASSES)
                                                  ) @ mapping
 
+    def _class_logits(self, y: Tensor, y_cmd: Tensor) -> Tensor:
+        """Class logits [C, K, 21] of ROI features y_img [K, D_I] under y_cmd [C, 512]."""
+        return self.cls(self._fuse(y, y_cmd))
+
     def _class_probs(self, y: Tensor, y_cmd: Tensor) -> Tensor:
         """Class probabilities [C, K, 21] of ROI features y_img [K, D_I] under y_cmd [C, 512]."""
-        return functional.softmax(self.cls(self._fuse(y, y_cmd)), dim=-1)
+        return functional.softmax(self._class_logits(y, y_cmd), dim=-1)
 
     def _fuse(self, y: Tensor, y_cmd: Tensor) -> Tensor:
         """y_M [C, K, 512] of ROI features [K, D_I] under commands [C, 512]: the Hadamard
