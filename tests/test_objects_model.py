@@ -53,3 +53,46 @@ def test_unknown_category_and_split():
         get_category("flux capacitor")
     with pytest.raises(ObjectError, match="unknown split"):
         sample_instance("apple", np.random.default_rng(0), "validation")
+
+
+def test_scaled_instance_grows_shapes_grasps_and_mass_together():
+    from objects.model import MAX_OPENING, draw_scale, fitting_scale, scaled
+
+    inst = sample_instance("box", np.random.default_rng(3))
+    big = scaled(inst, 1.2)
+    assert big.params["scale"] == 1.2 and big.category == "box"
+    for a, b in zip(inst.body.shapes, big.body.shapes, strict=True):
+        assert np.allclose(b.size, np.multiply(a.size, 1.2))
+        assert np.allclose(b.pos, np.multiply(a.pos, 1.2))
+        assert b.quat == a.quat
+    kept = [g for g in inst.body.grasps if 1.2 * g.opening <= MAX_OPENING]
+    assert len(big.body.grasps) == len(kept) >= 2
+    for a, b in zip(kept, big.body.grasps, strict=True):
+        assert np.allclose(b.center, np.multiply(a.center, 1.2))
+        assert b.opening == pytest.approx(1.2 * a.opening) and b.jaw == pytest.approx(1.2 * a.jaw)
+    assert big.body.mass == pytest.approx(inst.body.mass * 1.2**3)
+    small = scaled(inst, 0.7)
+    assert len(small.body.grasps) == len(inst.body.grasps)
+    with pytest.raises(ObjectError, match="2 grasps must fit"):
+        scaled(inst, fitting_scale(inst.body) * 1.01)
+    with pytest.raises(ObjectError, match="outside"):
+        scaled(inst, 0.0)
+    rng = np.random.default_rng(0)
+    factors = [draw_scale(rng, inst.body, 0.5) for _ in range(200)]
+    assert 1 / 1.5 - 1e-9 <= min(factors) < 0.8 and max(factors) <= fitting_scale(inst.body)
+    assert draw_scale(np.random.default_rng(0), inst.body, 0.0) == 1.0
+    with pytest.raises(ObjectError, match=">= 0"):
+        draw_scale(rng, inst.body, -0.1)
+
+
+def test_scaled_mesh_shapes_scale_their_vertices():
+    from objects.model import scaled
+
+    inst = sample_instance("bottle", np.random.default_rng(1))  # a lathed mesh body
+    big = scaled(inst, 1.1)
+    meshes = [(a, b) for a, b in zip(inst.body.shapes, big.body.shapes, strict=True)
+              if a.kind == "mesh"]
+    assert meshes
+    for a, b in meshes:
+        assert np.allclose(np.asarray(b.mesh[0]), 1.1 * np.asarray(a.mesh[0]))
+        assert b.mesh[1] == a.mesh[1]
