@@ -13,7 +13,6 @@ Object frame: z up with the object resting in its stable pose on z = 0
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
@@ -140,49 +139,6 @@ def validate_body(name: str, body: Body) -> None:
             raise ObjectError(f"{name}: grasp opening {g.opening:.3f} m outside (0, {MAX_OPENING}]")
     if body.mass <= 0:
         raise ObjectError(f"{name}: mass must be positive")
-
-
-def _scaled_shape(shape: Shape, factor: float) -> Shape:
-    if shape.kind == "file":
-        raise ObjectError("a mesh object keeps the scale of its manifest")
-    mesh = shape.mesh
-    if mesh is not None:
-        mesh = (tuple(tuple(factor * v for v in vert) for vert in mesh[0]), mesh[1])
-    return dataclasses.replace(shape, size=tuple(factor * v for v in shape.size),
-                               pos=tuple(factor * v for v in shape.pos), mesh=mesh)
-
-
-def fitting_scale(body: Body) -> float:
-    """The largest factor by which ``body`` may grow and keep 2 grasps the hand can open
-    for (``MAX_OPENING``)."""
-    openings = sorted(g.opening for g in body.grasps)
-    return MAX_OPENING / openings[1] if len(openings) > 1 else 1.0
-
-
-def scaled(inst: ObjectInstance, factor: float) -> ObjectInstance:
-    """``inst`` made ``factor`` times larger in every direction: its shapes, their places
-    and its grasp annotations (their centres, openings and jaw extents); the mass by
-    ``factor`` cubed. Grasps wider than ``MAX_OPENING`` after it are dropped; at least 2
-    must stay (``fitting_scale``). Recorded as ``params["scale"]``."""
-    if not 0.0 < factor <= fitting_scale(inst.body) + 1e-9:
-        raise ObjectError(f"{inst.category}: scale {factor:.3f} outside (0, "
-                          f"{fitting_scale(inst.body):.3f}] (2 grasps must fit the hand)")
-    body = inst.body
-    grasps = tuple(dataclasses.replace(g, center=tuple(factor * v for v in g.center),
-                                       opening=factor * g.opening, jaw=factor * g.jaw)
-                   for g in body.grasps if factor * g.opening <= MAX_OPENING + 1e-12)
-    body = Body(tuple(_scaled_shape(s, factor) for s in body.shapes), grasps,
-                body.mass * factor**3, body.friction)
-    return dataclasses.replace(inst, body=body, params={**inst.params, "scale": float(factor)})
-
-
-def draw_scale(rng: np.random.Generator, body: Body, spread: float) -> float:
-    """A size factor log-uniform in [1 / (1 + spread), 1 + spread], capped by
-    ``fitting_scale``."""
-    if spread < 0:
-        raise ObjectError(f"a size spread must be >= 0, got {spread}")
-    reach = float(np.log1p(spread))
-    return float(min(np.exp(rng.uniform(-reach, reach)), fitting_scale(body)))
 
 
 # ---------------------------------------------------------------- shape helpers

@@ -14,15 +14,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from objects.model import (
-    ObjectError,
-    ObjectInstance,
-    categories,
-    draw_scale,
-    get_category,
-    quat_z,
-    scaled,
-)
+from objects.model import ObjectError, ObjectInstance, categories, get_category, quat_z
 from robots.sim import Sim
 
 if TYPE_CHECKING:
@@ -71,10 +63,7 @@ class SceneConfig:
     target lies on another object) or "covered" (another object lies partly
     over the target); meshes: objects from mesh files
     (``objects.meshes.MeshObject``) that must be on the table, counted among
-    the scene's objects; size_spread: each parametric object is made larger or smaller
-    by a factor log-uniform in [1 / (1 + size_spread), 1 + size_spread]
-    (``objects.model.draw_scale``; 0 = the generator's own sizes), so that a category is
-    seen beyond its generator's size bands.
+    the scene's objects.
     """
 
     kind: str = "clutter"
@@ -84,11 +73,8 @@ class SceneConfig:
     split: str = "train"
     arrangement: str = "scatter"
     meshes: tuple[MeshObject, ...] = ()
-    size_spread: float = 0.0
 
     def __post_init__(self) -> None:
-        if not 0.0 <= self.size_spread <= 1.0:
-            raise SceneError(f"size_spread must be in [0, 1], got {self.size_spread}")
         if self.kind not in KINDS:
             raise SceneError(f"unknown scene kind {self.kind!r}; use one of {KINDS}")
         if self.arrangement not in ARRANGEMENTS:
@@ -282,8 +268,6 @@ def _place(sim: Sim, rng: np.random.Generator, config: SceneConfig,
     for i, item in enumerate(order):
         if isinstance(item, str):
             inst = get_category(item).sample(rng, config.split)
-            if config.size_spread > 0:  # drawn only then, so that other scenes stay the same
-                inst = scaled(inst, draw_scale(rng, inst.body, config.size_spread))
             key = item
         else:
             inst = item.instance(rng)

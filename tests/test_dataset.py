@@ -447,22 +447,3 @@ def test_supports_are_drawn_under_objects_on_table_pixels_only():
     laid = augment(image, mask, grasps, np.random.default_rng(3), AugmentConfig(support=1.0))
     assert np.array_equal(plain[1], laid[1]) and np.allclose(plain[2], laid[2])
     assert not np.array_equal(plain[0], laid[0])
-
-
-def test_size_spread_scales_the_objects_and_is_kept_on_resume(tmp_path: Path):
-    with pytest.raises(DataError, match="size-spread"):
-        generate.generate(tmp_path / "bad", 1, seed=SEED, size_spread=1.5, progress=False)
-    assert not (tmp_path / "bad").exists()
-    generate.generate(tmp_path / "d", 3, seed=SEED, split="train", size_spread=0.5,
-                      progress=False)
-    assert json.loads((tmp_path / "d" / "meta.json").read_text())["size_spread"] == 0.5
-    objects = [o for r in read_index(tmp_path / "d") for o in r["objects"]]
-    scales = [o["scale"] for o in objects]
-    assert len(scales) == len(objects) and all(1 / 1.5 - 1e-3 <= s <= 1.5 for s in scales)
-    assert len(set(scales)) > 1
-    card = write_card(tmp_path / "d", tmp_path / "card.md", tmp_path / "img").read_text()
-    assert "--size-spread 0.5" in card
-    with pytest.raises(DataError, match="size_spread 0.5"):
-        generate.generate(tmp_path / "d", 3, seed=SEED, split="train", progress=False)
-    generate.generate(tmp_path / "plain", 3, seed=SEED, split="train", progress=False)
-    assert all("scale" not in o for r in read_index(tmp_path / "plain") for o in r["objects"])

@@ -45,17 +45,6 @@ def test_same_seed_same_scene_different_seed_differs():
     assert len(a) != len(c) or not all(np.allclose(x, y) for x, y in zip(a, c, strict=True))
 
 
-def test_size_spread_scenes_are_deterministic_and_scale_each_object():
-    config = SceneConfig("clutter", n_objects=5, size_spread=0.5)
-    a, b = _poses(3, config), _poses(3, config)
-    assert all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
-    with Sim() as sim:
-        scene = build_scene(sim, np.random.default_rng(3), config)
-        scales = [o.instance.params["scale"] for o in scene.objects]
-        assert len(set(scales)) == len(scales) and all(1 / 1.5 <= f <= 1.5 for f in scales)
-        assert len(visible_grasps(sim, Camera(), Camera().capture(sim), scene)) == 5
-
-
 def test_clutter_of_eight_settles_on_the_table():
     with Sim() as sim:
         scene = build_scene(sim, np.random.default_rng(11), SceneConfig("clutter", n_objects=8))
@@ -91,8 +80,6 @@ def test_bad_configs_are_clear_errors():
         SceneConfig("multi", arrangement="covered")
     with pytest.raises(SceneError, match="one object"):
         SceneConfig("single", objects=("apple", "banana"))
-    with pytest.raises(SceneError, match="size_spread"):
-        SceneConfig("clutter", size_spread=1.5)
 
 
 def test_accept_resamples_refused_layouts():

@@ -240,8 +240,6 @@ def write_card(root: str | Path, out: str | Path = "docs/data_card.md",
         options += f" --stacked-share {stacked_share_of(meta):g}"
     if flat_share_of(meta) != DEFAULT_FLAT_SHARE:
         options += f" --flat-share {flat_share_of(meta):g}"
-    if meta.get("size_spread"):
-        options += f" --size-spread {meta['size_spread']:g}"
     if stacked_targets_of(meta):
         options += f" --stacked-targets {','.join(stacked_targets_of(meta))}"
     lines = [

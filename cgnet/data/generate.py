@@ -3,7 +3,7 @@
     python -m cgnet.data.generate --out DIR [--scenes N] [--workers W] [--seed S]
                                   [--split train|test|both] [--test-share F]
                                   [--stacked-share F] [--flat-share F] [--ray [ADDRESS]]
-                                  [--object-dir DIR --mesh-share F] [--size-spread A]
+                                  [--object-dir DIR --mesh-share F]
 
 Each scene: 1 to 8 objects of the 31 categories on the table (scattered, or
 with one object on top of / partly covered by another), rendered by the
@@ -26,10 +26,6 @@ scenes and the commands are drawn as before).
 ``--object-dir DIR`` (repeatable) with ``--mesh-share F``: a share F of the scenes
 holds one or two of the directories' mesh objects (``objects.meshes``; a nameless
 one is clutter that no command names).
-``--size-spread A`` (default 0): every parametric object is made larger or smaller by
-its own factor, log-uniform in [1/(1+A), 1+A] and capped so that two of its grasps
-still fit the hand (``objects.model.scaled``; recorded as the object's ``scale``), so
-that a category is seen beyond its generator's size bands.
 Deterministic per seed: scene ``i`` of a split draws everything from
 ``numpy.random.default_rng([seed, split_id, i])`` in a fresh simulation, so
 the files do not depend on the worker count, nor on ``--ray`` (the scenes as Ray tasks
@@ -120,7 +116,6 @@ class SceneTask:
     stacked_targets: tuple[str, ...] | None = None
     meshes: tuple[MeshObject, ...] = ()
     mesh_share: float = 0.0
-    size_spread: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -203,12 +198,10 @@ def sample_config(rng: np.random.Generator, split: str, names: Sequence[str],
                   stacked_share: float = DEFAULT_STACKED_SHARE,
                   flat_share: float = DEFAULT_FLAT_SHARE,
                   stacked_targets: Sequence[str] | None = None,
-                  meshes: Sequence[MeshObject] = (), mesh_share: float = 0.0,
-                  size_spread: float = 0.0) -> SceneConfig:
+                  meshes: Sequence[MeshObject] = (), mesh_share: float = 0.0) -> SceneConfig:
     """The scene's object count, arrangement and (for stacked arrangements) target, drawn
     from ``stacked_targets`` if given, with probability ``flat_share`` the flat object
-    it lies on or under, and with probability ``mesh_share`` one or two of ``meshes``;
-    ``size_spread``: ``SceneConfig.size_spread``."""
+    it lies on or under, and with probability ``mesh_share`` one or two of ``meshes``."""
     n = int(rng.choice(len(N_OBJECTS_P), p=N_OBJECTS_P)) + 1
     arrangement = "scatter"
     if n >= 2:
@@ -230,8 +223,7 @@ def sample_config(rng: np.random.Generator, split: str, names: Sequence[str],
         n = min(max(n, len(objects or ()) + len(chosen) + (target is not None
                     and target not in (objects or ()))), 8)
     return SceneConfig(kind="clutter", n_objects=n, objects=objects, target=target,
-                       split=INSTANCE_SPLIT[split], arrangement=arrangement, meshes=chosen,
-                       size_spread=size_spread)
+                       split=INSTANCE_SPLIT[split], arrangement=arrangement, meshes=chosen)
 
 
 def _round_grasp(g: Grasp) -> list[float]:
@@ -245,8 +237,8 @@ def render_scene(sim: Sim, camera: Camera, rng: np.random.Generator, split: str,
                  aliases: Aliases, stacked_share: float = DEFAULT_STACKED_SHARE,
                  flat_share: float = DEFAULT_FLAT_SHARE,
                  stacked_targets: Sequence[str] | None = None,
-                 meshes: Sequence[MeshObject] = (), mesh_share: float = 0.0,
-                 size_spread: float = 0.0) -> tuple[dict, np.ndarray, np.ndarray, np.ndarray]:
+                 meshes: Sequence[MeshObject] = (), mesh_share: float = 0.0
+                 ) -> tuple[dict, np.ndarray, np.ndarray, np.ndarray]:
     """Build, render and label one scene in ``sim``.
 
     Returns the record fields that describe the scene (objects, grasps, owner,
@@ -254,7 +246,7 @@ def render_scene(sim: Sim, camera: Camera, rng: np.random.Generator, split: str,
     (uint8, 0 = background, i + 1 = object i) and the heights above the table [H, W] [m].
     """
     config = sample_config(rng, split, sorted(aliases), stacked_share, flat_share,
-                           stacked_targets, meshes, mesh_share, size_spread)
+                           stacked_targets, meshes, mesh_share)
     scene = build_scene(sim, rng, config, max_attempts=LAYOUT_ATTEMPTS)
     frame = camera.capture(sim)
     gts = visible_grasps(sim, camera, frame, scene)
@@ -267,9 +259,7 @@ def render_scene(sim: Sim, camera: Camera, rng: np.random.Generator, split: str,
         objects.append({"name": obj.name, "category": obj.category,
                         "color": obj.instance.color, "pixels": int((mask == i + 1).sum()),
                         "annotations": len(obj.instance.body.grasps), "under": under[i],
-                        **({"mesh": obj.mesh} if obj.mesh else {}),
-                        **({"scale": round(obj.instance.params["scale"], 4)}
-                           if "scale" in obj.instance.params else {})})
+                        **({"mesh": obj.mesh} if obj.mesh else {})})
         for g in gts[obj.name]:
             grasps.append(_round_grasp(g))
             owner.append(i)
@@ -327,8 +317,7 @@ def render_task(task: SceneTask) -> tuple[dict, dict[str, bytes]]:
             try:
                 fields, rgb, mask, heights = render_scene(
                     sim, camera, rng, task.split, aliases, task.stacked_share,
-                    task.flat_share, task.stacked_targets, task.meshes, task.mesh_share,
-                    task.size_spread)
+                    task.flat_share, task.stacked_targets, task.meshes, task.mesh_share)
             except SceneError as e:
                 problem = e
                 continue
@@ -452,8 +441,7 @@ def generate(root: str | Path, n_scenes: int = DEFAULT_SCENES, workers: int = 1,
              flat_share: float = DEFAULT_FLAT_SHARE,
              stacked_targets: Sequence[str] | None = None,
              ray_address: str | None = None,
-             meshes: Sequence[MeshObject] = (), mesh_share: float = 0.0,
-             size_spread: float = 0.0) -> Report:
+             meshes: Sequence[MeshObject] = (), mesh_share: float = 0.0) -> Report:
     """Generate (or finish) the dataset in ``root``; see the module docstring.
     ``ray_address``: make the scenes as Ray tasks (``cgnet.cluster``; ``"local"`` for a
     local Ray) instead of ``workers`` processes."""
@@ -462,18 +450,15 @@ def generate(root: str | Path, n_scenes: int = DEFAULT_SCENES, workers: int = 1,
     _check_share("stacked-share", stacked_share)  # all checked before anything is written
     _check_share("flat-share", flat_share)
     _check_share("mesh-share", mesh_share)
-    if not 0.0 <= size_spread <= 1.0:
-        raise DataError(f"--size-spread must be in [0, 1], got {size_spread}")
     if mesh_share > 0 and not meshes:
         raise DataError("--mesh-share needs the objects: give --object-dir DIR")
     meshes = tuple(sorted(meshes, key=lambda m: m.name))
     targets = check_stacked_targets(stacked_targets)
     extra = {"mesh_share": mesh_share,
-             "meshes": [m.name for m in meshes] if mesh_share > 0 else [],
-             "size_spread": size_spread}
+             "meshes": [m.name for m in meshes] if mesh_share > 0 else []}
     done = _prepare(root, seed, stacked_share, flat_share, targets, extra)
     tasks = [SceneTask(str(root), s, i, seed, stacked_share, flat_share, targets,
-                       meshes if mesh_share > 0 else (), mesh_share, size_spread)
+                       meshes if mesh_share > 0 else (), mesh_share)
              for s, n in counts.items()
              for i in range(n) if scene_id(s, i) not in done]
     t0 = time.perf_counter()
@@ -535,10 +520,6 @@ def main(argv: Sequence[str] | None = None) -> int:
                    help="a directory of mesh objects with its objects.toml (repeatable)")
     p.add_argument("--mesh-share", type=float, default=0.0,
                    help="share of the scenes holding one or two of the --object-dir objects")
-    p.add_argument("--size-spread", type=float, default=0.0, metavar="A",
-                   help="make each parametric object larger or smaller by a factor "
-                        "log-uniform in [1/(1+A), 1+A] (capped so that 2 of its grasps fit "
-                        "the hand), beyond its generator's size bands (default 0: their sizes)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     args = p.parse_args(argv)
     try:
@@ -548,8 +529,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                           args.test_share, progress=not args.quiet,
                           stacked_share=args.stacked_share, flat_share=args.flat_share,
                           stacked_targets=args.stacked_targets, ray_address=args.ray,
-                          meshes=meshes, mesh_share=args.mesh_share,
-                          size_spread=args.size_spread)
+                          meshes=meshes, mesh_share=args.mesh_share)
     except (DataError, ClusterError, MeshError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
