@@ -138,6 +138,9 @@ class Motion:
     # landed on something) and returns how far short of the end it stopped [m] (0: it got
     # there); None: ``move_line``, which pushes on to the end
     descend: Callable[[Sequence[float], float, float], float] | None = None
+    # the grip raised once the fingers have closed (to the hand's continuous force, for
+    # the lift and the carry); None: the hand keeps the force it closed with
+    squeeze: Callable[[], None] | None = None
 
 
 @dataclass(frozen=True)
@@ -232,6 +235,8 @@ def _pick(pose: GraspPose, motion: Motion, sense: Sense, config: PickConfig,
                f"something)" if short > 0.0 else None)
     start = _centre(sense)
     motion.close_gripper()
+    if motion.squeeze is not None:
+        motion.squeeze()
     stages["grasped"] = all(sense.finger_contacts())
     clock.lap("pick")
     try:

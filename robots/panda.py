@@ -213,6 +213,11 @@ class Panda:
     FINGER_FRICTION = 1.0
     FINGER_SPINNING_FRICTION = 0.05  # torsional, keeps off-centre grasps from pivoting
     GRIP_FORCE = 30.0  # [N] per finger when closing
+    # [N] per finger once the fingers have closed at GRIP_FORCE, for the lift, the hold and
+    # the carry: the Franka hand's continuous force (at 30 N a tall object held near its
+    # top swung out of the fingers as the arm turned; closing at 70 N at once pushed a
+    # thin shaft out from under a cover)
+    CARRY_FORCE = 70.0
     OPEN_FORCE = 70.0  # [N] per finger when opening (the Franka hand's continuous force)
     GEAR_FORCE = 50.0  # [N] of the constraint that keeps the fingers symmetric
     PAD_STIFFNESS = 3.0e5  # [N/m] finger contacts (the URDF's 3e4 lets pads sink 1-3 mm)

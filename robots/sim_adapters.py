@@ -112,11 +112,14 @@ def sim_motion(sim: Sim, panda: Panda, speed_scale: float = 0.5,
         for _ in range(int(round(seconds / TIMESTEP))):
             step()
 
+    def squeeze() -> None:
+        panda.set_gripper(0.0, panda.CARRY_FORCE)
+
     def go_home() -> None:
         play(point_to_point(panda.q(), HOME, free, bounds))
 
     return Motion(move_to, move_line, open_gripper, close_gripper, wait, panda.best_yaw, go_home,
-                  panda.slip_fingers, descend)
+                  panda.slip_fingers, descend, squeeze)
 
 
 class SimSense:

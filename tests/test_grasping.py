@@ -403,6 +403,7 @@ class FakeWorld:
     sticky: int = 0  # releases after which the object stays on a finger
     line_fails_above: float = np.inf  # straight lines ending higher than this are Unreachable
     slips: bool = False  # the hand has the frictionless-fingers switch (Motion.slip_fingers)
+    squeezes: bool = False  # the hand raises its grip once closed (Motion.squeeze)
 
     def __post_init__(self) -> None:
         self.stuck = False
@@ -466,8 +467,12 @@ class FakeWorld:
         def slip_fingers(on: bool) -> None:
             self.calls.append(f"slip {'on' if on else 'off'}")
 
+        def squeeze() -> None:
+            self.calls.append("squeeze")
+
         return Motion(move_to, move_line, open_gripper, close_gripper, wait, best_yaw, go_home,
-                      slip_fingers if self.slips else None)
+                      slip_fingers if self.slips else None, None,
+                      squeeze if self.squeezes else None)
 
     def sense(self) -> Sense:
         return Sense(lambda: (self.holding() or self.stuck, self.holding()),
@@ -515,6 +520,15 @@ def test_success_goes_through_every_stage_in_order() -> None:
     # let go with the object's bottom lowered to the release height
     assert world.released_at[2] - 0.02 == pytest.approx(HandoverPose().release_z)
     assert res.sim_time["hold"] == pytest.approx(PickConfig().hold_s)
+
+
+def test_the_grip_is_raised_once_closed_before_the_lift() -> None:
+    world = FakeWorld()
+    world.squeezes = True
+    res = run(world)
+    assert res.outcome == "handed_over", res.detail
+    assert world.calls[3:6] == ["close", "squeeze", "line"]  # closed, raised, lifted
+    assert world.calls.count("squeeze") == 1
 
 
 def test_empty_grip_is_grasp_failed() -> None:
@@ -611,6 +625,30 @@ def box_grasp(sim: Sim, w: float = 0.06) -> Grasp:
     (u, v), _ = CAM.world_to_pixel(pos + [0.0, 0.0, 0.025])
     mpp = CAM.config.metres_per_pixel(0.025)
     return Grasp(float(u), float(v), CAM.world_yaw_to_image_theta(yaw), w / mpp, 0.02 / mpp)
+
+
+def test_a_tall_carton_held_near_its_top_is_handed_over() -> None:
+    # 16 cm tall, held 2.5 cm below its top: at the closing force alone (30 N) it swings out
+    # of the fingers as the arm turns towards the handover pose (Panda.CARRY_FORCE)
+    with Sim() as sim, Panda(sim) as panda:
+        sim.add_box("table", (0.35, 0.45, 0.02), (0.5, 0.0, -0.02))
+        zone = ReceiverZone()
+        zone.spawn(sim)
+        sim.add_compound("box", [Shape("box", (0.022, 0.022, 0.08))], 0.25, pos=(0.5, 0.1, 0.08),
+                         quat=(0.0, 0.0, np.sin(0.1), np.cos(0.1)))
+        sim.step(60)
+        pos, quat = sim.pose("box")
+        (u, v), _ = CAM.world_to_pixel(pos + [0.0, 0.0, 0.08])
+        mpp = CAM.config.metres_per_pixel(0.16)
+        grasp = Grasp(float(u), float(v),
+                      CAM.world_yaw_to_image_theta(2 * np.arctan2(quat[2], quat[3])),
+                      0.054 / mpp, 0.02 / mpp)
+        pose = grasp_to_pose(grasp, CAM.capture(sim).depth, CAM)
+        assert pose.top - pose.position[2] == pytest.approx(0.025, abs=0.003)
+        res = pick_and_handover(pose, sim_motion(sim, panda), sim_sense(sim, panda, "box", zone),
+                                HandoverPose())
+        assert res.outcome == "handed_over", res.detail
+        assert panda.CARRY_FORCE > panda.GRIP_FORCE
 
 
 def test_box_is_picked_held_and_handed_over(box_world: tuple[Sim, Panda, ReceiverZone]) -> None:
