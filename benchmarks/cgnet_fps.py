@@ -32,12 +32,7 @@ from cgnet.evaluate import measure_fps
 from cgnet.model import CGNet, CGNetConfig
 from cgnet.model.backbone import rpn_features
 from cgnet.model.threads import torch_threads
-from cgnet.settings import (
-    SettingsError,
-    add_inference_options,
-    check_inference_options,
-    inference_options,
-)
+from cgnet.settings import add_inference_options, inference_options, parse_checked
 from cgnet.synthetic import draw_scene, synthetic_vocabulary
 
 
@@ -57,11 +52,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--resnet50-iters", type=int, default=2, help="timed runs of resnet50")
     p.add_argument("--checkpoint", default=None, help="weights for the small config")
     add_inference_options(p)
-    args = p.parse_args(argv)
-    try:
-        check_inference_options(args)
-    except SettingsError as e:
-        p.error(str(e))
+    args = parse_checked(p, argv)
     settings = {k: v for k, v in inference_options(args).items() if v is not None}
     if settings and not args.checkpoint:
         p.error("the test-time options set a checkpoint's settings: give --checkpoint")

@@ -44,12 +44,7 @@ from tqdm import tqdm
 
 from benchmarks.report import emit
 from cgnet.commands import registry_aliases, sample_command
-from cgnet.settings import (
-    SettingsError,
-    add_inference_options,
-    check_inference_options,
-    inference_options,
-)
+from cgnet.settings import add_inference_options, inference_options, parse_checked
 from demo.detectors import CGNetDetector
 from demo.experiments import TEST_OBJECTS, TrialSpec
 from demo.session import DemoSession
@@ -194,11 +189,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--png", type=Path, default=None, help="draw the rate matrix here")
     p.add_argument("--no-progress", action="store_true")
     add_inference_options(p, shape=True)
-    args = p.parse_args(argv)
-    try:
-        check_inference_options(args)
-    except SettingsError as e:
-        p.error(str(e))
+    args = parse_checked(p, argv)
     known = sorted(registry_aliases())
     if args.categories == "all":
         cats = known

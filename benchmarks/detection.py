@@ -40,12 +40,7 @@ from typing import Any
 from tqdm import tqdm
 
 from benchmarks.report import emit
-from cgnet.settings import (
-    SettingsError,
-    add_inference_options,
-    check_inference_options,
-    inference_options,
-)
+from cgnet.settings import add_inference_options, inference_options, parse_checked
 from demo.detectors import CGNetDetector
 from demo.experiments import TrialSpec, experiment_specs
 from demo.session import NUDGE_TOP, DemoSession, Detector
@@ -109,11 +104,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                    help="voice only (and needed there): a finished voice batch whose "
                         "records' transcripts are the trials' texts")
     add_inference_options(p, shape=True)
-    args = p.parse_args(argv)
-    try:
-        check_inference_options(args)
-    except SettingsError as e:
-        p.error(str(e))
+    args = parse_checked(p, argv)
     for batch in (args.compare, args.transcripts):
         if batch is not None and not (batch / "trials.jsonl").is_file():
             p.error(f"{batch}: no trials.jsonl there (not a batch dir)")

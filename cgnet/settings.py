@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -185,3 +185,15 @@ def check_inference_options(args: argparse.Namespace) -> None:
     if weights is not None and not Path(weights).expanduser().is_file():
         raise SettingsError(f"shape-check weights {weights} not found (--shape-weights); "
                             "train them with python -m cgnet.shape --data DIR --out FILE")
+
+
+def parse_checked(p: argparse.ArgumentParser, argv: Sequence[str] | None = None
+                  ) -> argparse.Namespace:
+    """``p.parse_args(argv)`` with its inference options checked
+    (``check_inference_options``): a bad one is a usage error before any work."""
+    args = p.parse_args(argv)
+    try:
+        check_inference_options(args)
+    except SettingsError as e:
+        p.error(str(e))
+    return args

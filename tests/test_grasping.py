@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -607,42 +608,43 @@ def test_unreachable_grasp_is_reported_not_raised() -> None:
 
 
 # ---------------------------------------------------------------- the real simulation
-@pytest.fixture
-def box_world() -> Iterator[tuple[Sim, Panda, ReceiverZone]]:
+@contextlib.contextmanager
+def table_and_box(half: tuple[float, float, float] = (0.02, 0.05, 0.025), mass: float = 0.15,
+                  yaw: float = 0.4) -> Iterator[tuple[Sim, Panda, ReceiverZone]]:
+    """The table, the Panda, the receiver and a box ("box") of half extents ``half`` [m]
+    standing at (0.5, 0.1) turned by ``yaw`` [rad], settled."""
     with Sim() as sim, Panda(sim) as panda:
         sim.add_box("table", (0.35, 0.45, 0.02), (0.5, 0.0, -0.02))
         zone = ReceiverZone()
         zone.spawn(sim)
-        sim.add_compound("box", [Shape("box", (0.02, 0.05, 0.025))], 0.15, pos=(0.5, 0.1, 0.025),
-                         quat=(0.0, 0.0, np.sin(0.2), np.cos(0.2)))
+        sim.add_compound("box", [Shape("box", half)], mass, pos=(0.5, 0.1, half[2]),
+                         quat=(0.0, 0.0, np.sin(yaw / 2), np.cos(yaw / 2)))
         sim.step(60)
         yield sim, panda, zone
 
 
-def box_grasp(sim: Sim, w: float = 0.06) -> Grasp:
+@pytest.fixture
+def box_world() -> Iterator[tuple[Sim, Panda, ReceiverZone]]:
+    with table_and_box() as world:
+        yield world
+
+
+def box_grasp(sim: Sim, w: float = 0.06, half_z: float = 0.025, mpp_z: float = 0.025
+              ) -> Grasp:
+    """A grasp across the box's short (x) side at its top (``half_z`` above its centre),
+    ``w`` [m] wide, sized in pixels at the height ``mpp_z``."""
     pos, quat = sim.pose("box")
-    yaw = 2 * np.arctan2(quat[2], quat[3])  # closing across the box's short (x) side
-    (u, v), _ = CAM.world_to_pixel(pos + [0.0, 0.0, 0.025])
-    mpp = CAM.config.metres_per_pixel(0.025)
+    yaw = 2 * np.arctan2(quat[2], quat[3])
+    (u, v), _ = CAM.world_to_pixel(pos + [0.0, 0.0, half_z])
+    mpp = CAM.config.metres_per_pixel(mpp_z)
     return Grasp(float(u), float(v), CAM.world_yaw_to_image_theta(yaw), w / mpp, 0.02 / mpp)
 
 
 def test_a_tall_carton_held_near_its_top_is_handed_over() -> None:
     # 16 cm tall, held 2.5 cm below its top: at the closing force alone (30 N) it swings out
     # of the fingers as the arm turns towards the handover pose (Panda.CARRY_FORCE)
-    with Sim() as sim, Panda(sim) as panda:
-        sim.add_box("table", (0.35, 0.45, 0.02), (0.5, 0.0, -0.02))
-        zone = ReceiverZone()
-        zone.spawn(sim)
-        sim.add_compound("box", [Shape("box", (0.022, 0.022, 0.08))], 0.25, pos=(0.5, 0.1, 0.08),
-                         quat=(0.0, 0.0, np.sin(0.1), np.cos(0.1)))
-        sim.step(60)
-        pos, quat = sim.pose("box")
-        (u, v), _ = CAM.world_to_pixel(pos + [0.0, 0.0, 0.08])
-        mpp = CAM.config.metres_per_pixel(0.16)
-        grasp = Grasp(float(u), float(v),
-                      CAM.world_yaw_to_image_theta(2 * np.arctan2(quat[2], quat[3])),
-                      0.054 / mpp, 0.02 / mpp)
+    with table_and_box((0.022, 0.022, 0.08), 0.25, 0.2) as (sim, panda, zone):
+        grasp = box_grasp(sim, 0.054, half_z=0.08, mpp_z=0.16)
         pose = grasp_to_pose(grasp, CAM.capture(sim).depth, CAM)
         assert pose.top - pose.position[2] == pytest.approx(0.025, abs=0.003)
         res = pick_and_handover(pose, sim_motion(sim, panda), sim_sense(sim, panda, "box", zone),
