@@ -8,7 +8,8 @@ A checkpoint is a plain dict that ``torch.load(weights_only=True)`` reads
      "vocab": Vocabulary.to_dict(),
      "model": state dict (float16 when saved with half=True, loaded back as float32),
      "train": {...},  # only in a training checkpoint: step, optimizer, rng states, run args
-     "categories": [...]  # the category head's classes in order (absent in older files)
+     "categories": [...],  # the category head's classes in order (absent in older files)
+     "int8": {conv: [4 numbers]}  # calibrated int8 ranges (cgnet.model.int8), if shipped so
     }
 
 ``load_model()`` with no path loads the shipped weights
@@ -25,6 +26,7 @@ from pathlib import Path
 import torch
 
 from cgnet.model import CGNet, CGNetConfig, ConfigError
+from cgnet.model.int8 import CalibrationError
 from cgnet.settings import InferenceSettings, SettingsError
 from cgnet.vocab import Vocabulary, VocabularyError
 
@@ -76,6 +78,8 @@ def save_checkpoint(path: str | Path, model: CGNet, vocab: Vocabulary, half: boo
             raise CheckpointError(f"{len(categories)} category names for a category head of "
                                   f"{model.config.box_category_classes} classes")
         payload["categories"] = list(categories)
+    if model.int8_ranges is not None:
+        payload["int8"] = model.int8_ranges
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp")
@@ -148,7 +152,11 @@ def load_checkpoint(path: str | Path, device: str | torch.device = "cpu") -> Che
         vocab = Vocabulary.from_dict(payload["vocab"])
     except (ConfigError, SettingsError, VocabularyError, TypeError) as e:
         raise CheckpointError(f"checkpoint {path}: {e}") from e
-    model = CGNet(config, len(vocab), settings)
+    ranges = payload.get("int8")
+    try:
+        model = CGNet(config, len(vocab), settings, int8_ranges=ranges)
+    except (SettingsError, CalibrationError) as e:
+        raise CheckpointError(f"checkpoint {path}: {e}") from e
     load_weights(model, payload, f"checkpoint {path} does not fit its config")
     return Checkpoint(model.to(device).eval(), vocab, payload.get("train", {}),
                       tuple(payload.get("categories", ())))

@@ -13,9 +13,12 @@ settings; a checkpoint carries the settings it was shipped with.
 - ``view_rois``: with views, only each command's ``view_rois`` ROIs of most on-target
   probability in the frame are seen again in the views (and only they can answer); None =
   every proposal. The views' backbones still run; their ROI heads shrink to these ROIs.
+- ``precision``: ``"float32"``, or ``"int8"``: the convolutions and the ROI head's FC
+  layers in int8 with ranges calibrated when the weights were shipped
+  (``cgnet.model.int8``); the weights file must carry those ranges.
 
-The shipped weights answer with all eight views, mass 0.55, the target score and 32
-view ROIs (docs/decisions.md says what each bought). ``add_inference_options`` puts the
+The shipped weights answer with all eight views, mass 0.55, the target score, 32
+view ROIs and int8 (docs/decisions.md says what each bought). ``add_inference_options`` puts the
 same settings on a command line (``--test-flips``, ``--accept-mass``, ``--view-rois``)
 for every entry point,
 with the demo detector's ``--shape-check`` / ``--shape-weights``.
@@ -34,6 +37,7 @@ from pathlib import Path
 # the mirrors and the half turn, and the quarter turns and transposes (square frames only)
 FLIPS = ("hflip", "vflip", "rot180", "rot90", "rot270", "transpose", "antitranspose")
 SCORES = ("target", "orientation")
+PRECISIONS = ("float32", "int8")
 
 
 class SettingsError(ValueError):
@@ -49,6 +53,7 @@ class InferenceSettings:
     accept_mass: float | None = None
     score: str = "target"
     view_rois: int | None = None
+    precision: str = "float32"
 
     def __post_init__(self) -> None:
         flips = tuple(self.test_flips)
@@ -66,11 +71,15 @@ class InferenceSettings:
                                            or self.view_rois < 1):
             raise SettingsError(f"view ROIs must be a whole number >= 1 or None, got "
                                 f"{self.view_rois!r}")
+        if self.precision not in PRECISIONS:
+            raise SettingsError(f"precision {self.precision!r} unknown; use one of "
+                                f"{', '.join(PRECISIONS)}")
 
     def to_dict(self) -> dict:
         """Plain values (a list for the flips): what checkpoints and trial records carry."""
         return {"test_flips": list(self.test_flips), "accept_mass": self.accept_mass,
-                "score": self.score, "view_rois": self.view_rois}
+                "score": self.score, "view_rois": self.view_rois,
+                "precision": self.precision}
 
     @classmethod
     def from_dict(cls, d: dict) -> InferenceSettings:
@@ -82,11 +91,13 @@ class InferenceSettings:
         return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
 
     def with_text(self, test_flips: str | None = None, accept_mass: str | None = None,
-                  score: str | None = None, view_rois: str | None = None
-                  ) -> InferenceSettings:
+                  score: str | None = None, view_rois: str | None = None,
+                  precision: str | None = None) -> InferenceSettings:
         """These settings with the ones given as text replaced ("hflip,rot180" / "0.6" /
-        "orientation" / "64"; "none" = off; None keeps the current one)."""
+        "orientation" / "64" / "int8"; "none" = off; None keeps the current one)."""
         changes: dict[str, object] = {}
+        if precision is not None:
+            changes["precision"] = precision
         if view_rois is not None:
             changes["view_rois"] = parse_count(view_rois, "view ROIs", "every proposal")
         if test_flips is not None:
@@ -137,12 +148,13 @@ def parse_count(text: str, what: str, off: str) -> int | None:
 
 
 # the options' keywords, as ``InferenceSettings.with_text`` and ``CGNetDetector`` take them
-NETWORK_OPTIONS = ("test_flips", "accept_mass", "view_rois")
+NETWORK_OPTIONS = ("test_flips", "accept_mass", "view_rois", "precision")
 SHAPE_OPTIONS = ("shape_check", "shape_weights")  # the detector's check after the network
 
 
 def add_inference_options(p: argparse.ArgumentParser, shape: bool = False) -> None:
-    """``--test-flips``, ``--accept-mass`` and ``--view-rois`` (default: the weights' own);
+    """``--test-flips``, ``--accept-mass``, ``--view-rois`` and ``--precision`` (default:
+    the weights' own);
     ``shape``: also ``--shape-check`` and ``--shape-weights``, the height-map check of
     ``cgnet.shape`` that the demo's detector runs after the network."""
     p.add_argument("--test-flips", default=None, metavar="LIST",
@@ -156,6 +168,9 @@ def add_inference_options(p: argparse.ArgumentParser, shape: bool = False) -> No
                    help="with views, look again only at each command's N most on-target "
                         "ROIs of the frame; 'none' = every proposal (default: the weights' "
                         "setting)")
+    p.add_argument("--precision", default=None, metavar="P",
+                   help="float32, or int8: the convolutions, FC layers and LSTM in int8 "
+                        "(weights shipped with int8 ranges; default: the weights' setting)")
     if shape:
         p.add_argument("--shape-check", default=None, metavar="T",
                        help="drop grasps whose object the height-map check (cgnet.shape) "
@@ -174,8 +189,9 @@ def inference_options(args: argparse.Namespace) -> dict[str, str | None]:
 
 def check_inference_options(args: argparse.Namespace) -> None:
     """Raise ``SettingsError`` for a bad ``--test-flips`` / ``--accept-mass`` /
-    ``--view-rois`` / ``--shape-check`` or a ``--shape-weights`` file that is not there,
-    before any work (what a weights file holds is checked when ``cgnet.shape`` loads it)."""
+    ``--view-rois`` / ``--precision`` / ``--shape-check`` or a ``--shape-weights`` file that
+    is not there, before any work (what a weights file holds is checked when
+    ``cgnet.shape`` loads it)."""
     InferenceSettings().with_text(**{k: getattr(args, k) for k in NETWORK_OPTIONS
                                      if hasattr(args, k)})
     if getattr(args, "shape_check", None) is not None:

@@ -7,6 +7,7 @@ objects' boxes.
     python -m cgnet.ship --checkpoint runs/RUN/last.pt [--data data/cgnet]
                          [--out cgnet/weights/cgnet_small.pt]
                          [--test-flips LIST] [--accept-mass M] [--view-rois N]
+                         [--calibrate DATA --calibration-scenes 32] [--precision int8]
 
 Writes the weights as float16 with their config and vocabulary
 (``save_checkpoint(..., half=True)``), then evaluates *the written file* on the
@@ -15,6 +16,10 @@ whole test split of ``--data`` and on the 20-sample fixture the tests use
 writes both sets of metrics next to the weights (``cgnet_small.json``).
 ``--test-flips`` / ``--accept-mass`` / ``--view-rois`` write those test-time settings into
 the shipped file (``cgnet.settings.InferenceSettings``; default: the checkpoint's).
+``--calibrate DATA`` measures the int8 ranges (``cgnet.model.int8``) of the written weights
+on evenly spaced scenes of DATA's train split (``--calibration-split``), seen as the
+settings see them (views included), and writes them into the file; ``--precision int8``
+then ships int8 answers.
 ``tests/test_cgnet_shipped.py`` checks that the shipped file still scores its
 fixture figures, so weights and card cannot drift apart.
 """
@@ -30,6 +35,7 @@ from pathlib import Path
 from cgnet.checkpoint import DEFAULT_WEIGHTS, CheckpointError, load_checkpoint, save_checkpoint
 from cgnet.evaluate import DEFAULT_DATA_DIR, failure_breakdown, predict_scenes, record_metrics
 from cgnet.model import CGNet
+from cgnet.model.int8 import CalibrationError, calibrate
 from cgnet.model.threads import torch_threads
 from cgnet.settings import SettingsError, add_inference_options, inference_options
 from cgnet.vocab import Vocabulary
@@ -56,13 +62,39 @@ def evaluate_dir(model: CGNet, vocab: Vocabulary, data: Path) -> dict:
     return {"metrics": record_metrics(records), "top1": failure_breakdown(records)}
 
 
+def calibration_scenes(data: Path, vocab: Vocabulary, n: int, split: str = "train"
+                       ) -> list[tuple]:
+    """``n`` evenly spaced scenes of ``data``'s ``split`` as ``calibrate`` takes them."""
+    from cgnet.data.dataset import CommandGraspDataset
+    from cgnet.data.records import DataError
+
+    ds = CommandGraspDataset(data, split, vocab=vocab, augment=False)
+    if len(ds) == 0:
+        raise DataError(f"no {split} scenes in {data} to calibrate int8 ranges on")
+    picks = sorted({round(i * (len(ds) - 1) / max(1, n - 1)) for i in range(n)})
+    return [(ds[i]["image"], ds[i]["commands"], ds[i]["lengths"]) for i in picks]
+
+
 def ship(checkpoint: Path, data: Path, out: Path = DEFAULT_WEIGHTS, threads: int = 2,
-         **settings: str | None) -> dict:
+         calibrate_on: Path | None = None, n_calibration: int = 32,
+         calibration_split: str = "train", **settings: str | None) -> dict:
     """Write ``checkpoint`` as float16 weights at ``out`` and its figures beside it;
     ``settings``: test-time settings as text (``InferenceSettings.with_text``: as
-    ``--test-flips``), written into the file; None or absent = the checkpoint's."""
+    ``--test-flips``), written into the file; None or absent = the checkpoint's.
+    ``calibrate_on``: a dataset whose ``calibration_split`` calibrates the int8 ranges of
+    the written weights (``n_calibration`` scenes); None keeps the checkpoint's ranges."""
     source = load_checkpoint(checkpoint)
+    precision = settings.pop("precision", None)
     source.model.settings = source.model.settings.with_text(**settings)
+    save_checkpoint(out, source.model, source.vocab, half=True,
+                    categories=source.categories)
+    if calibrate_on is not None:  # the ranges of the float16-rounded weights
+        written = load_checkpoint(out)
+        with torch_threads(threads):
+            ranges = calibrate(written.model, calibration_scenes(
+                calibrate_on, written.vocab, n_calibration, calibration_split))
+        source.model.int8_ranges = ranges
+    source.model.settings = source.model.settings.with_text(precision=precision)
     save_checkpoint(out, source.model, source.vocab, half=True,
                     categories=source.categories)
     shipped = load_checkpoint(out)  # measure what was written, float16 rounding included
@@ -71,6 +103,10 @@ def ship(checkpoint: Path, data: Path, out: Path = DEFAULT_WEIGHTS, threads: int
         fixture = evaluate_dir(shipped.model, shipped.vocab, FIXTURE)
     card = {"weights": out.name, "sha256": hashlib.sha256(out.read_bytes()).hexdigest(),
             "source": str(checkpoint), "step": source.train.get("step"), "data": str(data),
+            "settings": shipped.model.settings.to_dict(),
+            "int8_calibration": None if calibrate_on is None else {
+                "data": str(calibrate_on), "split": calibration_split,
+                "scenes": n_calibration},
             "test": test, "fixture": {"path": str(FIXTURE.relative_to(ROOT)), **fixture}}
     card_path(out).write_text(json.dumps(card, indent=1) + "\n")
     return card
@@ -82,15 +118,25 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--data", type=Path, default=DEFAULT_DATA_DIR, help="dataset directory")
     p.add_argument("--out", type=Path, default=DEFAULT_WEIGHTS, help="weights file to write")
     p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--calibrate", type=Path, default=None, metavar="DATA",
+                   help="measure the int8 ranges on DATA's train split and write them "
+                        "(default: keep the checkpoint's)")
+    p.add_argument("--calibration-scenes", type=int, default=32,
+                   help="scenes the int8 ranges are measured on")
+    p.add_argument("--calibration-split", default="train",
+                   help="the split of --calibrate's dataset they come from")
     add_inference_options(p)
     args = p.parse_args(argv)
+    if args.calibration_scenes < 1:
+        p.error(f"--calibration-scenes must be >= 1, got {args.calibration_scenes}")
     from cgnet.data.records import DataError
     from cgnet.model.config import ConfigError
 
     try:
-        card = ship(args.checkpoint, args.data, args.out, args.threads,
+        card = ship(args.checkpoint, args.data, args.out, args.threads, args.calibrate,
+                    args.calibration_scenes, args.calibration_split,
                     **inference_options(args))
-    except (CheckpointError, DataError, ConfigError, SettingsError) as e:
+    except (CheckpointError, DataError, ConfigError, SettingsError, CalibrationError) as e:
         print(f"cgnet.ship: {e}", file=sys.stderr)
         return 2
     m = card["test"]["metrics"]

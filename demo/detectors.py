@@ -143,9 +143,10 @@ class CGNetDetector:
     def __init__(self, checkpoint: str | Path | None = None, threads: int = 2,
                  shape_check: str | None = None, shape_weights: str | Path | None = None,
                  test_flips: str | None = None, accept_mass: str | None = None,
-                 view_rois: str | None = None) -> None:
-        """``test_flips`` / ``accept_mass`` / ``view_rois``: the network's inference settings
-        as text ("hflip,rot180", "none"; "0.6", "none"; "64", "none"; ``cgnet.settings``),
+                 view_rois: str | None = None, precision: str | None = None) -> None:
+        """``test_flips`` / ``accept_mass`` / ``view_rois`` / ``precision``: the network's
+        inference settings as text ("hflip,rot180", "none"; "0.6", "none"; "64", "none";
+        "int8", "float32"; ``cgnet.settings``),
         None = the checkpoint's; a bad one is a ``SettingsError``. ``shape_check`` ("0.05", "none")
         and ``shape_weights``: the height-map check run after the network (by default the
         shipped ``cgnet/weights/shape_check.pt`` with its own threshold, none where that
@@ -159,7 +160,8 @@ class CGNetDetector:
         self.model, self.vocab = load_model(checkpoint)
         self.checkpoint = checkpoint
         self.model.settings = self.model.settings.with_text(
-            test_flips=test_flips, accept_mass=accept_mass, view_rois=view_rois)
+            test_flips=test_flips, accept_mass=accept_mass, view_rois=view_rois,
+            precision=precision)
         threshold = None if shape_check is None else shape.parse_threshold(shape_check)
         off = shape_check is not None and threshold is None  # "none"
         path = Path(shape_weights) if shape_weights is not None else shape.SHIPPED

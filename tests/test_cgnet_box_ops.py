@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 import torch
 
@@ -64,6 +65,35 @@ def test_nms_matches_torchvision():
     order = torch.argsort(scores, descending=True)
     ours = order[torch.as_tensor(box_ops._np_nms(boxes[order].numpy(), 0.5, 200))]
     assert ours.tolist() == ops.nms(boxes, scores, 0.5).tolist()
+
+
+def _one_at_a_time_nms(b: np.ndarray, threshold: float, max_keep: int) -> list[int]:
+    """Greedy NMS by its definition: keep the best box left, drop what overlaps it."""
+    keep, rest = [], list(range(len(b)))
+    while rest and len(keep) < max_keep:
+        i = rest.pop(0)
+        keep.append(i)
+        iw = np.clip(np.minimum(b[i, 2], b[rest, 2]) - np.maximum(b[i, 0], b[rest, 0]), 0, None)
+        ih = np.clip(np.minimum(b[i, 3], b[rest, 3]) - np.maximum(b[i, 1], b[rest, 1]), 0, None)
+        inter = iw * ih
+        area = lambda j: max(b[j, 2] - b[j, 0], 0) * max(b[j, 3] - b[j, 1], 0)  # noqa: E731
+        union = area(i) + np.array([area(j) for j in rest]) - inter
+        rest = [j for j, a, u in zip(rest, inter, union, strict=True) if a <= threshold * u]
+    return keep
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_nms_in_blocks_is_the_greedy_definition(seed: int):
+    """Overlaps computed a block of rows at a time give exactly the one-box-at-a-time
+    greedy answer, across block edges and with a cap."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(1, 400))
+    xy = rng.uniform(0, 200, (n, 2))
+    b = np.concatenate([xy, xy + rng.uniform(1, 60, (n, 2))], axis=1).astype(np.float32)
+    for threshold, cap in ((0.7, 300), (0.3, 40), (0.5, 10**6), (0.5, 0)):
+        want = _one_at_a_time_nms(b, threshold, cap)
+        assert box_ops._np_nms(b, threshold, cap, block=16) == want
+        assert box_ops._np_nms(b, threshold, cap) == want
 
 
 def test_clip_and_remove_small():

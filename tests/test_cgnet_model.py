@@ -37,7 +37,7 @@ def test_shapes_through_every_stage(model: CGNet, items: list[dict]):
         assert batch.tensors.shape == (2, 3, SIZE, SIZE) and batch.sizes == [(SIZE, SIZE)] * 2
         features = model.backbone(batch.tensors)
         assert features.shape == (2, model.backbone.out_channels, SIZE // 16, SIZE // 16)
-        y_cmd = model._encode_commands(tokens, lengths)
+        y_cmd = model._encode_commands(model.command_encoder, tokens, lengths)
         assert [y.shape for y in y_cmd] == [(3, 512), (3, 512)]
         proposals, losses = model.rpn(batch, features)
         assert losses == {}

@@ -68,3 +68,46 @@ def test_matches_torchvision(aligned: bool):
     ours = roi_align(f, rois, 7, 1 / 16, 2, aligned, use_torchvision=False)
     ref = ops.roi_align(f, rois, 7, 1 / 16, 2, aligned)
     assert torch.allclose(ours, ref, atol=1e-5)
+
+
+def _bilinear(f: torch.Tensor, y: float, x: float) -> torch.Tensor:
+    """torchvision's bilinear sample of f [C, H, W] at (y, x): zero beyond a cell outside."""
+    h, w = f.shape[-2:]
+    if y < -1.0 or y > h or x < -1.0 or x > w:
+        return torch.zeros(f.shape[0])
+    y, x = min(max(y, 0.0), h - 1), min(max(x, 0.0), w - 1)
+    y0, x0 = int(y), int(x)
+    y1, x1 = min(y0 + 1, h - 1), min(x0 + 1, w - 1)
+    ly, lx = y - y0, x - x0
+    return ((1 - ly) * (1 - lx) * f[:, y0, x0] + (1 - ly) * lx * f[:, y0, x1]
+            + ly * (1 - lx) * f[:, y1, x0] + ly * lx * f[:, y1, x1])
+
+
+def _loop_roi_align(f: torch.Tensor, rois: torch.Tensor, p: int, scale: float, sr: int,
+                    aligned: bool) -> torch.Tensor:
+    """ROI align by its definition, one sample at a time."""
+    out = torch.zeros(rois.shape[0], f.shape[1], p, p)
+    off = 0.5 if aligned else 0.0
+    for k, (b, *box) in enumerate(rois.tolist()):
+        x1, y1, x2, y2 = (v * scale - off for v in box)
+        bw, bh = (x2 - x1, y2 - y1) if aligned else (max(x2 - x1, 1.0), max(y2 - y1, 1.0))
+        for i in range(p):
+            for j in range(p):
+                acc = torch.zeros(f.shape[1])
+                for si in range(sr):
+                    for sj in range(sr):
+                        acc += _bilinear(f[int(b)], y1 + (i + (si + 0.5) / sr) * bh / p,
+                                         x1 + (j + (sj + 0.5) / sr) * bw / p)
+                out[k, :, i, j] = acc / sr**2
+    return out
+
+
+@pytest.mark.parametrize("aligned", [False, True])
+def test_matches_the_definition_sample_by_sample(aligned: bool):
+    g = torch.Generator().manual_seed(1)
+    f = torch.randn(2, 3, 9, 11, generator=g)
+    xy = torch.rand(12, 2, generator=g) * 200 - 30  # some ROIs partly or wholly outside
+    rois = torch.cat([torch.randint(0, 2, (12, 1), generator=g).float(), xy,
+                      xy + torch.rand(12, 2, generator=g) * 90], dim=1)
+    ours = roi_align(f, rois, 3, 1 / 16, 2, aligned, use_torchvision=False)
+    assert torch.allclose(ours, _loop_roi_align(f, rois, 3, 1 / 16, 2, aligned), atol=1e-5)

@@ -33,9 +33,10 @@ def test_shipped_weights_load_with_weights_only():
     # 64-channel ROI map pooled at stride 8
     assert (config.backbone_blocks16, config.backbone_widths[4], config.roi_stride) == (4, 64, 8)
     # the inference settings: all eight views of the frame (each command's 32 most
-    # on-target ROIs seen again in them) and a mass acceptance
+    # on-target ROIs seen again in them), a mass acceptance, in int8 with the file's ranges
     assert ckpt.model.settings == InferenceSettings(test_flips=FLIPS, accept_mass=0.55,
-                                                    view_rois=32)
+                                                    view_rois=32, precision="int8")
+    assert ckpt.model.int8_ranges and "int8" in raw
 
 
 def test_the_figures_belong_to_the_shipped_file(card: dict):

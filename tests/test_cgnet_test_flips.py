@@ -189,14 +189,16 @@ def test_view_rois_look_again_only_at_each_commands_most_on_target_rois(monkeypa
     assert all(torch.equal(a, b) for a, b in zip(
         every, _answers(model, item["image"], boxes, item, monkeypatch), strict=True))
     pooled = []
-    real = model.grasp_head._roi_feats
-    monkeypatch.setattr(model.grasp_head, "_roi_feats",
-                        lambda f, b: pooled.append(sum(len(x) for x in b)) or real(f, b))
+    real = model.grasp_head.roi_features.pool
+    monkeypatch.setattr(model.grasp_head.roi_features, "pool",
+                        lambda maps, rois: pooled.append(len(rois)) or real(maps, rois))
     model.configure(view_rois=3)
     few = _answers(model, item["image"], boxes, item, monkeypatch)
     n_commands = item["commands"].shape[0]
-    assert pooled[0] == 12 and len(pooled) == 1 + len(FLIPS)  # the frame's, then a view's
-    assert all(3 <= n <= 3 * n_commands for n in pooled[1:])  # the commands' candidates
+    assert pooled[0] == 12 and len(pooled) == 2  # the frame's, then every view's at once
+    # the commands' candidates, in each view
+    assert 3 * len(FLIPS) <= pooled[1] <= 3 * n_commands * len(FLIPS)
+    assert pooled[1] % len(FLIPS) == 0
     assert sum(len(a) for a in few) > 0
     for answer, full in zip(few, every, strict=True):
         assert len(answer) <= 3

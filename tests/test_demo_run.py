@@ -52,7 +52,8 @@ def test_typed_command_on_the_shipped_weights(tmp_path: Path, capsys):
 
 @pytest.mark.parametrize(("option", "value", "message"), [
     ("--test-flips", "hflip,turn", "test flips"), ("--accept-mass", "1.5", "accept mass"),
-    ("--view-rois", "0", "view ROIs"), ("--shape-check", "2", "shape check")])
+    ("--view-rois", "0", "view ROIs"), ("--shape-check", "2", "shape check"),
+    ("--precision", "int4", "precision")])
 def test_bad_detection_setting_is_a_clear_error(option: str, value: str, message: str,
                                                 capsys):
     assert run.main(["--text", "pass me the apple", option, value]) == 2
@@ -65,17 +66,18 @@ def test_detection_settings_reach_the_network():
 
     shipped = CGNetDetector()  # the weights' own settings (docs/results.md)
     assert shipped.settings == {"test_flips": list(FLIPS), "accept_mass": 0.55,
-                                "score": "target", "view_rois": 32,
+                                "score": "target", "view_rois": 32, "precision": "int8",
                                 "shape_check": SHIPPED_SHAPE, "shape_weights": "shipped"}
     paper = CGNetDetector(test_flips="none", accept_mass="none", shape_check="none",
-                          view_rois="none")
+                          view_rois="none", precision="float32")
     assert paper.settings == {"test_flips": [], "accept_mass": None, "score": "target",
-                              "view_rois": None, "shape_check": None, "shape_weights": None}
+                              "view_rois": None, "precision": "float32", "shape_check": None,
+                              "shape_weights": None}
     assert paper.model.grasp_head.settings.accept_mass is None  # what the head reads
     tuned = CGNetDetector(test_flips="rot180", accept_mass="0.7")
     assert tuned.settings == {"test_flips": ["rot180"], "accept_mass": 0.7, "score": "target",
-                              "view_rois": 32, "shape_check": SHIPPED_SHAPE,
-                              "shape_weights": "shipped"}
+                              "view_rois": 32, "precision": "int8",
+                              "shape_check": SHIPPED_SHAPE, "shape_weights": "shipped"}
     assert tuned.model.grasp_head.settings.test_flips == ("rot180",)
 
 

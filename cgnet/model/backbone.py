@@ -160,9 +160,17 @@ class ResNet50RoiHead(nn.Module):
         self.output_size, self.sampling_ratio, self.stride = output_size, sampling_ratio, stride
         self.out_dim = 2048
 
-    def forward(self, features: Tensor, rois: Tensor) -> Tensor:
-        x = roi_align(features, rois, self.output_size, 1.0 / self.stride, self.sampling_ratio)
+    def map_features(self, features: Tensor) -> Tensor:
+        """The map the ROIs are pooled from: the encoder's features themselves."""
+        return features
+
+    def pool(self, maps: Tensor, rois: Tensor) -> Tensor:
+        """[K, 2048] of ``rois`` [K, 5] on ``maps`` (``map_features``)."""
+        x = roi_align(maps, rois, self.output_size, 1.0 / self.stride, self.sampling_ratio)
         return self.layer4(x).mean(dim=(2, 3))
+
+    def forward(self, features: Tensor, rois: Tensor) -> Tensor:
+        return self.pool(self.map_features(features), rois)
 
 
 Features = Tensor | tuple[Tensor, Tensor]
@@ -234,14 +242,34 @@ class SmallRoiHead(nn.Module):
         self.output_size, self.sampling_ratio, self.stride = output_size, sampling_ratio, stride
         self.out_dim = out_dim
 
-    def forward(self, features: Features, rois: Tensor) -> Tensor:
+    def map_features(self, features: Features) -> Tensor:
+        """The map [B, map_channels, h, w] the ROIs are pooled from (once per image, whatever
+        the number of ROIs)."""
         if self.fine is None:
-            m = self.map_block(features)
-        else:
-            f16, f8 = features
-            m = functional.relu(upsample2(self.map_block(f16)) + self.fine(f8))
-        x = roi_align(m, rois, self.output_size, 1.0 / self.stride, self.sampling_ratio)
+            return self.map_block(features)
+        f16, f8 = features
+        return functional.relu(upsample2(self.map_block(f16)) + self.fine(f8))
+
+    def pool(self, maps: Tensor, rois: Tensor) -> Tensor:
+        """[K, D_I] of ``rois`` [K, 5] on ``maps`` (``map_features``): ROI align, two FCs."""
+        x = roi_align(maps, rois, self.output_size, 1.0 / self.stride, self.sampling_ratio)
         return self.fc(x.flatten(1))
+
+    def forward(self, features: Features, rois: Tensor) -> Tensor:
+        return self.pool(self.map_features(features), rois)
+
+
+class MapEncoder(nn.Module):
+    """Images -> (encoder features, the ROI head's map of them): a test pass's image stage
+    (the frame's and every view's), one module so that it can be traced whole."""
+
+    def __init__(self, encoder: nn.Module, roi_head: nn.Module) -> None:
+        super().__init__()
+        self.encoder, self.roi_head = encoder, roi_head
+
+    def forward(self, x: Tensor) -> tuple[Features, Tensor]:
+        features = self.encoder(x)
+        return features, self.roi_head.map_features(features)
 
 
 def build_backbone(config: CGNetConfig) -> tuple[nn.Module, nn.Module]:

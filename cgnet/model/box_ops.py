@@ -48,20 +48,35 @@ def nms(boxes: Tensor, scores: Tensor, iou_threshold: float,
     return order[torch.as_tensor(keep, dtype=torch.int64, device=boxes.device)]
 
 
-def _np_nms(b: np.ndarray, threshold: float, max_keep: int) -> list[int]:
+def _np_nms(b: np.ndarray, threshold: float, max_keep: int, block: int = 128) -> list[int]:
     """Greedy NMS of boxes [N, 4] sorted best first, in numpy (single-threaded: no thread
-    pool on a busy CPU), stopping after ``max_keep`` boxes."""
-    x1, y1, x2, y2 = b.T
+    pool on a busy CPU), stopping after ``max_keep`` boxes. The overlaps are computed
+    ``block`` rows at a time against every later box (one array operation per block
+    instead of one per kept box: 1,000 RPN boxes in about 1.5 ms instead of 5), and only
+    as far as the boxes that are needed."""
+    x1, y1, x2, y2 = (np.ascontiguousarray(c) for c in b.T)
     area = (x2 - x1).clip(min=0) * (y2 - y1).clip(min=0)
-    rest = np.arange(len(b))
+    n = len(b)
+    removed = np.zeros(n, dtype=bool)
     keep: list[int] = []
-    while rest.size and len(keep) < max_keep:
-        i, rest = rest[0], rest[1:]
-        keep.append(int(i))
-        iw = (np.minimum(x2[i], x2[rest]) - np.maximum(x1[i], x1[rest])).clip(min=0)
-        ih = (np.minimum(y2[i], y2[rest]) - np.maximum(y1[i], y1[rest])).clip(min=0)
+    if max_keep < 1:
+        return keep
+    for s in range(0, n, block):
+        e = min(n, s + block)
+        iw = (np.minimum(x2[s:e, None], x2[None, s:])
+              - np.maximum(x1[s:e, None], x1[None, s:])).clip(min=0)
+        ih = (np.minimum(y2[s:e, None], y2[None, s:])
+              - np.maximum(y1[s:e, None], y1[None, s:])).clip(min=0)
         inter = iw * ih
-        rest = rest[inter <= threshold * (area[i] + area[rest] - inter)]
+        over = inter > threshold * (area[s:e, None] + area[None, s:] - inter)
+        later = removed[s:]  # a view: suppressing in it suppresses in ``removed``
+        for r in range(e - s):
+            if later[r]:
+                continue
+            keep.append(s + r)
+            if len(keep) >= max_keep:
+                return keep
+            np.logical_or(later, over[r], out=later)
     return keep
 
 

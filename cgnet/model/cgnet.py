@@ -21,14 +21,15 @@ import torch
 from torch import Tensor, nn
 
 from cgnet.model import box_ops
-from cgnet.model.backbone import build_backbone, load_resnet50_weights, rpn_features
+from cgnet.model.backbone import MapEncoder, build_backbone, load_resnet50_weights, rpn_features
 from cgnet.model.command_encoder import CommandEncoder
 from cgnet.model.config import CGNetConfig
 from cgnet.model.grasp_head import GraspHead
+from cgnet.model.int8 import Calibration, Int8Twin, check_calibration
 from cgnet.model.rpn import GraspRPN
-from cgnet.model.transform import GraspTransform, scale_grasps
+from cgnet.model.transform import GraspTransform, ImageBatch, scale_grasps
 from cgnet.model.views import class_map, fits, view_boxes, view_image
-from cgnet.settings import InferenceSettings
+from cgnet.settings import InferenceSettings, SettingsError
 from cgnet.vocab import Vocabulary
 from objects.grasps import Grasp
 
@@ -48,17 +49,22 @@ class CGNet(nn.Module):
     """Language-conditioned grasp detector (Chen, Xu, Lin, Vela 2021).
 
     ``vocab_size`` = ``len(vocabulary)`` (ids 0 = ``<pad>``, 1 = ``<unk>``); ``settings``
-    how it answers at test time (``cgnet.settings``; default the paper's rule).
+    how it answers at test time (``cgnet.settings``; default the paper's rule);
+    ``int8_ranges`` the calibrated ranges ``settings.precision = "int8"`` needs
+    (``cgnet.model.int8``; a checkpoint carries them).
     """
 
     def __init__(self, config: CGNetConfig, vocab_size: int,
                  settings: InferenceSettings | None = None,
                  transform: nn.Module | None = None, backbone: nn.Module | None = None,
                  command_encoder: nn.Module | None = None, rpn: nn.Module | None = None,
-                 grasp_head: nn.Module | None = None) -> None:
+                 grasp_head: nn.Module | None = None,
+                 int8_ranges: Calibration | None = None) -> None:
         super().__init__()
         self.config = config
         self.vocab_size = vocab_size
+        self._int8_ranges: Calibration | None = None
+        self._twin: Int8Twin | None = None
         if backbone is None or grasp_head is None:
             default_backbone, roi_features = build_backbone(config)
             backbone = default_backbone if backbone is None else backbone
@@ -76,6 +82,8 @@ class CGNet(nn.Module):
         self.command_encoder = command_encoder
         self.rpn = GraspRPN(backbone.out_channels, config) if rpn is None else rpn
         self.grasp_head = grasp_head
+        if int8_ranges is not None:
+            self.int8_ranges = int8_ranges
         self.settings = InferenceSettings() if settings is None else settings
 
     @property
@@ -87,7 +95,43 @@ class CGNet(nn.Module):
     def settings(self, settings: InferenceSettings) -> None:
         if not isinstance(settings, InferenceSettings):
             raise TypeError(f"settings must be InferenceSettings, got {type(settings).__name__}")
+        if settings.precision == "int8" and self._int8_ranges is None:
+            raise SettingsError("int8 precision needs weights shipped with int8 ranges "
+                                "(python -m cgnet.ship --checkpoint MODEL --calibrate DATA); "
+                                "these have none: use float32")
         self.grasp_head.settings = settings
+
+    @property
+    def int8_ranges(self) -> Calibration | None:
+        """The calibrated int8 ranges (``cgnet.model.int8.calibrate``), or None."""
+        return self._int8_ranges
+
+    @int8_ranges.setter
+    def int8_ranges(self, ranges: Calibration | None) -> None:
+        if ranges is not None:
+            check_calibration(self, ranges)
+        elif self.settings.precision == "int8":
+            raise SettingsError("the settings ask for int8: set precision float32 first")
+        self._int8_ranges = None if ranges is None else {k: list(v) for k, v in ranges.items()}
+        self._twin = None
+
+    def train(self, mode: bool = True) -> CGNet:
+        """As ``nn.Module.train``; the int8 twin is rebuilt from the weights after training."""
+        if mode:
+            self._twin = None
+        return super().train(mode)
+
+    def _test_stages(self) -> tuple[nn.Module, nn.Module, GraspHead]:
+        """(encoder of images to (features, ROI map), command encoder, grasp head) of a test
+        pass: the float modules, or with int8 precision their int8 twin (built from the
+        weights on first use)."""
+        if self.settings.precision == "float32":
+            return (MapEncoder(self.backbone, self.grasp_head.roi_features),
+                    self.command_encoder, self.grasp_head)
+        if self._twin is None:
+            self._twin = Int8Twin(self, self._int8_ranges, self.config.image_size)
+        self._twin.grasp_head.settings = self.settings
+        return self._twin.encoder, self._twin.command_encoder, self._twin.grasp_head
 
     def forward(self, images: list[Tensor], tokens: list[Tensor], lengths: list[Tensor],
                 targets: list[dict[str, Tensor]] | None = None
@@ -104,39 +148,49 @@ class CGNet(nn.Module):
                              f"got {len(tokens)} and {len(lengths)}")
         gt = None if targets is None else [t["grasps"] for t in targets]
         batch, gt = self.transform(images, gt)
-        features = self.backbone(batch.tensors)
-        y_cmd = self._encode_commands(tokens, lengths)
-        bounds = None if gt is None else [box_ops.grasp_bounds(g) for g in gt]
-        proposals, rpn_losses = self.rpn(batch, rpn_features(features), bounds)
-        head_targets = None
         if targets is not None:
+            y_cmd = self._encode_commands(self.command_encoder, tokens, lengths)
+            features = self.backbone(batch.tensors)
+            bounds = [box_ops.grasp_bounds(g) for g in gt]
+            proposals, rpn_losses = self.rpn(batch, rpn_features(features), bounds)
             head_targets = [{**t, "grasps": g} for g, t in zip(gt, targets, strict=True)]
-        views = [] if targets is not None else [
-            self._view(images, proposals, batch.sizes, flip) for flip in self.settings.test_flips
-            if all(fits(flip, im.shape[-1], im.shape[-2]) for im in images)]
-        detections, head_losses = self.grasp_head(features, proposals, y_cmd, head_targets,
-                                                  views)
-        detections = [[scale_grasps(d, 1.0 / s) for d in per_image]
-                      for per_image, s in zip(detections, batch.scales, strict=False)]
-        return detections, {**rpn_losses, **head_losses}
+            _, head_losses = self.grasp_head(features, proposals, y_cmd, head_targets)
+            return [], {**rpn_losses, **head_losses}
+        encoder, command_encoder, head = self._test_stages()
+        y_cmd = self._encode_commands(command_encoder, tokens, lengths)
+        features, maps = encoder(batch.tensors)
+        proposals, _ = self.rpn(batch, rpn_features(features))
+        views = [self._view(encoder, images, batch, proposals, flip)
+                 for flip in self.settings.test_flips
+                 if all(fits(flip, im.shape[-1], im.shape[-2]) for im in images)]
+        detections = head.detect(maps, proposals, y_cmd, views)
+        return [[scale_grasps(d, 1.0 / s) for d in per_image]
+                for per_image, s in zip(detections, batch.scales, strict=False)], {}
 
-    def _view(self, images: list[Tensor], proposals: list[Tensor],
-              sizes: list[tuple[int, int]], view: str) -> tuple[Tensor, list[Tensor], Tensor]:
-        """(features, proposals in its px, class map) of the images seen through ``view``
-        (``InferenceSettings.test_flips``, ``cgnet.model.views``) for ``GraspHead``: the same
-        boxes, moved with the pixels; the class map gives the frame's class probabilities
-        from the view's."""
-        batch, _ = self.transform([view_image(im, view) for im in images], None)
-        boxes = [view_boxes(p, view, w, h) for p, (h, w) in zip(proposals, sizes, strict=True)]
-        features = self.backbone(batch.tensors)
-        return features, boxes, class_map(view).to(batch.tensors.device)
+    def _view(self, encoder: nn.Module, images: list[Tensor], batch: ImageBatch,
+              proposals: list[Tensor], view: str) -> tuple[Tensor, list[Tensor], Tensor]:
+        """(ROI map, proposals in its px, class map) of the images seen through ``view``
+        (``InferenceSettings.test_flips``, ``cgnet.model.views``) for ``GraspHead.detect``:
+        the same boxes, moved with the pixels; the class map gives the frame's class
+        probabilities from the view's. Where the batch is the images neither resized nor
+        padded, the view is taken of the normalised batch (the same numbers as normalising
+        the view)."""
+        h, w = batch.tensors.shape[-2:]
+        if all(s == 1.0 for s in batch.scales) and all(sz == (h, w) for sz in batch.sizes):
+            tensors = view_image(batch.tensors, view)
+        else:
+            tensors = self.transform([view_image(im, view) for im in images], None)[0].tensors
+        boxes = [view_boxes(p, view, sw, sh) for p, (sh, sw) in
+                 zip(proposals, batch.sizes, strict=True)]
+        return encoder(tensors)[1], boxes, class_map(view).to(tensors.device)
 
-    def _encode_commands(self, tokens: list[Tensor], lengths: list[Tensor]) -> list[Tensor]:
+    def _encode_commands(self, encoder: nn.Module, tokens: list[Tensor],
+                         lengths: list[Tensor]) -> list[Tensor]:
         """One LSTM pass over every command of the batch; y_cmd [C_i, 512] per image."""
         counts = [t.shape[0] for t in tokens]
         width = max(1, max(t.shape[1] for t in tokens))
         ids = torch.cat([nn.functional.pad(t, (0, width - t.shape[1])) for t in tokens])
-        y = self.command_encoder(ids, torch.cat(lengths))
+        y = encoder(ids, torch.cat(lengths))
         return list(torch.split(y, counts))
 
     @torch.no_grad()
@@ -144,12 +198,13 @@ class CGNet(nn.Module):
                lengths: list[Tensor]) -> list[list[Tensor]]:
         """Ranked grasps [G, 6] (x, y, theta, w, h, score) per image per command, in eval
         mode (the module's mode is restored)."""
-        was_training = self.training
+        if not self.training:
+            return self(images, tokens, lengths)[0]
         self.eval()
         try:
             return self(images, tokens, lengths)[0]
         finally:
-            self.train(was_training)
+            self.train()
 
     def predict_many(self, image: np.ndarray, texts: Sequence[str], vocab: Vocabulary
                      ) -> list[list[Grasp]]:
@@ -171,7 +226,8 @@ class CGNet(nn.Module):
 
     def configure(self, **changes: object) -> None:
         """Replace test-time settings (``InferenceSettings`` fields: ``test_flips``,
-        ``accept_mass``, ``score``, ``view_rois``), validated; the weights are the same."""
+        ``accept_mass``, ``score``, ``view_rois``, ``precision``), validated; the weights are
+        the same."""
         self.settings = dataclasses.replace(self.settings, **changes)
 
     def load_imagenet(self, weights: dict[str, Tensor] | str) -> list[str]:
@@ -184,3 +240,4 @@ class CGNet(nn.Module):
 
     def num_parameters(self) -> int:
         return sum(p.numel() for p in self.parameters())
+

@@ -120,36 +120,32 @@ class GraspHead(nn.Module):
                                                        config.box_positive_fraction)
 
     def forward(self, features: Tensor, proposals: list[Tensor], commands: list[Tensor],
-                targets: list[dict[str, Tensor]] | None = None,
-                views: Sequence[tuple[Tensor, list[Tensor], Tensor]] = ()
+                targets: list[dict[str, Tensor]] | None = None
                 ) -> tuple[list[list[Tensor]], dict[str, Tensor]]:
         """``features`` [B, C_f, h, w]; ``proposals`` [K_i, 4] per image; ``commands`` y_cmd
         [C_i, 512] per image; ``targets`` per image {"grasps": [N, 5] (network px), "owner":
         [N], "target": [C_i], optionally "category": [M] object categories}.
 
-        Without targets: grasps per image per command [G, 6] (x, y, theta, w, h, score) best
-        first, network px (a task-agnostic head with a category head: [G, 6 + categories],
-        the ROI's category probabilities after the score), and no losses; with targets: the losses
-        ``loss_grasp_classifier``, ``loss_grasp_box_reg`` (and ``loss_grasp_category``
-        when ``box_category_classes`` > 0) and no grasps. ``views`` (test only): more
-        views of the same images as (features, the same proposals in that view's px,
-        class map [21, 21]: ``cgnet.model.views.class_map``): each ROI's class
-        probabilities are averaged over the image and its views (each view's mapped
-        back to the image's orientation classes) before selection; the deltas
-        come from ``features``."""
+        Without targets: ``detect`` on the features' ROI map, and no losses; with targets:
+        the losses ``loss_grasp_classifier``, ``loss_grasp_box_reg`` (and
+        ``loss_grasp_category`` when ``box_category_classes`` > 0) and no grasps."""
         if targets is None:
-            return self._detect(features, proposals, commands, views), {}
+            return self.detect(self.roi_features.map_features(features), proposals,
+                               commands), {}
         return [], self._losses(features, proposals, commands, targets)
 
-    def _roi_feats(self, features: Tensor, boxes: list[Tensor]) -> Tensor:
-        rois = torch.cat([torch.cat([b.new_full((b.shape[0], 1), i), b], dim=1)
-                          for i, b in enumerate(boxes)])
-        return self.roi_features(features, rois)
-
-    def _detect(self, features: Tensor, proposals: list[Tensor], commands: list[Tensor],
-                views: Sequence[tuple[Tensor, list[Tensor], Tensor]] = ()
-                ) -> list[list[Tensor]]:
-        y_img = self._roi_feats(features, proposals)
+    def detect(self, maps: Tensor, proposals: list[Tensor], commands: list[Tensor],
+               views: Sequence[tuple[Tensor, list[Tensor], Tensor]] = ()
+               ) -> list[list[Tensor]]:
+        """Grasps per image per command [G, 6] (x, y, theta, w, h, score) best first, network
+        px (a task-agnostic head with a category head: [G, 6 + categories], the ROI's
+        category probabilities after the score), from the ROI head's maps of the images
+        (``roi_features.map_features``). ``views``: more views of the same images as (their
+        maps, the same proposals in that view's px, class map [21, 21]:
+        ``cgnet.model.views.class_map``): each ROI's class probabilities are averaged over
+        the image and its views (each view's mapped back to the image's orientation
+        classes) before selection; the deltas come from the image's map."""
+        y_img = self.roi_features.pool(maps, _with_batch_index(proposals))
         frames, start = [], 0  # per image: its ROI features, class probabilities, candidates
         for props, y_cmd in zip(proposals, commands, strict=True):
             y = y_img[start:start + props.shape[0]]
@@ -175,6 +171,9 @@ class GraspHead(nn.Module):
                 out.append([g for g, _ in picked])
         return out
 
+    def _roi_feats(self, features: Tensor, boxes: list[Tensor]) -> Tensor:
+        return self.roi_features(features, _with_batch_index(boxes))
+
     def _candidates(self, logits: Tensor, views: bool) -> Tensor:
         """The ROIs [C, M] each command may answer with, from the frame's class logits
         [C, K, 21]: every one, or with views and ``settings.view_rois`` = n, its n of most
@@ -193,18 +192,26 @@ class GraspHead(nn.Module):
                    sums: list[Tensor]) -> None:
         """Add to ``sums`` (per image [C, M, 21]) each view's class probabilities of the
         same candidate ROIs, mapped to the frame's classes; the views pool only the ROIs
-        some command of their image may answer with."""
+        some command of their image may answer with, every view's in one pass (the views'
+        maps stacked as one batch)."""
         seen = [torch.unique(picks) for _, _, picks in frames]  # sorted ROI indices
         where = [torch.searchsorted(s, picks.contiguous())
                  for s, (_, _, picks) in zip(seen, frames, strict=True)]
-        for feats, boxes, mapping in views:
-            y_v = self._roi_feats(feats, [b[s] for b, s in zip(boxes, seen, strict=True)])
-            start = 0
-            for i, (s, pos, y_cmd) in enumerate(zip(seen, where, commands, strict=True)):
-                probs = self._class_probs(y_v[start:start + s.numel()], y_cmd)
-                start += s.numel()
-                sums[i] = sums[i] + probs.gather(1, pos[..., None].expand(-1, -1, N_CLASSES)
-                                                 ) @ mapping
+        n_views = len(views)
+        maps = torch.cat([m for m, _, _ in views])  # view v, image i at v * images + i
+        boxes = [b[s] for _, per_image, _ in views
+                 for b, s in zip(per_image, seen, strict=True)]
+        mappings = torch.stack([mapping for _, _, mapping in views])  # [V, 21, 21]
+        y_v = self.roi_features.pool(maps, _with_batch_index(boxes))
+        counts = [s.numel() for s in seen]
+        for i, (pos, y_cmd) in enumerate(zip(where, commands, strict=True)):
+            rows = torch.cat([torch.arange(sum(counts[:i]), sum(counts[:i]) + counts[i])
+                              + v * sum(counts) for v in range(n_views)])
+            probs = self._class_probs(y_v[rows], y_cmd)  # [C, V * n_i, 21]
+            probs = probs.view(probs.shape[0], n_views, counts[i], N_CLASSES)
+            index = pos[:, None, :, None].expand(-1, n_views, -1, N_CLASSES)
+            picked = probs.gather(2, index)  # [C, V, M, 21]
+            sums[i] = sums[i] + torch.einsum("cvmk,vkl->cml", picked, mappings)
 
     def _class_logits(self, y: Tensor, y_cmd: Tensor) -> Tensor:
         """Class logits [C, K, 21] of ROI features y_img [K, D_I] under y_cmd [C, 512]."""
@@ -308,3 +315,9 @@ class GraspHead(nn.Module):
         if not bool(named.any()):
             return logits.sum() * 0.0
         return functional.cross_entropy(logits[named], labels[named])
+
+
+def _with_batch_index(boxes: list[Tensor]) -> Tensor:
+    """ROIs [sum K_i, 5] (image index, x1, y1, x2, y2) of boxes [K_i, 4] per image."""
+    return torch.cat([torch.cat([b.new_full((b.shape[0], 1), i), b], dim=1)
+                      for i, b in enumerate(boxes)])

@@ -1,17 +1,21 @@
 """ROI align in pure torch, equal to ``torchvision.ops.roi_align`` (used when importable).
 
-Bilinear sampling is separable: each output bin is a mean over a grid of
-sample points, each point a product of a row weight and a column weight. So
-for ROI k the pooled map is ``A_y[k] @ F @ A_x[k]^T`` with ``A_y[k]`` [P, H]
-(the per-bin mean of the row weights) and ``A_x[k]`` [P, W]: one matrix
-product for all ROIs and one batched product instead of a gather per sample
-point.
+Each output bin of ROI k is the mean of ``sampling_ratio``² bilinear samples of the map,
+and a bilinear sample is a weighted sum of the four cells around it. So each bin is a
+weighted sum of at most (2 ``sampling_ratio``)² cells: the row weights of its samples times
+their column weights. ``torch.nn.functional.embedding_bag`` (mode ``sum`` with per-sample
+weights) computes exactly such sums over the rows of the map laid out as [B H W, C], in
+one compiled call for every bin of every ROI; gradients reach the map as they do through
+any embedding. This is written here because torchvision's compiled kernel does not
+install beside the CPU torch build the project uses; on 300 ROIs of a 40 x 40 x 64 map it
+takes about 1 ms on two threads (a separable-product formulation took 7).
 """
 
 from __future__ import annotations
 
 import torch
 from torch import Tensor
+from torch.nn import functional
 
 try:  # optional: the same numbers, a compiled kernel
     from torchvision.ops import roi_align as _tv_roi_align
@@ -36,33 +40,27 @@ def roi_align(features: Tensor, rois: Tensor, output_size: int, spatial_scale: f
         return _tv_roi_align(features, rois.to(features.dtype), output_size, spatial_scale,
                              sampling_ratio, aligned)
     rois = rois.detach().to(features.dtype)
-    _, c, h, w = features.shape
-    p = output_size
-    out = features.new_zeros((rois.shape[0], c, p, p))
-    for b in torch.unique(rois[:, 0].long()).tolist():
-        sel = torch.where(rois[:, 0].long() == b)[0]
-        a_y, a_x = _axis_weights(rois[sel, 1:], (h, w), p, spatial_scale, sampling_ratio,
-                                 aligned)
-        k = sel.numel()
-        # rows[k, i, c, x] = sum_y a_y[k, i, y] F[c, y, x]: one matrix product for all ROIs
-        rows = a_y.reshape(k * p, h) @ features[b].permute(1, 0, 2).reshape(h, c * w)
-        # out[k, i, c, j] = sum_x rows[k, i, c, x] a_x[k, j, x]: one product per ROI
-        pooled = torch.bmm(rows.view(k, p * c, w), a_x.transpose(1, 2))
-        out[sel] = pooled.view(k, p, c, p).permute(0, 2, 1, 3)
-    return out
-
-
-def _axis_weights(boxes: Tensor, size: tuple[int, int], p: int, scale: float, sr: int,
-                  aligned: bool) -> tuple[Tensor, Tensor]:
-    """Per-bin mean interpolation weights: rows [K, p, H] and columns [K, p, W]."""
+    b, c, h, w = features.shape
+    p, k = output_size, rois.shape[0]
     offset = 0.5 if aligned else 0.0
-    b = boxes * scale - offset
-    height, width = size
-    return (_weights(b[:, 1], b[:, 3], height, p, sr, aligned),
-            _weights(b[:, 0], b[:, 2], width, p, sr, aligned))
+    box = rois[:, 1:] * spatial_scale - offset
+    rows, row_w = _axis_taps(box[:, 1], box[:, 3], h, p, sampling_ratio, aligned)
+    cols, col_w = _axis_taps(box[:, 0], box[:, 2], w, p, sampling_ratio, aligned)
+    image = (rois[:, 0].long() * (h * w))[:, None, None, None, None]
+    # bin (i, j) of ROI k sums cell (row r, column s) of its image with weight a_r * b_s
+    cells = image + rows[:, :, None, :, None] * w + cols[:, None, :, None, :]
+    weights = row_w[:, :, None, :, None] * col_w[:, None, :, None, :]
+    table = features.permute(0, 2, 3, 1).reshape(b * h * w, c).contiguous()
+    pooled = functional.embedding_bag(cells.reshape(k * p * p, -1), table, mode="sum",
+                                      per_sample_weights=weights.reshape(k * p * p, -1))
+    return pooled.view(k, p, p, c).permute(0, 3, 1, 2)
 
 
-def _weights(lo: Tensor, hi: Tensor, n: int, p: int, sr: int, aligned: bool) -> Tensor:
+def _axis_taps(lo: Tensor, hi: Tensor, n: int, p: int, sr: int, aligned: bool
+               ) -> tuple[Tensor, Tensor]:
+    """Along one axis of ``n`` cells, for each ROI [lo, hi] (in cells) and each of its ``p``
+    bins: the 2 ``sr`` cells its samples read [K, p, 2 sr] and their weights (bilinear,
+    divided by ``sr``; 0 for a sample more than a cell outside the map, torchvision's rule)."""
     length = hi - lo
     if not aligned:
         length = length.clamp(min=1.0)
@@ -70,8 +68,11 @@ def _weights(lo: Tensor, hi: Tensor, n: int, p: int, sr: int, aligned: bool) -> 
     frac = (torch.arange(sr, dtype=lo.dtype, device=lo.device) + 0.5) / sr
     pos = torch.arange(p, dtype=lo.dtype, device=lo.device)[:, None] + frac[None, :]  # [p, sr]
     coords = lo[:, None, None] + pos[None] * step[:, None, None]  # [K, p, sr]
-    valid = (coords >= -1.0) & (coords <= n)
-    c = coords.clamp(0, n - 1)
-    grid = torch.arange(n, dtype=lo.dtype, device=lo.device)
-    w = (1.0 - (c[..., None] - grid).abs()).clamp(min=0) * valid[..., None]  # [K, p, sr, n]
-    return w.mean(dim=2)
+    valid = ((coords >= -1.0) & (coords <= n)).to(lo.dtype)
+    at = coords.clamp(0, n - 1)
+    low = at.floor()
+    t = at - low
+    low = low.long()
+    cells = torch.stack([low, (low + 1).clamp(max=n - 1)], dim=-1).flatten(2)
+    weights = (torch.stack([1.0 - t, t], dim=-1) * (valid / sr)[..., None]).flatten(2)
+    return cells, weights

@@ -1,0 +1,146 @@
+"""Int8 inference (``cgnet.model.int8``): calibration, the twin, checkpoints and errors."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+import torch
+
+from cgnet.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from cgnet.model import CGNet, CGNetConfig
+from cgnet.model.int8 import FLOAT_CONVS, CalibrationError, calibrate, check_calibration
+from cgnet.settings import InferenceSettings, SettingsError
+from cgnet.synthetic import synthetic_scenes, synthetic_vocabulary
+
+SIZE = 96
+
+
+@pytest.fixture(scope="module")
+def calibrated() -> tuple[CGNet, list[dict]]:
+    torch.manual_seed(0)
+    vocab = synthetic_vocabulary()
+    model = CGNet(dataclasses.replace(CGNetConfig.small(), image_size=SIZE), len(vocab),
+                  InferenceSettings(test_flips=("hflip", "rot90"), view_rois=8)).eval()
+    items = synthetic_scenes(6, seed=2, size=SIZE)
+    model.int8_ranges = calibrate(model, [(it["image"], it["commands"], it["lengths"])
+                                          for it in items[:4]])
+    return model, items
+
+
+def _detect(model: CGNet, item: dict, precision: str) -> list:
+    model.configure(precision=precision)
+    try:
+        return model.detect([item["image"]], [item["commands"]], [item["lengths"]])[0]
+    finally:
+        model.configure(precision="float32")
+
+
+def test_calibration_covers_every_convolution_but_the_first_two(calibrated):
+    model, _ = calibrated
+    ranges = model.int8_ranges
+    convs = {name for name, m in model.named_modules() if isinstance(m, torch.nn.Conv2d)
+             and not name.startswith("rpn.")}
+    assert set(ranges) == {n for n in convs if not n.startswith(FLOAT_CONVS)}
+    assert {n for n in convs if n.startswith(FLOAT_CONVS)} == {"backbone.stem.0.0",
+                                                               "backbone.stem.1.0"}
+    for s_in, z_in, s_out, z_out in ranges.values():
+        assert s_in > 0 and s_out > 0 and 0 <= z_in <= 127 and 0 <= z_out <= 127
+
+
+def test_int8_features_track_the_float_ones(calibrated):
+    """The int8 encoder's ROI map is the float one within a few per cent of its range."""
+    model, items = calibrated
+    batch, _ = model.transform([items[5]["image"]])
+    with torch.no_grad():
+        want = model.grasp_head.roi_features.map_features(model.backbone(batch.tensors))
+        model.configure(precision="int8")
+        encoder, _, _ = model._test_stages()
+        got = encoder(batch.tensors)[1]
+        model.configure(precision="float32")
+    assert got.shape == want.shape
+    assert (got - want).abs().max() < 0.1 * want.abs().max()
+
+
+def test_float32_answers_exactly_as_before_int8_ran(calibrated):
+    model, items = calibrated
+    before = _detect(model, items[4], "float32")
+    int8 = _detect(model, items[4], "int8")
+    after = _detect(model, items[4], "float32")
+    assert len(int8) == len(before)
+    assert all(torch.equal(a, b) for a, b in zip(before, after, strict=True))
+    assert all(a.shape[1] == 6 for a in int8)
+
+
+def test_int8_answers_are_deterministic(calibrated):
+    model, items = calibrated
+    first = _detect(model, items[5], "int8")
+    assert all(torch.equal(a, b) for a, b in
+               zip(first, _detect(model, items[5], "int8"), strict=True))
+
+
+def test_the_ranges_travel_in_the_checkpoint(calibrated, tmp_path):
+    model, items = calibrated
+    vocab = synthetic_vocabulary()
+    model.configure(precision="int8")
+    try:
+        path = save_checkpoint(tmp_path / "m.pt", model, vocab, half=False)
+    finally:
+        model.configure(precision="float32")
+    loaded = load_checkpoint(path).model
+    assert loaded.settings.precision == "int8"
+    assert loaded.int8_ranges == model.int8_ranges
+    got = loaded.detect([items[5]["image"]], [items[5]["commands"]], [items[5]["lengths"]])[0]
+    want = _detect(model, items[5], "int8")
+    assert all(torch.equal(a, b) for a, b in zip(got, want, strict=True))
+
+
+def test_int8_without_ranges_is_a_clear_error(tmp_path):
+    vocab = synthetic_vocabulary()
+    model = CGNet(CGNetConfig.small(), len(vocab))
+    with pytest.raises(SettingsError, match="int8 ranges"):
+        model.configure(precision="int8")
+    with pytest.raises(SettingsError, match="precision 'int4' unknown"):
+        model.configure(precision="int4")
+    path = save_checkpoint(tmp_path / "m.pt", model, vocab)
+    raw = torch.load(path, weights_only=True)
+    raw["settings"]["precision"] = "int8"
+    torch.save(raw, path)
+    with pytest.raises(CheckpointError, match="int8 ranges"):
+        load_checkpoint(path)
+
+
+def test_ranges_that_do_not_fit_are_refused(calibrated):
+    model, _ = calibrated
+    ranges = dict(model.int8_ranges)
+    name = sorted(ranges)[0]
+    with pytest.raises(CalibrationError, match="missing"):
+        check_calibration(model, {k: v for k, v in ranges.items() if k != name})
+    with pytest.raises(CalibrationError, match="unknown"):
+        check_calibration(model, {**ranges, "backbone.extra": [1.0, 0, 1.0, 0]})
+    with pytest.raises(CalibrationError, match="scale > 0"):
+        check_calibration(model, {**ranges, name: [0.0, 0, 1.0, 0]})
+    with pytest.raises(CalibrationError, match="at least one scene"):
+        calibrate(model, [])
+
+
+def test_ship_calibrates_and_ships_int8(tmp_path):
+    """cgnet.ship --calibrate DATA --precision int8: the file carries the ranges and the
+    setting, its card measures it so; --precision int8 with no ranges is refused."""
+    from cgnet.ship import FIXTURE, card_path, main
+
+    vocab = load_checkpoint(FIXTURE.parents[1].parent / "cgnet/weights/cgnet_small.pt").vocab
+    torch.manual_seed(0)
+    src = save_checkpoint(tmp_path / "run.pt", CGNet(CGNetConfig.small(), len(vocab)), vocab)
+    out = tmp_path / "w.pt"
+    common = ["--checkpoint", str(src), "--data", str(FIXTURE), "--out", str(out),
+              "--threads", "1", "--test-flips", "none", "--accept-mass", "none"]
+    assert main([*common, "--precision", "int8"]) == 2  # no ranges to answer in int8 with
+    assert main([*common, "--calibrate", str(FIXTURE), "--calibration-split", "test",
+                 "--calibration-scenes", "3", "--precision", "int8"]) == 0
+    shipped = load_checkpoint(out).model
+    assert shipped.settings.precision == "int8" and shipped.int8_ranges
+    card = card_path(out).read_text()
+    assert '"precision": "int8"' in card and '"scenes": 3' in card
+    with pytest.raises(SystemExit):
+        main([*common, "--calibrate", str(FIXTURE), "--calibration-scenes", "0"])
