@@ -2,7 +2,7 @@
 
     python -m benchmarks.cgnet_fps [--configs small,resnet50] [--threads 2] [--iters 20]
         [--resnet50-iters 2] [--checkpoint PATH [--test-flips LIST] [--accept-mass M]
-        [--view-rois N]]
+        [--view-rois N] [--precision P] [--precisions float32,int8]]
 
 FPS = 1 / median time of the whole ``model.predict`` (tokenising, resizing,
 normalising, backbone, command encoder, RPN, the head on the test ROIs
@@ -13,7 +13,9 @@ the ``Grasp`` list) on a 320 x 320 synthetic image with one command, batch
 300 ROIs to the head, so the timing is the trained network's. Also printed:
 parameter counts, the ROIs the head saw and the load average (other
 processes on a 2-core machine slow two threads down a lot: read FPS with it). The
-test-time options set the checkpoint's settings (default: its own).
+test-time options set the checkpoint's settings (default: its own). ``--precisions``
+times the checkpoint at each precision (``cgnet.model.int8``) in one run, a frame of each
+in turn, so that the machine's noise falls on all of them alike.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ import json
 import os
 import platform
 import sys
+import time
 
 import numpy as np
 import torch
@@ -32,8 +35,9 @@ from cgnet.evaluate import measure_fps
 from cgnet.model import CGNet, CGNetConfig
 from cgnet.model.backbone import rpn_features
 from cgnet.model.threads import torch_threads
-from cgnet.settings import add_inference_options, inference_options, parse_checked
+from cgnet.settings import PRECISIONS, add_inference_options, inference_options, parse_checked
 from cgnet.synthetic import draw_scene, synthetic_vocabulary
+from cgnet.vocab import Vocabulary
 
 
 def rois_seen(model: CGNet, image: np.ndarray) -> int:
@@ -44,6 +48,25 @@ def rois_seen(model: CGNet, image: np.ndarray) -> int:
     return int(proposals[0].shape[0])
 
 
+def interleaved_fps(model: CGNet, vocab: Vocabulary, image: np.ndarray, text: str,
+                    precisions: list[str], iters: int, threads: int) -> dict[str, dict]:
+    """FPS of ``model.predict`` at each precision, timed a frame of each in turn."""
+    settings = model.settings
+    runs = {p: settings.with_text(precision=p) for p in precisions}
+    times: dict[str, list[float]] = {p: [] for p in precisions}
+    with torch_threads(threads):
+        for r in range(iters + 3):
+            for p, s in runs.items():
+                model.settings = s
+                t0 = time.perf_counter()
+                model.predict(image, text, vocab)
+                if r >= 3:  # warm-up
+                    times[p].append(time.perf_counter() - t0)
+    model.settings = settings
+    return {p: {"fps": 1.0 / float(np.median(t)), "median_s": float(np.median(t)),
+                "min_s": min(t)} for p, t in times.items()}
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--configs", default="small,resnet50")
@@ -51,8 +74,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--iters", type=int, default=20, help="timed runs of the small config")
     p.add_argument("--resnet50-iters", type=int, default=2, help="timed runs of resnet50")
     p.add_argument("--checkpoint", default=None, help="weights for the small config")
+    p.add_argument("--precisions", default=None, metavar="LIST",
+                   help="with --checkpoint: also time it at each of these precisions "
+                        "(float32,int8), a frame of each in turn")
     add_inference_options(p)
     args = parse_checked(p, argv)
+    precisions = [] if args.precisions is None else args.precisions.split(",")
+    if precisions and not args.checkpoint:
+        p.error("--precisions times a checkpoint: give --checkpoint")
+    if any(x not in PRECISIONS for x in precisions):
+        p.error(f"--precisions {args.precisions!r}: of {', '.join(PRECISIONS)}")
     settings = {k: v for k, v in inference_options(args).items() if v is not None}
     if settings and not args.checkpoint:
         p.error("the test-time options set a checkpoint's settings: give --checkpoint")
@@ -81,6 +112,9 @@ def main(argv: list[str] | None = None) -> int:
                          "weights": args.checkpoint if name == "small" and args.checkpoint
                          else "random init",
                          **({"settings": settings} if name == "small" and settings else {})}
+        if name == "small" and precisions:
+            results[name]["precisions"] = interleaved_fps(
+                model, vocab, scene.image, text, precisions, iters, args.threads)
     print(json.dumps({"torch": torch.__version__, "cpu_count": os.cpu_count(),
                       "machine": platform.processor() or platform.machine(),
                       "loadavg_1min": os.getloadavg()[0], "configs": results}, indent=2))

@@ -7,7 +7,7 @@ import dataclasses
 import pytest
 import torch
 
-from cgnet.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from cgnet.checkpoint import DEFAULT_WEIGHTS, CheckpointError, load_checkpoint, save_checkpoint
 from cgnet.model import CGNet, CGNetConfig
 from cgnet.model.int8 import FLOAT_CONVS, CalibrationError, calibrate, check_calibration
 from cgnet.settings import InferenceSettings, SettingsError
@@ -36,14 +36,16 @@ def _detect(model: CGNet, item: dict, precision: str) -> list:
         model.configure(precision="float32")
 
 
-def test_calibration_covers_every_convolution_but_the_first_two(calibrated):
+def test_calibration_covers_every_convolution_but_the_stem_and_the_map_block(calibrated):
     model, _ = calibrated
     ranges = model.int8_ranges
     convs = {name for name, m in model.named_modules() if isinstance(m, torch.nn.Conv2d)
              and not name.startswith("rpn.")}
     assert set(ranges) == {n for n in convs if not n.startswith(FLOAT_CONVS)}
-    assert {n for n in convs if n.startswith(FLOAT_CONVS)} == {"backbone.stem.0.0",
-                                                               "backbone.stem.1.0"}
+    assert {n for n in convs if n.startswith(FLOAT_CONVS)} == {
+        "backbone.stem.0.0", "backbone.stem.1.0", "grasp_head.roi_features.map_block.conv1",
+        "grasp_head.roi_features.map_block.conv2",
+        "grasp_head.roi_features.map_block.downsample.0"}
     for s_in, z_in, s_out, z_out in ranges.values():
         assert s_in > 0 and s_out > 0 and 0 <= z_in <= 127 and 0 <= z_out <= 127
 
@@ -129,7 +131,7 @@ def test_ship_calibrates_and_ships_int8(tmp_path):
     setting, its card measures it so; --precision int8 with no ranges is refused."""
     from cgnet.ship import FIXTURE, card_path, main
 
-    vocab = load_checkpoint(FIXTURE.parents[1].parent / "cgnet/weights/cgnet_small.pt").vocab
+    vocab = load_checkpoint(DEFAULT_WEIGHTS).vocab
     torch.manual_seed(0)
     src = save_checkpoint(tmp_path / "run.pt", CGNet(CGNetConfig.small(), len(vocab)), vocab)
     out = tmp_path / "w.pt"
@@ -144,3 +146,19 @@ def test_ship_calibrates_and_ships_int8(tmp_path):
     assert '"precision": "int8"' in card and '"scenes": 3' in card
     with pytest.raises(SystemExit):
         main([*common, "--calibrate", str(FIXTURE), "--calibration-scenes", "0"])
+
+
+def test_the_fps_benchmark_times_each_precision_in_one_run(capsys):
+    import json
+
+    from benchmarks import cgnet_fps
+
+    assert cgnet_fps.main(["--configs", "small", "--iters", "1", "--threads", "1",
+                           "--checkpoint", str(DEFAULT_WEIGHTS),
+                           "--precisions", "float32,int8"]) == 0
+    small = json.loads(capsys.readouterr().out)["configs"]["small"]
+    assert set(small["precisions"]) == {"float32", "int8"}
+    assert all(v["fps"] > 0 for v in small["precisions"].values())
+    with pytest.raises(SystemExit):
+        cgnet_fps.main(["--configs", "small", "--checkpoint", str(DEFAULT_WEIGHTS),
+                        "--precisions", "int4"])

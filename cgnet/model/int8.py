@@ -1,16 +1,17 @@
 """Int8 inference on the CPU (``InferenceSettings.precision = "int8"``).
 
-Every convolution after the image's first two runs as an int8 convolution
-(``torch.ao.nn.quantized.Conv2d``: per-channel symmetric weights, per-tensor activations,
-PyTorch's fbgemm / x86 / qnnpack kernels), and every fully connected layer and the
-command encoder's LSTM as dynamically quantized ones (``torch.ao.quantization.
-quantize_dynamic``); the group norms, residual sums, the RPN and ROI align stay float32.
-A convolution's input and output ranges are measured once on camera frames
-(``calibrate``, PyTorch's default x86 observers: histograms, 7-bit activations so that
-the kernels without VNNI cannot saturate) and travel in the checkpoint (``"int8"``). The
-int8 modules are a twin of the float ones built from them (``Int8Twin``), so the float
-weights stay what is trained and saved, and ``precision = "float32"`` gives the float
-network's numbers exactly.
+Every convolution but the image's first two and the ROI map's block runs as an int8
+convolution (``torch.ao.nn.quantized.Conv2d``: per-channel symmetric weights, per-tensor
+activations, PyTorch's fbgemm / x86 / qnnpack kernels), and the ROI head's FC layers and
+the command encoder as dynamically quantized ones (``torch.ao.quantization.
+quantize_dynamic``); the group norms, residual sums, the RPN, ROI align and the fused
+head (f_red, the class and box layers, whose decision between a grasp and "not this
+object" int8 upset) stay float32. A convolution's input and output ranges are measured
+once on camera frames (``calibrate``, PyTorch's default x86 observers: histograms, 7-bit
+activations so that the kernels without VNNI cannot saturate) and travel in the
+checkpoint (``"int8"``). The int8 modules are a twin of the float ones built from them
+(``Int8Twin``), so the float weights stay what is trained and saved, and ``precision =
+"float32"`` gives the float network's numbers exactly.
 
 Written here rather than with ``torch.ao.quantization.quantize_fx``: FX's convert needs
 its own observer names to reload calibrated ranges, and the networks' ROI heads are not
@@ -61,10 +62,11 @@ def quantized_parts(model: nn.Module) -> dict[str, nn.Module]:
             "grasp_head": model.grasp_head}
 
 
-# convolutions that stay float32: the image's first two (the small network's stem, ResNet's
-# conv1). In int8 they cost the test split about a point of R@1 (docs/decisions.md,
-# "Speed"): 7-bit activations of the colour image lose what tells categories apart.
-FLOAT_CONVS = ("backbone.stem.", "backbone.conv1")
+# convolutions that stay float32 (docs/decisions.md, "Speed"): the image's first two (the
+# small network's stem, ResNet's conv1), whose 7-bit activations of the colour image lose
+# a point and a half of test R@1, and the ROI map's block, which every ROI's features are
+# pooled from (half a point)
+FLOAT_CONVS = ("backbone.stem.", "backbone.conv1", "grasp_head.roi_features.map_block.")
 
 
 def _convs(model: nn.Module) -> dict[str, nn.Conv2d]:
@@ -161,8 +163,12 @@ class Int8Twin:
             for name, module in quantized_parts(model).items():
                 twin = copy.deepcopy(module).eval()
                 _swap_convs(twin, name, calibration)
-                parts[name] = quantization.quantize_dynamic(twin, {nn.Linear, nn.LSTM},
-                                                            dtype=torch.qint8)
+                # the fused head's own FCs (f_red, the classes, the boxes) stay float: in
+                # int8 a single view answered for absent objects (docs/decisions.md)
+                dynamic = twin.roi_features if name == "grasp_head" else twin
+                quantization.quantize_dynamic(dynamic, {nn.Linear, nn.LSTM},
+                                              dtype=torch.qint8, inplace=True)
+                parts[name] = twin
             self.command_encoder = parts["command_encoder"]
             self.grasp_head = parts["grasp_head"]
             with torch.no_grad():
