@@ -50,6 +50,11 @@ def test_batch_index_picks_the_image():
     assert torch.allclose(out[0], 2 * out[1])
 
 
+def test_no_rois_pool_to_nothing():
+    out = roi_align(_ramp(), torch.zeros(0, 5), 7, 1 / 8, 2, use_torchvision=False)
+    assert out.shape == (0, 2, 7, 7)
+
+
 def test_gradient_flows_to_features():
     f = _ramp().requires_grad_(True)
     out = roi_align(f, torch.tensor([[0.0, 1, 1, 5, 3]]), 2, 1.0, 2, use_torchvision=False)

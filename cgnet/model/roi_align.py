@@ -51,8 +51,9 @@ def roi_align(features: Tensor, rois: Tensor, output_size: int, spatial_scale: f
     cells = image + rows[:, :, None, :, None] * w + cols[:, None, :, None, :]
     weights = row_w[:, :, None, :, None] * col_w[:, None, :, None, :]
     table = features.permute(0, 2, 3, 1).reshape(b * h * w, c).contiguous()
-    pooled = functional.embedding_bag(cells.reshape(k * p * p, -1), table, mode="sum",
-                                      per_sample_weights=weights.reshape(k * p * p, -1))
+    taps = (2 * sampling_ratio) ** 2  # the cells one bin reads
+    pooled = functional.embedding_bag(cells.reshape(k * p * p, taps), table, mode="sum",
+                                      per_sample_weights=weights.reshape(k * p * p, taps))
     return pooled.view(k, p, p, c).permute(0, 3, 1, 2)
 
 
