@@ -74,6 +74,20 @@ def test_float32_answers_exactly_as_before_int8_ran(calibrated):
     assert all(a.shape[1] == 6 for a in int8)
 
 
+def test_the_twin_follows_new_weights(calibrated):
+    """Weights loaded or trained after the int8 twin was built are what int8 runs next."""
+    model, items = calibrated
+    before = _detect(model, items[5], "int8")
+    state = {k: v.clone() for k, v in model.state_dict().items()}
+    model.load_state_dict({k: v * 0.5 if k.endswith("map_block.conv1.weight") else v
+                           for k, v in state.items()})
+    changed = _detect(model, items[5], "int8")
+    model.load_state_dict(state)
+    assert not all(torch.equal(a, b) for a, b in zip(before, changed, strict=True))
+    assert all(torch.equal(a, b) for a, b in
+               zip(before, _detect(model, items[5], "int8"), strict=True))
+
+
 def test_int8_answers_are_deterministic(calibrated):
     model, items = calibrated
     first = _detect(model, items[5], "int8")

@@ -121,6 +121,12 @@ class CGNet(nn.Module):
             self._twin = None
         return super().train(mode)
 
+    def load_state_dict(self, state_dict: dict, strict: bool = True, assign: bool = False
+                        ) -> object:
+        """As ``nn.Module.load_state_dict``; the int8 twin is rebuilt from the new weights."""
+        self._twin = None
+        return super().load_state_dict(state_dict, strict=strict, assign=assign)
+
     def _test_stages(self) -> tuple[nn.Module, nn.Module, GraspHead]:
         """(encoder of images to (features, ROI map), command encoder, grasp head) of a test
         pass: the float modules, or with int8 precision their int8 twin (built from the
