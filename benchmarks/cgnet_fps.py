@@ -35,7 +35,13 @@ from cgnet.evaluate import measure_fps
 from cgnet.model import CGNet, CGNetConfig
 from cgnet.model.backbone import rpn_features
 from cgnet.model.threads import torch_threads
-from cgnet.settings import PRECISIONS, add_inference_options, inference_options, parse_checked
+from cgnet.settings import (
+    PRECISIONS,
+    SettingsError,
+    add_inference_options,
+    inference_options,
+    parse_checked,
+)
 from cgnet.synthetic import draw_scene, synthetic_vocabulary
 from cgnet.vocab import Vocabulary
 
@@ -54,15 +60,17 @@ def interleaved_fps(model: CGNet, vocab: Vocabulary, image: np.ndarray, text: st
     settings = model.settings
     runs = {p: settings.with_text(precision=p) for p in precisions}
     times: dict[str, list[float]] = {p: [] for p in precisions}
-    with torch_threads(threads):
-        for r in range(iters + 3):
-            for p, s in runs.items():
-                model.settings = s
-                t0 = time.perf_counter()
-                model.predict(image, text, vocab)
-                if r >= 3:  # warm-up
-                    times[p].append(time.perf_counter() - t0)
-    model.settings = settings
+    try:
+        with torch_threads(threads):
+            for r in range(iters + 3):
+                for p, s in runs.items():
+                    model.settings = s
+                    t0 = time.perf_counter()
+                    model.predict(image, text, vocab)
+                    if r >= 3:  # warm-up
+                        times[p].append(time.perf_counter() - t0)
+    finally:
+        model.settings = settings
     return {p: {"fps": 1.0 / float(np.median(t)), "median_s": float(np.median(t)),
                 "min_s": min(t)} for p, t in times.items()}
 
@@ -95,7 +103,10 @@ def main(argv: list[str] | None = None) -> int:
         if name == "small" and args.checkpoint:
             ckpt = load_checkpoint(args.checkpoint)
             model, vocab = ckpt.model, ckpt.vocab
-            model.settings = model.settings.with_text(**settings)
+            try:
+                model.settings = model.settings.with_text(**settings)
+            except SettingsError as e:  # e.g. int8 asked of weights without ranges
+                p.error(str(e))
         else:
             vocab = synthetic_vocabulary()
             model = CGNet(CGNetConfig.named(name), len(vocab)).eval()
@@ -113,6 +124,9 @@ def main(argv: list[str] | None = None) -> int:
                          else "random init",
                          **({"settings": settings} if name == "small" and settings else {})}
         if name == "small" and precisions:
+            if "int8" in precisions and model.int8_ranges is None:
+                p.error(f"{args.checkpoint} has no int8 ranges to time int8 with "
+                        "(python -m cgnet.ship --calibrate DATA)")
             results[name]["precisions"] = interleaved_fps(
                 model, vocab, scene.image, text, precisions, iters, args.threads)
     print(json.dumps({"torch": torch.__version__, "cpu_count": os.cpu_count(),

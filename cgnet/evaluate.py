@@ -299,8 +299,12 @@ def table_main(args: argparse.Namespace) -> int:
         return 2
     if "cgnet" in networks.models:
         model = networks.models["cgnet"]
-        model.settings = model.settings.with_text(score=args.box_score,
-                                                  **inference_options(args))
+        try:
+            model.settings = model.settings.with_text(score=args.box_score,
+                                                      **inference_options(args))
+        except SettingsError as e:  # e.g. int8 asked of weights shipped without ranges
+            print(f"cgnet.evaluate: {e}", file=sys.stderr)
+            return 2
     records = predict_methods(networks, data, methods, args.max_samples)
     first = data[0]
     image = first["image"].permute(1, 2, 0).numpy()
@@ -449,7 +453,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"cgnet.evaluate: no {args.split} scenes in {args.data}", file=sys.stderr)
         return 2
     model = ckpt.model
-    model.settings = model.settings.with_text(score=args.box_score, **inference_options(args))
+    try:
+        model.settings = model.settings.with_text(score=args.box_score,
+                                                  **inference_options(args))
+    except SettingsError as e:  # e.g. int8 asked of weights shipped without ranges
+        print(f"cgnet.evaluate: {e}", file=sys.stderr)
+        return 2
     records = predict_scenes(model, (data[i] for i in range(len(data))), args.max_samples,
                              keep_images=args.n_images)
     metrics = record_metrics(records)

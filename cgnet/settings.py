@@ -13,9 +13,9 @@ settings; a checkpoint carries the settings it was shipped with.
 - ``view_rois``: with views, only each command's ``view_rois`` ROIs of most on-target
   probability in the frame are seen again in the views (and only they can answer); None =
   every proposal. The views' backbones still run; their ROI heads shrink to these ROIs.
-- ``precision``: ``"float32"``, or ``"int8"``: the convolutions and the ROI head's FC
-  layers in int8 with ranges calibrated when the weights were shipped
-  (``cgnet.model.int8``); the weights file must carry those ranges.
+- ``precision``: ``"float32"``, or ``"int8"``: most convolutions, the ROI head's FC
+  layers and the LSTM in int8 with ranges calibrated when the weights were shipped
+  (``cgnet.model.int8`` says which); the weights file must carry those ranges.
 
 The shipped weights answer with all eight views, mass 0.55, the target score, 32
 view ROIs and int8 (docs/decisions.md says what each bought). ``add_inference_options`` puts the
@@ -169,8 +169,9 @@ def add_inference_options(p: argparse.ArgumentParser, shape: bool = False) -> No
                         "ROIs of the frame; 'none' = every proposal (default: the weights' "
                         "setting)")
     p.add_argument("--precision", default=None, metavar="P",
-                   help="float32, or int8: the convolutions, FC layers and LSTM in int8 "
-                        "(weights shipped with int8 ranges; default: the weights' setting)")
+                   help="float32, or int8: most convolutions, the ROI head's FCs and the "
+                        "LSTM in int8 (weights shipped with int8 ranges; default: the "
+                        "weights' setting)")
     if shape:
         p.add_argument("--shape-check", default=None, metavar="T",
                        help="drop grasps whose object the height-map check (cgnet.shape) "

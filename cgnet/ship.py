@@ -86,28 +86,40 @@ def ship(checkpoint: Path, data: Path, out: Path = DEFAULT_WEIGHTS, threads: int
     source = load_checkpoint(checkpoint)
     precision = settings.pop("precision", None)
     source.model.settings = source.model.settings.with_text(**settings)
-    save_checkpoint(out, source.model, source.vocab, half=True,
-                    categories=source.categories)
-    if calibrate_on is not None:  # the ranges of the float16-rounded weights
-        written = load_checkpoint(out)
+    if (precision == "int8" and calibrate_on is None
+            and source.model.int8_ranges is None):
+        raise SettingsError(f"{checkpoint} has no int8 ranges: give --calibrate DATA to "
+                            "measure them, or --precision float32")
+    # everything is written and measured beside ``out`` first: a failure leaves it as it was
+    staged = out.with_name(f".{out.name}.shipping")
+    try:
+        n_used = None
+        if calibrate_on is not None:  # the ranges of the float16-rounded weights
+            save_checkpoint(staged, source.model, source.vocab, half=True,
+                            categories=source.categories)
+            written = load_checkpoint(staged)
+            scenes = calibration_scenes(calibrate_on, written.vocab, n_calibration,
+                                        calibration_split)
+            with torch_threads(threads):
+                source.model.int8_ranges = calibrate(written.model, scenes)
+            n_used = len(scenes)
+        source.model.settings = source.model.settings.with_text(precision=precision)
+        save_checkpoint(staged, source.model, source.vocab, half=True,
+                        categories=source.categories)
+        shipped = load_checkpoint(staged)  # measure what is shipped, float16 included
         with torch_threads(threads):
-            ranges = calibrate(written.model, calibration_scenes(
-                calibrate_on, written.vocab, n_calibration, calibration_split))
-        source.model.int8_ranges = ranges
-    source.model.settings = source.model.settings.with_text(precision=precision)
-    save_checkpoint(out, source.model, source.vocab, half=True,
-                    categories=source.categories)
-    shipped = load_checkpoint(out)  # measure what was written, float16 rounding included
-    with torch_threads(threads):
-        test = evaluate_dir(shipped.model, shipped.vocab, data)
-        fixture = evaluate_dir(shipped.model, shipped.vocab, FIXTURE)
-    card = {"weights": out.name, "sha256": hashlib.sha256(out.read_bytes()).hexdigest(),
-            "source": str(checkpoint), "step": source.train.get("step"), "data": str(data),
-            "settings": shipped.model.settings.to_dict(),
-            "int8_calibration": None if calibrate_on is None else {
-                "data": str(calibrate_on), "split": calibration_split,
-                "scenes": n_calibration},
-            "test": test, "fixture": {"path": str(FIXTURE.relative_to(ROOT)), **fixture}}
+            test = evaluate_dir(shipped.model, shipped.vocab, data)
+            fixture = evaluate_dir(shipped.model, shipped.vocab, FIXTURE)
+        card = {"weights": out.name, "sha256": hashlib.sha256(staged.read_bytes()).hexdigest(),
+                "source": str(checkpoint), "step": source.train.get("step"),
+                "data": str(data), "settings": shipped.model.settings.to_dict(),
+                "int8_calibration": None if calibrate_on is None else {
+                    "data": str(calibrate_on), "split": calibration_split,
+                    "scenes": n_used},
+                "test": test, "fixture": {"path": str(FIXTURE.relative_to(ROOT)), **fixture}}
+        staged.replace(out)
+    finally:
+        staged.unlink(missing_ok=True)
     card_path(out).write_text(json.dumps(card, indent=1) + "\n")
     return card
 

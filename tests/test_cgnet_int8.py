@@ -88,6 +88,19 @@ def test_the_twin_follows_new_weights(calibrated):
                zip(before, _detect(model, items[5], "int8"), strict=True))
 
 
+def test_training_drops_the_ranges_of_the_old_weights(calibrated, tmp_path):
+    """A model trained on (cgnet.train --init with shipped weights) forgets ranges measured
+    on weights it no longer has, and answers in float32 until it is calibrated again."""
+    model, _ = calibrated
+    path = save_checkpoint(tmp_path / "m.pt", model, synthetic_vocabulary())
+    loaded = load_checkpoint(path).model
+    loaded.configure(precision="int8")
+    loaded.train()
+    assert loaded.int8_ranges is None and loaded.settings.precision == "float32"
+    with pytest.raises(SettingsError, match="int8 ranges"):
+        loaded.configure(precision="int8")
+
+
 def test_int8_answers_are_deterministic(calibrated):
     model, items = calibrated
     first = _detect(model, items[5], "int8")
@@ -130,9 +143,9 @@ def test_ranges_that_do_not_fit_are_refused(calibrated):
     model, _ = calibrated
     ranges = dict(model.int8_ranges)
     name = sorted(ranges)[0]
-    with pytest.raises(CalibrationError, match="missing"):
+    with pytest.raises(CalibrationError, match="none for"):
         check_calibration(model, {k: v for k, v in ranges.items() if k != name})
-    with pytest.raises(CalibrationError, match="unknown"):
+    with pytest.raises(CalibrationError, match="some for unknown"):
         check_calibration(model, {**ranges, "backbone.extra": [1.0, 0, 1.0, 0]})
     with pytest.raises(CalibrationError, match="scale > 0"):
         check_calibration(model, {**ranges, name: [0.0, 0, 1.0, 0]})
@@ -149,9 +162,14 @@ def test_ship_calibrates_and_ships_int8(tmp_path):
     torch.manual_seed(0)
     src = save_checkpoint(tmp_path / "run.pt", CGNet(CGNetConfig.small(), len(vocab)), vocab)
     out = tmp_path / "w.pt"
+    out.write_bytes(b"the weights before")
     common = ["--checkpoint", str(src), "--data", str(FIXTURE), "--out", str(out),
               "--threads", "1", "--test-flips", "none", "--accept-mass", "none"]
     assert main([*common, "--precision", "int8"]) == 2  # no ranges to answer in int8 with
+    # the fixture has no train split to calibrate on: refused, the file left as it was
+    assert main([*common, "--calibrate", str(FIXTURE), "--precision", "int8"]) == 2
+    assert out.read_bytes() == b"the weights before"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.pt", "w.pt"]
     assert main([*common, "--calibrate", str(FIXTURE), "--calibration-split", "test",
                  "--calibration-scenes", "3", "--precision", "int8"]) == 0
     shipped = load_checkpoint(out).model

@@ -116,9 +116,15 @@ class CGNet(nn.Module):
         self._twin = None
 
     def train(self, mode: bool = True) -> CGNet:
-        """As ``nn.Module.train``; the int8 twin is rebuilt from the weights after training."""
+        """As ``nn.Module.train``. Training changes the weights the int8 ranges were measured
+        on, so they are dropped (and an int8 setting becomes float32): a trained model is
+        calibrated again when it is shipped (``cgnet.ship --calibrate``)."""
         if mode:
             self._twin = None
+            if self._int8_ranges is not None:
+                self._int8_ranges = None
+                self.grasp_head.settings = dataclasses.replace(self.settings,
+                                                               precision="float32")
         return super().train(mode)
 
     def load_state_dict(self, state_dict: dict, strict: bool = True, assign: bool = False
@@ -238,6 +244,7 @@ class CGNet(nn.Module):
 
     def load_imagenet(self, weights: dict[str, Tensor] | str) -> list[str]:
         """Load torchvision ResNet-50 ImageNet weights (resnet50 config); the unused keys."""
+        self._twin = None
         return load_resnet50_weights(self.backbone, self.grasp_head.roi_features, weights)
 
     def losses(self, items: Sequence[dict]) -> dict[str, Tensor]:
@@ -246,4 +253,3 @@ class CGNet(nn.Module):
 
     def num_parameters(self) -> int:
         return sum(p.numel() for p in self.parameters())
-

@@ -42,12 +42,14 @@ Calibration = dict[str, list[float]]
 def _quiet_torch() -> Iterator[None]:
     """PyTorch 2.13's notices that torch.ao's eager quantization and torch.jit will move
     (the project pins 2.13, where both work; docs/decisions.md), and the tracer's note on
-    group norm's size check (true of any frame), kept from the user's terminal."""
+    group norm's size check (true of any frame: only that one), kept from the user's
+    terminal."""
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", module=r"torch\.(ao|jit)")
         warnings.filterwarnings("ignore", message=".*quantized tensor creation")
         warnings.filterwarnings("ignore", message=r"torch\.ao\.quantization is deprecated")
-        warnings.filterwarnings("ignore", category=torch.jit.TracerWarning)
+        warnings.filterwarnings("ignore", category=torch.jit.TracerWarning,
+                                message="Converting a tensor to a Python boolean")
         yield
 
 
@@ -190,9 +192,11 @@ def check_calibration(model: nn.Module, calibration: Calibration) -> None:
     names = set(_convs(model))
     missing, extra = sorted(names - set(calibration)), sorted(set(calibration) - names)
     if missing or extra:
-        raise CalibrationError(f"int8 ranges do not fit this network: missing {missing[:3]}, "
-                               f"unknown {extra[:3]} (calibrate again: python -m cgnet.ship "
-                               "--calibrate DATA)")
+        what = [f"{label} {', '.join(v[:3])}{' ...' if len(v) > 3 else ''}"
+                for label, v in (("none for", missing), ("some for unknown", extra)) if v]
+        raise CalibrationError(f"int8 ranges do not fit this network ({'; '.join(what)}): "
+                               "calibrate again with python -m cgnet.ship --checkpoint CKPT "
+                               "--calibrate DATA")
     bad = [k for k, v in calibration.items() if len(v) != 4 or not float(v[0]) > 0
            or not float(v[2]) > 0]
     if bad:
