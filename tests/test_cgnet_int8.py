@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 
 import pytest
@@ -9,7 +10,13 @@ import torch
 
 from cgnet.checkpoint import DEFAULT_WEIGHTS, CheckpointError, load_checkpoint, save_checkpoint
 from cgnet.model import CGNet, CGNetConfig
-from cgnet.model.int8 import FLOAT_CONVS, CalibrationError, calibrate, check_calibration
+from cgnet.model.int8 import (
+    FLOAT_CONVS,
+    CalibrationError,
+    _swap_convs,
+    calibrate,
+    check_calibration,
+)
 from cgnet.settings import InferenceSettings, SettingsError
 from cgnet.synthetic import synthetic_scenes, synthetic_vocabulary
 
@@ -62,6 +69,37 @@ def test_int8_features_track_the_float_ones(calibrated):
         model.configure(precision="float32")
     assert got.shape == want.shape
     assert (got - want).abs().max() < 0.1 * want.abs().max()
+
+
+def _tensors(out: object) -> list[torch.Tensor]:
+    """The tensors of a nested tuple, in order."""
+    if isinstance(out, torch.Tensor):
+        return [out]
+    return [t for o in out for t in _tensors(o)]
+
+
+def test_the_traced_encoder_is_the_int8_modules_exactly(calibrated):
+    """The twin's traced, frozen encoder gives its int8 modules' own numbers, on frames of
+    other sizes than it was traced on too."""
+    from cgnet.model.backbone import MapEncoder
+
+    model, _ = calibrated
+    model.configure(precision="int8")
+    try:
+        traced, _, head = model._test_stages()
+        twin = model._twin
+    finally:
+        model.configure(precision="float32")
+    backbone = copy.deepcopy(model.backbone).eval()
+    _swap_convs(backbone, "backbone", model.int8_ranges)
+    plain = MapEncoder(backbone, head.roi_features).eval()
+    g = torch.Generator().manual_seed(0)
+    for shape in ((1, 3, SIZE, SIZE), (2, 3, 64, SIZE), (1, 3, 112, 80)):
+        x = torch.randn(shape, generator=g)
+        with torch.no_grad():
+            got, want = _tensors(twin.encoder(x)), _tensors(plain(x))
+        assert len(got) == len(want) >= 2
+        assert all(torch.equal(a, b) for a, b in zip(got, want, strict=True))
 
 
 def test_float32_answers_exactly_as_before_int8_ran(calibrated):

@@ -177,7 +177,10 @@ class Int8Twin:
                 example = torch.zeros(1, 3, image_size, image_size).contiguous(
                     memory_format=torch.channels_last)
                 encoder = MapEncoder(parts["backbone"], self.grasp_head.roi_features).eval()
-                self._encoder = torch.jit.freeze(torch.jit.trace(encoder, example))
+                # no check_trace: the check re-runs the model and imports torch.testing
+                # (1.8 s at every start); tests/test_cgnet_int8.py compares the two
+                self._encoder = torch.jit.freeze(torch.jit.trace(encoder, example,
+                                                                 check_trace=False))
 
     def encoder(self, images: Tensor) -> tuple[object, Tensor]:
         """(features, ROI map) of normalised images [B, 3, H, W], as ``MapEncoder``; the
