@@ -232,3 +232,22 @@ def test_the_fps_benchmark_times_each_precision_in_one_run(capsys):
     with pytest.raises(SystemExit):
         cgnet_fps.main(["--configs", "small", "--checkpoint", str(DEFAULT_WEIGHTS),
                         "--precisions", "int4"])
+
+
+def test_the_resnet50_network_runs_in_int8_too():
+    """The paper's network: its conv1 stays float, layer4 (run on each ROI) is int8; it
+    calibrates, detects and keeps float32 apart."""
+    torch.manual_seed(0)
+    vocab = synthetic_vocabulary()
+    model = CGNet(dataclasses.replace(CGNetConfig.resnet50(), image_size=64), len(vocab),
+                  InferenceSettings(test_flips=("hflip",), view_rois=4)).eval()
+    item = synthetic_scenes(1, seed=3, size=64)[0]
+    scene = (item["image"], item["commands"], item["lengths"])
+    model.int8_ranges = calibrate(model, [scene])
+    assert "backbone.conv1" not in model.int8_ranges
+    assert any(k.startswith("grasp_head.roi_features.layer4.") for k in model.int8_ranges)
+    float_answers = _detect(model, item, "float32")
+    int8_answers = _detect(model, item, "int8")
+    assert len(int8_answers) == len(float_answers) == item["commands"].shape[0]
+    assert all(torch.equal(a, b) for a, b in
+               zip(float_answers, _detect(model, item, "float32"), strict=True))
