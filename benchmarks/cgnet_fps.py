@@ -25,13 +25,13 @@ import json
 import os
 import platform
 import sys
-import time
 
 import numpy as np
 import torch
 
 from cgnet.checkpoint import load_checkpoint
 from cgnet.evaluate import measure_fps
+from cgnet.metrics import interleaved_frames_per_second
 from cgnet.model import CGNet, CGNetConfig
 from cgnet.model.backbone import rpn_features
 from cgnet.model.threads import torch_threads
@@ -59,20 +59,18 @@ def interleaved_fps(model: CGNet, vocab: Vocabulary, image: np.ndarray, text: st
     """FPS of ``model.predict`` at each precision, timed a frame of each in turn."""
     settings = model.settings
     runs = {p: settings.with_text(precision=p) for p in precisions}
-    times: dict[str, list[float]] = {p: [] for p in precisions}
+
+    def at(p: str):
+        def call() -> None:
+            model.settings = runs[p]
+            model.predict(image, text, vocab)
+        return call
+
     try:
         with torch_threads(threads):
-            for r in range(iters + 3):
-                for p, s in runs.items():
-                    model.settings = s
-                    t0 = time.perf_counter()
-                    model.predict(image, text, vocab)
-                    if r >= 3:  # warm-up
-                        times[p].append(time.perf_counter() - t0)
+            return interleaved_frames_per_second({p: at(p) for p in precisions}, iters)
     finally:
         model.settings = settings
-    return {p: {"fps": 1.0 / float(np.median(t)), "median_s": float(np.median(t)),
-                "min_s": min(t)} for p, t in times.items()}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -107,6 +105,9 @@ def main(argv: list[str] | None = None) -> int:
                 model.settings = model.settings.with_text(**settings)
             except SettingsError as e:  # e.g. int8 asked of weights without ranges
                 p.error(str(e))
+            if "int8" in precisions and model.int8_ranges is None:
+                p.error(f"{args.checkpoint} has no int8 ranges to time int8 with "
+                        "(python -m cgnet.ship --calibrate DATA)")
         else:
             vocab = synthetic_vocabulary()
             model = CGNet(CGNetConfig.named(name), len(vocab)).eval()
@@ -124,9 +125,6 @@ def main(argv: list[str] | None = None) -> int:
                          else "random init",
                          **({"settings": settings} if name == "small" and settings else {})}
         if name == "small" and precisions:
-            if "int8" in precisions and model.int8_ranges is None:
-                p.error(f"{args.checkpoint} has no int8 ranges to time int8 with "
-                        "(python -m cgnet.ship --calibrate DATA)")
             results[name]["precisions"] = interleaved_fps(
                 model, vocab, scene.image, text, precisions, iters, args.threads)
     print(json.dumps({"torch": torch.__version__, "cpu_count": os.cpu_count(),

@@ -281,6 +281,19 @@ def save_methods_chart(results: dict[str, dict], path: Path) -> Path:
     return path
 
 
+def apply_options(model: CGNet, args: argparse.Namespace) -> bool:
+    """Put ``--box-score`` and the inference options on ``model``; False (the reason
+    printed) where its weights cannot answer so, e.g. int8 asked of weights shipped
+    without int8 ranges."""
+    try:
+        model.settings = model.settings.with_text(score=args.box_score,
+                                                  **inference_options(args))
+    except SettingsError as e:
+        print(f"cgnet.evaluate: {e}", file=sys.stderr)
+        return False
+    return True
+
+
 def table_main(args: argparse.Namespace) -> int:
     """``--table``: every method of ``--methods`` on the same split, FPS back to back."""
     from cgnet.data.dataset import CommandGraspDataset
@@ -299,11 +312,7 @@ def table_main(args: argparse.Namespace) -> int:
         return 2
     if "cgnet" in networks.models:
         model = networks.models["cgnet"]
-        try:
-            model.settings = model.settings.with_text(score=args.box_score,
-                                                      **inference_options(args))
-        except SettingsError as e:  # e.g. int8 asked of weights shipped without ranges
-            print(f"cgnet.evaluate: {e}", file=sys.stderr)
+        if not apply_options(model, args):
             return 2
     records = predict_methods(networks, data, methods, args.max_samples)
     first = data[0]
@@ -453,11 +462,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"cgnet.evaluate: no {args.split} scenes in {args.data}", file=sys.stderr)
         return 2
     model = ckpt.model
-    try:
-        model.settings = model.settings.with_text(score=args.box_score,
-                                                  **inference_options(args))
-    except SettingsError as e:  # e.g. int8 asked of weights shipped without ranges
-        print(f"cgnet.evaluate: {e}", file=sys.stderr)
+    if not apply_options(model, args):
         return 2
     records = predict_scenes(model, (data[i] for i in range(len(data))), args.max_samples,
                              keep_images=args.n_images)

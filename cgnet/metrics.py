@@ -23,7 +23,7 @@ count (no have-target or no no-target samples).
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -95,12 +95,22 @@ def frames_per_second(call: Callable[[], object], iters: int = 20, warmup: int =
                       ) -> dict[str, float]:
     """How fast ``call`` (one frame's whole prediction) runs: after ``warmup`` calls,
     1 / the median of ``iters`` timed calls, with the median and fastest times [s]."""
-    for _ in range(warmup):
-        call()
-    times = []
-    for _ in range(iters):
-        t0 = time.perf_counter()
-        call()
-        times.append(time.perf_counter() - t0)
-    med = float(np.median(times))
-    return {"fps": 1.0 / med, "median_s": med, "min_s": min(times), "iters": iters}
+    return interleaved_frames_per_second({"call": call}, iters, warmup)["call"]
+
+
+def interleaved_frames_per_second(calls: Mapping[str, Callable[[], object]], iters: int = 20,
+                                  warmup: int = 3) -> dict[str, dict[str, float]]:
+    """``frames_per_second`` of each of ``calls``, timed one call of each in turn, so that
+    a noisy machine's slow spells fall on all of them alike."""
+    times: dict[str, list[float]] = {name: [] for name in calls}
+    for r in range(warmup + iters):
+        for name, call in calls.items():
+            t0 = time.perf_counter()
+            call()
+            if r >= warmup:
+                times[name].append(time.perf_counter() - t0)
+    out = {}
+    for name, t in times.items():
+        med = float(np.median(t))
+        out[name] = {"fps": 1.0 / med, "median_s": med, "min_s": min(t), "iters": iters}
+    return out

@@ -94,14 +94,13 @@ def ship(checkpoint: Path, data: Path, out: Path = DEFAULT_WEIGHTS, threads: int
     staged = out.with_name(f".{out.name}.shipping")
     try:
         n_used = None
-        if calibrate_on is not None:  # the ranges of the float16-rounded weights
-            save_checkpoint(staged, source.model, source.vocab, half=True,
-                            categories=source.categories)
-            written = load_checkpoint(staged)
-            scenes = calibration_scenes(calibrate_on, written.vocab, n_calibration,
+        if calibrate_on is not None:  # the ranges of the weights as float16 stores them
+            source.model.load_state_dict({k: v.half().float() if v.is_floating_point() else v
+                                          for k, v in source.model.state_dict().items()})
+            scenes = calibration_scenes(calibrate_on, source.vocab, n_calibration,
                                         calibration_split)
             with torch_threads(threads):
-                source.model.int8_ranges = calibrate(written.model, scenes)
+                source.model.int8_ranges = calibrate(source.model, scenes)
             n_used = len(scenes)
         source.model.settings = source.model.settings.with_text(precision=precision)
         save_checkpoint(staged, source.model, source.vocab, half=True,

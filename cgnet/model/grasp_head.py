@@ -203,12 +203,14 @@ class GraspHead(nn.Module):
                  for b, s in zip(per_image, seen, strict=True)]
         mappings = torch.stack([mapping for _, _, mapping in views])  # [V, 21, 21]
         y_v = self.roi_features.pool(maps, _with_batch_index(boxes))
-        counts = [s.numel() for s in seen]
-        for i, (pos, y_cmd) in enumerate(zip(where, commands, strict=True)):
-            rows = torch.cat([torch.arange(sum(counts[:i]), sum(counts[:i]) + counts[i])
-                              + v * sum(counts) for v in range(n_views)])
-            probs = self._class_probs(y_v[rows], y_cmd)  # [C, V * n_i, 21]
-            probs = probs.view(probs.shape[0], n_views, counts[i], N_CLASSES)
+        per_view = y_v.view(n_views, sum(s.numel() for s in seen), y_v.shape[-1])
+        start = 0
+        for i, (s, pos, y_cmd) in enumerate(zip(seen, where, commands, strict=True)):
+            n = s.numel()
+            y = per_view[:, start:start + n].reshape(n_views * n, y_v.shape[-1])  # view-major
+            start += n
+            probs = self._class_probs(y, y_cmd)  # [C, V * n_i, 21]
+            probs = probs.view(probs.shape[0], n_views, n, N_CLASSES)
             index = pos[:, None, :, None].expand(-1, n_views, -1, N_CLASSES)
             picked = probs.gather(2, index)  # [C, V, M, 21]
             sums[i] = sums[i] + torch.einsum("cvmk,vkl->cml", picked, mappings)

@@ -159,8 +159,7 @@ class Int8Twin:
     threads."""
 
     def __init__(self, model: nn.Module, calibration: Calibration, image_size: int) -> None:
-        check_calibration(model, calibration)
-        parts = {}
+        parts = {}  # ``calibration`` was checked when it was set (``CGNet.int8_ranges``)
         with _quiet_torch():
             for name, module in quantized_parts(model).items():
                 twin = copy.deepcopy(module).eval()
