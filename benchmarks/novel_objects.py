@@ -3,7 +3,7 @@ robot hand them over?
 
     python -m benchmarks.novel_objects [--objects-dir benchmarks/novel] [--seeds 6]
         [--checkpoint shipped --checkpoint runs/x/model.pt] [--oracle-seeds 10]
-        [--json FILE]
+        [--shape-check T] [--shape-weights FILE ...] [--json FILE]
 
 The held-out objects are ``benchmarks/novel/objects.toml`` (robosuite's bottle, can,
 cereal box and milk carton, pybullet_data's mug; nameless lemon, bread and 20 random
@@ -80,14 +80,16 @@ def scenes(named: Sequence[MeshObject], nameless: Sequence[MeshObject], seeds: r
 
 
 def run(named: Sequence[MeshObject], nameless: Sequence[MeshObject], checkpoints: Sequence[str],
-        seeds: range, threads: int = 2, shape_check: str | None = None) -> dict:
-    """The CGNet figures for each checkpoint (see the module docstring); ``shape_check``:
-    as ``CGNetDetector``'s (None: the shipped check, "none": the network alone)."""
+        seeds: range, threads: int = 2, shape_check: str | None = None,
+        shape_weights: str | None = None) -> dict:
+    """The CGNet figures for each checkpoint (see the module docstring); ``shape_check``
+    and ``shape_weights``: as ``CGNetDetector``'s (None: the shipped check, "none": the
+    network alone)."""
     jobs = list(scenes(named, nameless, seeds))
     out: dict = {}
     for ckpt in checkpoints:
         detector = CGNetDetector(None if ckpt == "shipped" else ckpt, threads=threads,
-                                 shape_check=shape_check)
+                                 shape_check=shape_check, shape_weights=shape_weights)
         per: dict[str, dict[str, list[bool]]] = {}
         refused, answered_nameless, absent_trials = [], 0, 0
         t0 = time.perf_counter()
@@ -158,6 +160,9 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     p.add_argument("--shape-check", default=None, metavar="T",
                    help="the shape check's threshold, or 'none' for the network alone "
                         "(default: the shipped check)")
+    p.add_argument("--shape-weights", action="append", default=None, metavar="FILE",
+                   help="shape-check weights (default: the shipped ones; repeatable: the "
+                        "figures of each on the same scenes)")
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--json", type=Path, default=None, help="also write the figures here")
     return p.parse_args(argv)
@@ -171,9 +176,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     seeds = range(args.first_seed, args.first_seed + args.seeds)
     figures = {"objects": [o.name for o in named], "nameless": len(nameless),
                "seeds": [seeds.start, seeds.stop],
-               "shape_check": args.shape_check or "shipped",
-               "cgnet": run(named, nameless, args.checkpoint or ["shipped"], seeds,
-                            args.threads, args.shape_check)}
+               "shape_check": args.shape_check or "shipped"}
+    weights = args.shape_weights or [None]
+    for w in weights:
+        key = "cgnet" if len(weights) == 1 else f"cgnet ({w or 'shipped'})"
+        figures[key] = run(named, nameless, args.checkpoint or ["shipped"], seeds,
+                           args.threads, args.shape_check, w)
+        if w is not None:
+            figures.setdefault("shape_weights", []).append(w)
     if args.oracle_seeds:
         figures["oracle"] = oracle(named, range(args.oracle_seeds))
     text = json.dumps(figures, indent=1)
