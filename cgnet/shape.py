@@ -14,17 +14,13 @@ so that its closing direction is the crop's x axis (``crops``); a small CNN
 (``ShapeNet``) names the category of the object there. At test a candidate is kept only
 where the probability of the category the command names is at least ``threshold``
 (``ShapeCheck.keep``): a check that can only drop grasps, on evidence CGNet does not use.
-Nameless shapes (mesh objects no command names, ``objects.meshes``) are a class of their
-own (``NAMELESS_CLASS``), so a grasp on clutter that looks like none of the 31 is refused
-for every command.
 
 Training (this module's CLI) takes the train split of datasets made by
 ``cgnet.data.generate`` (scenes with height maps), one sample per visible ground-truth
-grasp (every object weighted alike; a nameless shape's grasps teach its class), jittered
-in place, angle, scale and height, and mirrored; it reports accuracy on the test split
-(unseen instances) and, per threshold, how many test-split objects' own grasps would be
-refused, how often another category is taken for a test object and how often a command
-would keep a nameless shape's grasp. The weights file is a plain dict that ``torch.load(...,
+grasp (every object weighted alike), jittered in place, angle, scale and height, and
+mirrored; it reports accuracy on the test split (unseen instances) and, per threshold,
+how many test-split objects' own grasps would be refused and how often another category is
+taken for a test object. The weights file is a plain dict that ``torch.load(...,
 weights_only=True)`` reads (``save``, ``load``).
 
 Why hand-written: no library on PyPI classifies crops of a height map; the network is a
@@ -57,7 +53,6 @@ INPUT_PX = 64  # side of the network's input
 HEIGHT_SCALE = 0.05  # [m] heights are divided by this
 HEIGHT_CLIP = 0.3  # [m] and clipped here
 THRESHOLDS = (0.01, 0.02, 0.05, 0.1, 0.2)  # reported by the CLI
-NAMELESS_CLASS = "(nameless)"  # the class of shapes no command names (no category has it)
 SHIPPED = Path(__file__).with_name("weights") / "shape_check.pt"
 
 
@@ -279,8 +274,7 @@ def read_samples(roots: Sequence[str | Path], split: str,
             grasps = np.asarray(r["grasps"], float).reshape(-1, 5)
             for i, o in enumerate(r["objects"]):
                 mine = np.flatnonzero(owner == i)
-                key = o["category"] or NAMELESS_CLASS
-                if not len(mine) or key not in index:  # no grasp, or a class not learnt
+                if not len(mine) or not o["category"]:  # a nameless shape: no category
                     continue
                 if r["arrangement"] == "scatter":
                     what = "scatter"
@@ -292,7 +286,7 @@ def read_samples(roots: Sequence[str | Path], split: str,
                     scene.append(s)
                     centre.append(grasps[g, :2])
                     theta.append(grasps[g, 2])
-                    label.append(index[key])
+                    label.append(index[o["category"]])
                     weight.append(1.0 / len(mine))
                     role.append(what)
                     obj.append(n_obj)
@@ -365,11 +359,6 @@ def evaluate(net: ShapeNet, data: Samples, test_objects: Sequence[str]) -> dict:
             # the mean number of other categories it would be kept for
             "other_categories_kept_per_test_grasp": float((other[is_test] >= a).sum(1).mean()),
         }
-    named = [k for k, c in enumerate(cats) if c != NAMELESS_CLASS]
-    nameless = data.label == cats.index(NAMELESS_CLASS) if NAMELESS_CLASS in cats else None
-    if nameless is not None and nameless.any():
-        for a in THRESHOLDS:  # a nameless shape's grasp that some command would keep
-            per[str(a)]["nameless_kept"] = float((p[nameless][:, named] >= a).any(1).mean())
     out["thresholds"] = per
     confusions: dict[str, int] = {}
     for k in np.flatnonzero(pred != data.label):
@@ -388,7 +377,7 @@ def train(roots: Sequence[str | Path], out: str | Path, epochs: int = 12, batch:
     from cgnet.commands import registry_aliases
     from objects.categories.paper_objects import TEST_OBJECTS
 
-    cats = (*sorted(registry_aliases()), NAMELESS_CLASS)
+    cats = tuple(sorted(registry_aliases()))
     cfg = ShapeConfig(categories=cats, width=width)
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
@@ -476,7 +465,6 @@ def main(argv: Sequence[str] | None = None) -> int:
                                                 test["accuracy_by_role"].items()},
                       "threshold": args.threshold,
                       "own_refused": at.get("own_refused"),
-                      "nameless_kept": at.get("nameless_kept"),
                       "figures": str(args.json) if args.json else None}))
     return 0
 

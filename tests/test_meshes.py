@@ -9,7 +9,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import torch
 
 from objects.meshes import MeshError, load_dir, read_manifest
 from objects.scene import SceneConfig, build_scene
@@ -255,26 +254,3 @@ def test_demo_run_puts_the_listed_objects_and_the_users_meshes_on_the_table(
     assert {m.name for m in config.meshes} == {"juice_box", "spray_can", "blob"}
     args = run.parse_args(["--text", "pass me the box"])
     assert run.scene_config(args, ["box"], [objects["blob"]]).n_objects == 6
-
-
-def test_the_shape_check_learns_nameless_shapes_as_a_class_of_their_own(
-        tmp_path: Path, objects: dict) -> None:
-    """A nameless shape's grasps are samples of ``NAMELESS_CLASS`` for a check that has the
-    class (and left out by one that has not); its figures say how often a command would keep
-    one."""
-    from cgnet import shape
-    from cgnet.commands import registry_aliases
-    from cgnet.data.generate import generate
-
-    generate(tmp_path / "d", 4, split="both", test_share=0.5, progress=False,
-             meshes=[objects["blob"]], mesh_share=1.0, seed=5)
-    named = tuple(sorted(registry_aliases()))
-    cats = (*named, shape.NAMELESS_CLASS)
-    data = shape.read_samples([tmp_path / "d"], "test", cats)
-    blob = data.label == cats.index(shape.NAMELESS_CLASS)
-    assert blob.any() and (~blob).any()
-    assert len(shape.read_samples([tmp_path / "d"], "test", named).label) == (~blob).sum()
-    net = shape.ShapeNet(shape.ShapeConfig(categories=cats))
-    with torch.no_grad():
-        figures = shape.evaluate(net, data, ())
-    assert 0.0 <= figures["thresholds"]["0.02"]["nameless_kept"] <= 1.0

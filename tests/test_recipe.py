@@ -181,13 +181,6 @@ def test_install_copies_only_when_every_stage_is_complete(tmp_path: Path):
 
 
 # ---------------------------------------------------------------- the real modules
-def _on_first_set(arg: str, data: list[dict]) -> str:
-    """A data set placeholder of the recipe turned into its first set's (the miniature
-    makes only that one)."""
-    names = {"{" + d["name"] + "}" for d in data}
-    return "{" + data[0]["name"] + "}" if arg in names else arg
-
-
 def test_a_miniature_recipe_runs_end_to_end_into_weights_that_load(tmp_path: Path):
     """The committed recipe's first data set, first training stage, shape check, shipping
     step and the baselines' stages (from the first stage in place of the last), in
@@ -204,7 +197,7 @@ def test_a_miniature_recipe_runs_end_to_end_into_weights_that_load(tmp_path: Pat
                                            if d["name"] == "cgnet_val_d"),
                      next(d for d in full["data"] if d["name"] == "cgnet_v3_first1500")],
             "train": [first, *map(from_first, baselines)],
-            "shape": [{**full["shape"][0], "args": [_on_first_set(a, full["data"])
+            "shape": [{**full["shape"][0], "args": [a.replace("{cgnet_shape}", "{cgnet_v3}")
                                                     for a in full["shape"][0]["args"]]}],
             "ship": [from_first(s) for s in full["ship"]],
             "install": full["install"], "mini": full["mini"]}

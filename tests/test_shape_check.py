@@ -152,7 +152,7 @@ def test_the_shipped_check_loads_safely_and_names_unseen_objects():
     assert raw["format"] == shape.FORMAT and raw["threshold"] == 0.02
     assert shape.SHIPPED.stat().st_size < 5 * 2**20
     check = shape.load(shape.SHIPPED)
-    assert check.categories == (*CATEGORIES, shape.NAMELESS_CLASS)
+    assert check.categories == CATEGORIES
     with torch.no_grad():
         data = shape.read_samples([FIXTURE], "test", check.categories)
         figures = shape.evaluate(check.net, data, TEST_OBJECTS)
