@@ -21,8 +21,9 @@ each checkpoint (the same scenes for each):
   table: refused when CGNet returns no grasp; ``nameless_answered`` counts top
   grasps that land on a nameless shape for any command (never wanted).
 
-And the robot side with the automatic labels: the oracle picks and hands over each
-named object alone (``--oracle-seeds`` seeds). Prints JSON; the figures are in
+With several ``--shape-weights`` the figures of each are under ``"cgnet (FILE)"``. And
+the robot side with the automatic labels: the oracle picks and hands over each named
+object alone (``--oracle-seeds`` seeds). Prints JSON; the figures are in
 docs/results.md.
 """
 
