@@ -72,7 +72,8 @@ def calibration_scenes(data: Path, vocab: Vocabulary, n: int, split: str = "trai
     if len(ds) == 0:
         raise DataError(f"no {split} scenes in {data} to calibrate int8 ranges on")
     picks = sorted({round(i * (len(ds) - 1) / max(1, n - 1)) for i in range(n)})
-    return [(ds[i]["image"], ds[i]["commands"], ds[i]["lengths"]) for i in picks]
+    items = (ds[i] for i in picks)  # each read from disk once
+    return [(it["image"], it["commands"], it["lengths"]) for it in items]
 
 
 def ship(checkpoint: Path, data: Path, out: Path = DEFAULT_WEIGHTS, threads: int = 2,

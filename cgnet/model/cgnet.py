@@ -123,8 +123,7 @@ class CGNet(nn.Module):
             self._twin = None
             if self._int8_ranges is not None:
                 self._int8_ranges = None
-                self.grasp_head.settings = dataclasses.replace(self.settings,
-                                                               precision="float32")
+                self.configure(precision="float32")
         return super().train(mode)
 
     def load_state_dict(self, state_dict: dict, strict: bool = True, assign: bool = False

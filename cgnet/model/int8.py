@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import contextlib
 import copy
-import dataclasses
 import warnings
 from collections.abc import Iterable, Iterator
 
@@ -94,7 +93,7 @@ def calibrate(model: nn.Module, scenes: Iterable[tuple[Tensor, Tensor, Tensor]]
         return observe
 
     settings = model.settings
-    model.settings = dataclasses.replace(settings, precision="float32")
+    model.configure(precision="float32")
     handles = [conv.register_forward_hook(hook(name)) for name, conv in convs.items()]
     n = 0
     try:
