@@ -82,15 +82,18 @@ def scenes(named: Sequence[MeshObject], nameless: Sequence[MeshObject], seeds: r
 
 def run(named: Sequence[MeshObject], nameless: Sequence[MeshObject], checkpoints: Sequence[str],
         seeds: range, threads: int = 2, shape_check: str | None = None,
-        shape_weights: str | None = None) -> dict:
+        shape_weights: str | None = None, register: bool = True) -> dict:
     """The CGNet figures for each checkpoint (see the module docstring); ``shape_check``
     and ``shape_weights``: as ``CGNetDetector``'s (None: the shipped check, "none": the
-    network alone)."""
+    network alone); ``register``: the objects are registered (``CGNetDetector.register``)
+    as ``demo.run --object-dir`` registers a user's, else CGNet sees them unannounced."""
     jobs = list(scenes(named, nameless, seeds))
     out: dict = {}
     for ckpt in checkpoints:
         detector = CGNetDetector(None if ckpt == "shipped" else ckpt, threads=threads,
                                  shape_check=shape_check, shape_weights=shape_weights)
+        if register:
+            detector.register([*named, *nameless], report=None)
         per: dict[str, dict[str, list[bool]]] = {}
         refused, answered_nameless, absent_trials = [], 0, 0
         t0 = time.perf_counter()
@@ -127,6 +130,32 @@ def run(named: Sequence[MeshObject], nameless: Sequence[MeshObject], checkpoints
     return out
 
 
+def robot(named: Sequence[MeshObject], nameless: Sequence[MeshObject], seeds: range,
+          threads: int = 2) -> dict:
+    """Whole trials with CGNet, the objects registered: each named object alone and in
+    clutter (the scenes of ``scenes``), asked for by its category, picked and handed
+    over."""
+    detector = CGNetDetector(threads=threads)
+    detector.register([*named, *nameless], report=None)
+    per: dict[str, dict[str, list[bool]]] = {}
+    failures: list[dict] = []
+    jobs = [j for j in scenes(named, nameless, seeds) if j[2] != "own"]
+    for obj, seed, setting, config in tqdm(jobs, desc="robot (cgnet, registered)",
+                                           unit="trial"):
+        rng = np.random.default_rng([seed, 11])
+        with DemoSession(config, seed, report=None) as session:
+            record = session.serve(command(rng, obj.category), detector, target=obj.category)
+        per.setdefault(obj.name, {}).setdefault(setting, []).append(record.success)
+        if not record.success:
+            failures.append({"object": obj.name, "seed": seed, "setting": setting,
+                             "outcome": record.outcome, "detail": record.detail or record.error})
+    flat = [v for d in per.values() for vs in d.values() for v in vs]
+    return {"handed_over": round(100 * float(np.mean(flat)), 1) if flat else None,
+            "per_object": {o: {s: f"{sum(v)}/{len(v)}" for s, v in d.items()}
+                           for o, d in per.items()},
+            "failures": failures}
+
+
 def oracle(named: Sequence[MeshObject], seeds: range) -> dict:
     """The oracle's pick and handover of each named object alone, with its automatic
     labels."""
@@ -158,12 +187,19 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
                         "measured on the same scenes)")
     p.add_argument("--oracle-seeds", type=int, default=10,
                    help="oracle trials per named object (0: none)")
+    p.add_argument("--robot-seeds", type=int, default=0,
+                   help="whole trials with CGNet, the objects registered, per named object "
+                        "and setting (alone, clutter), from --first-seed (0: none)")
     p.add_argument("--shape-check", default=None, metavar="T",
                    help="the shape check's threshold, or 'none' for the network alone "
                         "(default: the shipped check)")
     p.add_argument("--shape-weights", action="append", default=None, metavar="FILE",
                    help="shape-check weights (default: the shipped ones; repeatable: the "
                         "figures of each on the same scenes)")
+    p.add_argument("--registered", choices=("both", "yes", "no"), default="both",
+                   help="whether CGNetDetector knows the objects' looks (registered, as "
+                        "--object-dir does in demo.run), does not (unregistered: CGNet alone "
+                        "on objects it never saw), or both (default)")
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--json", type=Path, default=None, help="also write the figures here")
     return p.parse_args(argv)
@@ -179,12 +215,19 @@ def main(argv: Sequence[str] | None = None) -> int:
                "seeds": [seeds.start, seeds.stop],
                "shape_check": args.shape_check or "shipped"}
     weights = args.shape_weights or [None]
+    modes = {"both": (True, False), "yes": (True,), "no": (False,)}[args.registered]
     for w in weights:
-        key = "cgnet" if len(weights) == 1 else f"cgnet ({w or 'shipped'})"
-        figures[key] = run(named, nameless, args.checkpoint or ["shipped"], seeds,
-                           args.threads, args.shape_check, w)
+        for register in modes:
+            key = "cgnet" if len(weights) == 1 else f"cgnet ({w or 'shipped'})"
+            key += "" if register else " unregistered"
+            figures[key] = run(named, nameless, args.checkpoint or ["shipped"], seeds,
+                               args.threads, args.shape_check, w, register)
         if w is not None:
             figures.setdefault("shape_weights", []).append(w)
+    if args.robot_seeds:
+        figures["robot"] = robot(named, nameless, range(args.first_seed,
+                                                        args.first_seed + args.robot_seeds),
+                                 args.threads)
     if args.oracle_seeds:
         figures["oracle"] = oracle(named, range(args.oracle_seeds))
     text = json.dumps(figures, indent=1)

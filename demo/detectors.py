@@ -15,6 +15,12 @@ told, the fields the trial record keeps).
   3. ``shape_check``: the height-map check (``cgnet.shape``) drops grasps whose object
      reads as another category than the command names (on where its weights are shipped
      or given).
+  4. ``registered``: only with registered objects (``CGNetDetector.register``: the
+     user's own mesh objects, ``objects.views``): grasps on a region recognised as a
+     registered object of another category, or a nameless one, are dropped; where a
+     region is recognised as one of the category the command names, the answer is the
+     grasps on it alone: the object's own verified grasp labels placed by the view it
+     matched, else CGNet's grasps on it, else grasps from the region's own height map.
 
 - ``BaselineDetector``: the paper's baselines on the robot (``cgnet.baselines``): ``ret-gr``
   (the cascade: the object retrieval network's box for the command, then the
@@ -33,10 +39,12 @@ from __future__ import annotations
 
 import difflib
 import functools
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
+
+import numpy as np
 
 from cgnet.vocab import UNK_ID, Vocabulary, tokenize
 from objects.grasps import Grasp
@@ -44,6 +52,8 @@ from robots.camera import Frame
 
 if TYPE_CHECKING:
     from demo.session import DemoSession
+    from objects.meshes import MeshObject
+    from objects.views import Registry
 
 
 class CommandError(ValueError):
@@ -84,7 +94,7 @@ class Detection:
         return [s.note for s in self.stages if s.note]
 
 
-CGNET_STAGES = ("read", "network", "shape_check")  # CGNetDetector's, in order
+CGNET_STAGES = ("read", "network", "shape_check", "registered")  # CGNetDetector's, in order
 
 
 HINT_CUTOFF = 0.75  # difflib ratio an object word needs to be offered for an unknown word
@@ -170,13 +180,25 @@ class CGNetDetector:
             self.shape = shape.load(path, threshold)
         self.shape_weights = (None if self.shape is None else
                               "shipped" if shape_weights is None else str(path))
+        self.registry: Registry | None = None
+
+    def register(self, objects: Sequence[MeshObject],
+                 report: Callable[[str], None] | None = print) -> None:
+        """Learn the looks of ``objects`` (``objects.views``: rendered once, then cached;
+        ``report`` is told of each rendered) for the ``registered`` stage; none: the stage
+        does not run."""
+        from objects.views import Registry
+
+        self.registry = Registry(objects, report=report) if objects else None
 
     @property
     def settings(self) -> dict[str, object]:
         """The settings detections are made with (for trial records)."""
         return {**self.model.settings.to_dict(),
                 "shape_check": None if self.shape is None else self.shape.threshold,
-                "shape_weights": self.shape_weights}
+                "shape_weights": self.shape_weights,
+                "registered": [] if self.registry is None else
+                [o.name for o in self.registry.objects]}
 
     def check(self, text: str) -> None:
         """Raise ``CommandError`` for a command the network cannot read (``check_command``)."""
@@ -251,6 +273,51 @@ class CGNetDetector:
                               "seen": self.shape.categories[int(rows[first].argmax())]}
         return out, dropped
 
+    def registered_keep(self, frame: Frame, texts: list[str], answers: list[list[Grasp]]
+                        ) -> tuple[list[list[Grasp]], list[dict[str, Any] | None]]:
+        """Stage 4: ``answers`` with the registered objects recognised in ``frame``
+        (``objects.views.Registry.recognise``, once for all texts): per text, the grasps
+        on a registered object of another category (or a nameless one) dropped; where one
+        of the category it names is found, the grasps on it alone: the object's verified
+        labels where they fit the region (``objects.views.verified_grasps``, as the
+        oracle's ground truth), else CGNet's there, else grasps from the region's height
+        map. Per text what changed ({"found": object or None, "dropped": n, "labelled":
+        how many of its labels it answers with}) or None."""
+        changed: list[dict[str, Any] | None] = [None] * len(texts)
+        if self.registry is None:
+            return answers, changed
+        from cgnet.commands import mentions, registry_aliases
+        from objects.views import grasps_on, verified_grasps
+
+        found = self.registry.recognise(frame)
+        objects = {o.name: o for o in self.registry.objects}
+        if not found:
+            return answers, changed
+        aliases = registry_aliases()
+        out = list(answers)
+        for k, text in enumerate(texts):
+            named = mentions(text, aliases)
+            if not named:
+                continue
+            wanted = [r for r in found if r.category in named]
+            other = [r for r in found if r.category not in named]
+
+            def on(g: Grasp, rs: list) -> bool:
+                v = int(np.clip(g.y, 0, frame.rgb.shape[0] - 1))
+                u = int(np.clip(g.x, 0, frame.rgb.shape[1] - 1))
+                return any(r.mask[v, u] for r in rs)
+
+            kept = [g for g in answers[k] if not on(g, other)]
+            labelled = [g for r in wanted for g in verified_grasps(frame, r, objects[r.name])]
+            first = labelled or [g for g in kept if on(g, wanted)] or [
+                g for r in wanted for g in grasps_on(frame, r.mask)]
+            out[k] = first or kept
+            dropped = len(answers[k]) - len(kept)
+            if dropped or wanted:
+                changed[k] = {"found": wanted[0].name if wanted else None, "dropped": dropped,
+                              "labelled": len(labelled)}
+        return out, changed
+
     # ------------------------------------------------------------------ the pipeline
     def detect(self, frame: Frame, text: str, session: DemoSession | None = None
                ) -> Detection:
@@ -261,17 +328,32 @@ class CGNetDetector:
             return Detection([], (read,))
         found = self.network(frame, [text])
         net = Stage("network", len(found[0]))
+        stages = [read, net]
         kept, dropped = self.shape_keep(frame, [text], found)
-        if self.shape is None:
-            return Detection(found[0], (read, net))
-        note = fields = None
-        if dropped[0] is not None:
-            d = dropped[0]
-            note = (f"shape check: dropped {d['dropped']} grasp(s) on what the height map "
-                    f"reads as {d['seen']!r}, not what {text!r} names")
-            fields = {"shape_dropped": d}
-        return Detection(kept[0], (read, net, Stage("shape_check", len(kept[0]), note,
-                                                    fields or {})))
+        if self.shape is not None:
+            note = fields = None
+            if dropped[0] is not None:
+                d = dropped[0]
+                note = (f"shape check: dropped {d['dropped']} grasp(s) on what the height map "
+                        f"reads as {d['seen']!r}, not what {text!r} names")
+                fields = {"shape_dropped": d}
+            stages.append(Stage("shape_check", len(kept[0]), note, fields or {}))
+        if self.registry is not None:
+            kept, changed = self.registered_keep(frame, [text], kept)
+            c = changed[0]
+            note = None
+            if c is not None:
+                parts = []
+                if c["found"]:
+                    parts.append(f"found {c['found']!r}, answered with {c['labelled']} of "
+                                 "its verified grasps")
+                if c["dropped"]:
+                    parts.append(f"dropped {c['dropped']} grasp(s) on registered objects "
+                                 f"that {text!r} does not name")
+                note = "registered objects: " + "; ".join(parts)
+            stages.append(Stage("registered", len(kept[0]), note,
+                                {"registered": c} if c is not None else {}))
+        return Detection(kept[0], tuple(stages))
 
     def detect_many(self, frame: Frame, texts: list[str]) -> list[list[Grasp]]:
         """The grasps ``detect`` gives each of several commands on one frame, the image
@@ -279,7 +361,8 @@ class CGNetDetector:
         checked: see ``check``)."""
         answers = [[] if self.names_no_object(t) else g
                    for t, g in zip(texts, self.network(frame, texts), strict=True)]
-        return self.shape_keep(frame, texts, answers)[0]
+        kept = self.shape_keep(frame, texts, answers)[0]
+        return self.registered_keep(frame, texts, kept)[0]
 
 
 def check_command(text: str, vocab: Vocabulary) -> None:

@@ -381,7 +381,10 @@ def _main(args: argparse.Namespace) -> int:
             transcribe_mic(args, phrases, vocab)
         command = heard.transcript or ""
     named = named_categories(command) if command is not None else []
-    config = scene_config(args, named, cli.load_objects(args.object_dir))
+    meshes = cli.load_objects(args.object_dir)
+    if isinstance(detector, CGNetDetector):  # the user's objects: their looks learned once
+        detector.register(meshes)
+    config = scene_config(args, named, meshes)
     if isinstance(detector, CGNetDetector) and command is not None:
         detector.check(command)
     elif command is not None and not tokenize(command):  # the oracle's: no words at all

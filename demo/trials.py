@@ -91,7 +91,9 @@ class RunOptions:
 
     threads: torch threads of the CGNet detector (per process); nudge_top: ranked grasps
     the robot may nudge when none comes down clear (``demo.session.choose_grasp``);
-    settings: CGNet's test-time settings by option keyword (``cgnet.settings``)."""
+    settings: CGNet's test-time settings by option keyword (``cgnet.settings``);
+    registered: the batch's mesh objects, whose looks CGNet's detector learns
+    (``CGNetDetector.register``)."""
 
     out: Path
     detector: str = "cgnet"
@@ -101,6 +103,7 @@ class RunOptions:
     threads: int = 2
     nudge_top: int = NUDGE_TOP
     settings: Mapping[str, str | None] = field(default_factory=dict)
+    registered: tuple[MeshObject, ...] = ()
 
 
 def make_detector(options: RunOptions) -> Detector:
@@ -111,8 +114,10 @@ def make_detector(options: RunOptions) -> Detector:
     if options.detector in ROBOT_BASELINES:
         return BaselineDetector(options.detector, threads=options.threads)
     if options.detector == "cgnet":
-        return CGNetDetector(options.checkpoint, threads=options.threads,
-                             **options.settings)
+        detector = CGNetDetector(options.checkpoint, threads=options.threads,
+                                 **options.settings)
+        detector.register(options.registered, report=None)
+        return detector
     raise SpecError(f"unknown detector {options.detector!r}; use one of {DETECTORS}")
 
 
@@ -552,6 +557,10 @@ def _main(args: argparse.Namespace) -> int:
         lines = args.spec.read_text().splitlines()
         source = str(args.spec)
     meshes = {m.name: m for m in cli.load_objects(args.object_dir)}  # labelled once, here
+    if args.detector == "cgnet" and meshes:  # and their looks learned once, here
+        from objects.views import Registry
+
+        Registry(list(meshes.values()), report=print)
     entries = prepare(args.out, lines, source, meshes)
     for entry in entries:
         if entry.error:
@@ -563,7 +572,8 @@ def _main(args: argparse.Namespace) -> int:
     options = RunOptions(out=args.out, detector=args.detector, checkpoint=args.checkpoint,
                          stt=args.stt, vosk_model=args.vosk_model,
                          threads=max(1, (os.cpu_count() or 2) // (args.workers or 1)),
-                         nudge_top=args.nudge_top, settings=inference_options(args))
+                         nudge_top=args.nudge_top, settings=inference_options(args),
+                         registered=tuple(meshes.values()))
     records = run_batch(entries, options, args.workers or 1, args.limit, args.retry_errors,
                         ray_address=args.ray, ray_workers=args.workers)
     summary = write_summary(args.out)

@@ -11,7 +11,8 @@ the contacts. A candidate is kept when the run is no wider than the hand opens
 faces, not on a corner), and the outline's normals at both ends lie within
 ``FRICTION_CONE_DEG`` of the closing direction (antipodal, as Dex-Net and
 Jacquard sample them). Candidates are spread out (farthest first) and
-``MAX_TRIALS`` of them tried.
+``MAX_TRIALS`` of them tried; where fewer than ``MIN_GRASPS`` of those held (a mug whose
+handle is its only grip), up to ``MORE_TRIALS`` more, until ``MIN_GRASPS`` have.
 
 Verification (``verify``): each candidate becomes an object-frame annotation and
 is executed exactly as the oracle executes a ground-truth grasp: projected into
@@ -32,6 +33,7 @@ import cv2
 import numpy as np
 
 from objects.ground_truth import project_annotation, rotate
+from objects.meshes import MIN_GRASPS
 from objects.model import MAX_OPENING, GraspAnnotation, quat_z
 from objects.scene import TABLE_NAME, add_table, settle
 from robots.camera import Camera
@@ -50,7 +52,8 @@ MAX_WIDTH = MAX_OPENING - 0.005  # [m] widest run the open hand goes round with 
 MIN_WIDTH = 0.004  # [m]
 RUN_AGREEMENT = 0.008  # [m] the runs beside the centre line may differ this much
 FRICTION_CONE_DEG = 25.0  # outline normal to closing direction, at both contacts
-MAX_TRIALS = 16  # candidates tried in the simulation per resting pose
+MAX_TRIALS = 16  # candidates tried in the simulation per resting pose...
+MORE_TRIALS = 48  # ... and where fewer than MIN_GRASPS held, up to this many more
 SPREAD_PX = 6.0  # candidates closer than this (and SPREAD_DEG) count as one
 SPREAD_DEG = 20.0
 PLACE_AT = (0.5, 0.0)  # [m] the object's spot on the table while it is labelled
@@ -249,17 +252,20 @@ class Bench:
 
 
 def label(shapes: Sequence[Shape], mass: float, friction: float = 0.9,
-          max_trials: int = MAX_TRIALS) -> Labels:
+          max_trials: int = MAX_TRIALS, more_trials: int = MORE_TRIALS) -> Labels:
     """Verified top-down grasps of the object made of ``shapes`` (its body frame: resting
-    on z = 0), in that frame."""
+    on z = 0), in that frame: ``max_trials`` candidates spread out, then (while fewer than
+    ``MIN_GRASPS`` held) up to ``more_trials`` more, the next farthest from those tried."""
     with Bench(shapes, mass, friction) as bench:
         heights, mask = bench.look()
         cands = candidates(heights, mask, bench.camera)
-        tried = spread(cands, max_trials)
-        kept = []
-        for cand in tried:
+        order = spread(cands, max_trials + more_trials)
+        kept, tried = [], 0
+        for cand in order:
+            if tried >= max_trials and len(kept) >= MIN_GRASPS:
+                break
+            tried += 1
             ann = to_annotation(cand, bench.camera, bench.pos, bench.quat)
             if bench.verify(ann):
                 kept.append(ann)
-    return Labels(tuple(kept), len(cands), len(tried))
-
+    return Labels(tuple(kept), len(cands), tried)

@@ -56,7 +56,7 @@ from robots.sim import Shape, convex_decomposition
 
 MANIFEST = "objects.toml"
 CACHE_ENV = "CGNET_CACHE"
-PREPARED = 1  # how objects are prepared (normalising, decomposition, labeller): in the key
+PREPARED = 2  # how objects are prepared (normalising, decomposition, labeller): in the key
 MESH_SUFFIXES = (".obj", ".stl")
 MAX_EXTENT = 0.30  # [m] longest side an object may have on this table
 MIN_EXTENT = 0.004  # [m] ... and shortest

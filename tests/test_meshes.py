@@ -211,14 +211,23 @@ def test_generated_scenes_hold_mesh_objects(tmp_path: Path, objects: dict) -> No
     assert meta["mesh_share"] == 1.0 and meta["meshes"] == ["blob", "juice_box"]
 
 
-def test_the_novel_objects_benchmark_scores_every_setting(objects: dict) -> None:
-    from benchmarks.novel_objects import run
+def test_the_novel_objects_benchmark_scores_every_setting(
+        objects: dict, cache: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from benchmarks.novel_objects import robot, run
 
-    figures = run([objects["juice_box"]], [objects["blob"]], ["shipped"], range(1), threads=1)
-    shipped = figures["shipped"]
-    assert set(shipped["top_on_object"]) == {"alone", "clutter", "own"}
-    assert shipped["absent_trials"] == 1 and shipped["absent_refused"] in (0.0, 100.0)
-    assert shipped["per_object"]["juice_box"]["alone"] in ("0/1", "1/1")
+    monkeypatch.setenv("CGNET_CACHE", str(cache))  # the registered objects' views go here
+    unannounced = run([objects["juice_box"]], [objects["blob"]], ["shipped"], range(1),
+                      threads=1, register=False)["shipped"]
+    assert set(unannounced["top_on_object"]) == {"alone", "clutter", "own"}
+    assert unannounced["absent_trials"] == 1
+    assert unannounced["per_object"]["juice_box"]["alone"] in ("0/1", "1/1")
+    registered = run([objects["juice_box"]], [objects["blob"]], ["shipped"], range(1),
+                     threads=1)["shipped"]  # registered: found, and nothing absent answered
+    assert registered["per_object"]["juice_box"]["alone"] == "1/1"
+    assert registered["per_object"]["juice_box"]["clutter"] == "1/1"
+    assert registered["nameless_answered"] == 0
+    trials = robot([objects["juice_box"]], [objects["blob"]], range(1), threads=1)
+    assert set(trials["per_object"]["juice_box"]) == {"alone", "clutter"}
 
 
 def test_the_gallery_draws_a_mesh_object_with_its_labels(objects: dict) -> None:

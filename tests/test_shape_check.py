@@ -124,7 +124,8 @@ def test_the_detector_drops_grasps_the_check_finds_on_another_category(tmp_path:
         assert kept[0] == free[0] and kept[1] == []
         detection = checked.detect(frame, texts[1], session)
         assert detection.grasps == []
-        assert [s.name for s in detection.stages] == list(CGNET_STAGES)
+        # nothing registered: the stages but the last
+        assert [s.name for s in detection.stages] == list(CGNET_STAGES[:-1])
         assert [s.grasps for s in detection.stages] == [0, len(free[1]), 0]
         assert detection.fields == {"unknown_words": [],
                                     "shape_dropped": {"dropped": len(free[1]), "seen": "pliers"}}

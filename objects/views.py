@@ -1,0 +1,426 @@
+"""Registered objects: what each mesh object looks like from the demo's camera, and where
+it lies in a frame.
+
+A mesh object (``objects.meshes``) comes with its own geometry and texture, so the
+robot can learn its looks before it is ever asked for it, the way model-based detectors
+(the BOP challenge's "novel objects with a CAD model") render the model they are given.
+``views`` renders the object alone on the table in every pose it comes to rest in (its
+manifest's resting orientations, settled, and where it settles when dropped in random
+orientations), at five spots of the workspace and eight yaws, and keeps one
+``describe`` vector per view: its height, its length and width on the table (principal
+axes of its points in the world, so the perspective does not change them), how much of
+its outline rectangle it fills, how much of it stands above half its height, and a hue /
+saturation / value histogram of its pixels. Cached per prepared pose.
+
+``Registry.recognise`` finds the objects in a frame: the pixels above the table, in
+connected regions, each described the same way and matched to the nearest view; a
+region is a registered object when both its shape (``SHAPE_TOL``: the largest of the
+log ratios of the sizes and the differences of the fractions) and its colours
+(``COLOUR_TOL``: one minus the histograms' Bhattacharyya coefficient) lie within the
+tolerances. Two objects that touch make one region, which matches nothing: the
+registry then says nothing about either. ``grasps_on`` gives top-down grasps on a
+region from its own height map (``objects.labeller.candidates``, the antipodal test
+the labeller uses), with room for both fingers.
+
+Written here: the detectors on PyPI that take a CAD model at run time (CNOS, SAM-6D,
+FoundationPose) need CUDA and networks of their own, and a region of a depth image
+with its colours is what this top-down camera sees of a whole object.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from objects.grasps import Grasp
+from objects.meshes import NAMELESS, MeshObject, cache_dir
+from robots.camera import Camera, CameraConfig, Frame
+
+VIEWS = 6  # how views are rendered and described: in the cache key
+MIN_HEIGHT = 0.004  # [m] above the table: an object's pixel
+MIN_PIXELS = 20  # smaller regions are noise
+STEP = 0.012  # [m] a height step between neighbouring pixels: where two objects meet
+SPOTS = ((0.5, 0.0), (0.4, 0.12), (0.6, -0.12), (0.4, -0.12), (0.6, 0.12))  # [m] on the table
+YAWS = 8
+DROPS = 4  # random orientations each object is dropped in, for the poses it settles in
+SHAPE_TOL = 0.12
+COLOUR_TOL = 0.08
+HUES, SATS, VALS = 12, 3, 3
+N_SHAPE = 7  # top, length, width (log), fill, upper fraction, top face spread (log), solidity
+GRASPS_PER_REGION = 5
+OUTLINE = 64  # points of a view kept to place the object by
+TURN_SEARCH, TURN_STEP = 24, 3  # [deg] turns tried beyond the long axes' own
+FINGER = 0.015  # [m] a fingertip along the closing direction: the room it needs
+
+
+def describe(rgb: np.ndarray, heights: np.ndarray, mask: np.ndarray,
+             config: CameraConfig) -> np.ndarray:
+    """The view vector of the pixels ``mask`` [H, W]: ``N_SHAPE`` shape numbers, then the
+    colour histogram (sums to 1)."""
+    return _describe(rgb, heights, mask, config)[0]
+
+
+def _describe(rgb: np.ndarray, heights: np.ndarray, mask: np.ndarray, config: CameraConfig
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``describe``'s vector; where the object lies: the centre of its upper points
+    (world x, y [m]) and the direction of their long axis (world yaw [rad], pointing to
+    the side the points spread further, the handle of a mug); and ``OUTLINE`` of its
+    points (world x, y, z [m]), spread over it."""
+    camera = Camera(config)
+    vs, us = np.nonzero(mask)
+    z = heights[vs, us].astype(float)
+    top = max(float(np.percentile(z, 98)), MIN_HEIGHT)
+    xy = camera.pixel_to_world(us + 0.5, vs + 0.5, config.eye[2] - z)[:, :2]
+    upper = z > 0.3 * top
+    pts = xy[upper] if upper.sum() >= 10 else xy
+    centred = pts - pts.mean(0)
+    _, axes = np.linalg.eigh(centred.T @ centred / len(centred))
+    along = centred @ axes
+    ext = np.percentile(along, 99, axis=0) - np.percentile(along, 1, axis=0)
+    length, width = max(float(ext.max()), 1e-3), max(float(ext.min()), 1e-3)
+    high = z > 0.7 * top  # the top faces: seen square on wherever the object lies
+    area = float(np.sum(((config.eye[2] - z[high]) / config.fx) ** 2))
+    fill = min(area / (length * width), 1.5)
+    half = float(np.mean(z > 0.5 * top))
+    face = np.zeros(mask.shape, np.uint8)  # the top faces' outline: its spread and solidity
+    face[vs[high], us[high]] = 1
+    spread_ = float(cv2.HuMoments(cv2.moments(face, binaryImage=True))[0, 0])
+    hull = cv2.convexHull(np.stack([us[high], vs[high]], 1).astype(np.int32))
+    solid = float(high.sum()) / max(float(cv2.contourArea(hull)), 1.0)
+    hsv = cv2.cvtColor(rgb[vs, us][None].astype(np.uint8), cv2.COLOR_RGB2HSV)[0].astype(int)
+    hb = np.minimum(hsv[:, 0] * HUES // 180, HUES - 1)
+    sb = np.minimum(hsv[:, 1] * SATS // 256, SATS - 1)
+    vb = np.minimum(hsv[:, 2] * VALS // 256, VALS - 1)
+    grey = HUES * SATS * VALS + vb  # no hue where there is no saturation
+    idx = np.where(sb == 0, grey, (hb * SATS + sb) * VALS + vb)
+    hist = np.bincount(idx, minlength=HUES * SATS * VALS + VALS).astype(float)
+    long_axis = axes[:, int(np.argmax(ext))]
+    if np.mean((centred @ long_axis) ** 3) < 0:
+        long_axis = -long_axis
+    place = np.array([*pts.mean(0), np.arctan2(long_axis[1], long_axis[0])])
+    pick = np.linspace(0, len(z) - 1, OUTLINE).astype(int)
+    outline = np.column_stack([xy[pick], z[pick]])
+    return np.concatenate([[np.log(top), np.log(length), np.log(width), fill, half,
+                           np.log(max(spread_, 1e-3)), min(solid, 1.5)],
+                           hist / hist.sum()]), place, outline
+
+
+def distances(vec: np.ndarray, views: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(shape, colour) distances of one view vector to each row of ``views``."""
+    shape = np.abs(views[:, :N_SHAPE] - vec[:N_SHAPE]).max(axis=1)
+    colour = 1.0 - np.sqrt(views[:, N_SHAPE:] * vec[N_SHAPE:]).sum(axis=1)
+    return shape, colour
+
+
+def regions(heights: np.ndarray) -> list[np.ndarray]:
+    """Candidate object regions (masks [H, W]) of the pixels above the table: each
+    connected region, and where a region holds steps steeper than ``STEP`` (two objects
+    of different heights touching), the pieces between them too. Regions under
+    ``MIN_PIXELS`` are dropped."""
+    fg = heights > MIN_HEIGHT
+    out = _components(fg)
+    gx = cv2.Sobel(heights, cv2.CV_32F, 1, 0, ksize=3) / 8
+    gy = cv2.Sobel(heights, cv2.CV_32F, 0, 1, ksize=3) / 8
+    steep = np.hypot(gx, gy) > STEP
+    if (steep & fg).any():
+        pieces = _components(fg & ~cv2.dilate(steep.astype(np.uint8), np.ones((3, 3))).astype(bool))
+        whole = [m for m in out]
+        for piece in pieces:
+            if not any(np.array_equal(piece, m) for m in whole):
+                out.append(cv2.dilate(piece.astype(np.uint8), np.ones((5, 5))).astype(bool) & fg)
+    return out
+
+
+def _components(mask: np.ndarray) -> list[np.ndarray]:
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8),
+                                                           connectivity=8)
+    return [labels == k for k in range(1, n) if stats[k, cv2.CC_STAT_AREA] >= MIN_PIXELS]
+
+
+def _poses(obj: MeshObject, rng: np.random.Generator
+           ) -> list[tuple[int, np.ndarray, float]]:
+    """(prepared pose index, orientation, height of the body's origin) of every distinct
+    pose the object comes to rest in: each prepared pose settled, and the first one
+    dropped in ``DROPS`` random orientations."""
+    from objects.scene import add_table, settle
+    from robots.sim import Shape, Sim
+
+    found: list[tuple[int, np.ndarray, float]] = []
+    ups: list[np.ndarray] = []
+    with Sim() as sim:
+        add_table(sim)
+        for k, pose in enumerate(obj.poses):
+            shape = Shape("file", (pose.volume,), rgba=obj.rgba,
+                          files=(pose.visual, pose.collision), centroid=pose.centroid)
+            sim.add_compound("object", (shape,), obj.mass, friction=obj.friction)
+            starts = [((0.5, 0.0, 0.0005), (0.0, 0.0, 0.0, 1.0))] + [
+                ((0.5, 0.0, 0.05 + max(pose.extents)), tuple(_random_quat(rng)))
+                for _ in range(DROPS if k == 0 else 0)]
+            for pos, quat in starts:
+                sim.set_pose("object", pos, quat)
+                settle(sim, ["object"], max_seconds=3.0)
+                p, q = sim.pose("object")
+                up = _rotation(np.asarray(q, float)).T @ np.array([0.0, 0.0, 1.0])
+                if all(float(up @ u) < np.cos(np.radians(15.0)) for u in ups):
+                    ups.append(up)
+                    found.append((k, np.asarray(q, float), float(p[2])))
+            sim.remove("object")
+    return found
+
+
+def _random_quat(rng: np.random.Generator) -> np.ndarray:
+    q = rng.normal(size=4)
+    return q / np.linalg.norm(q)
+
+
+def _rotation(q: np.ndarray) -> np.ndarray:
+    x, y, z, w = q
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def _yawed(q: np.ndarray, yaw: float) -> tuple[float, float, float, float]:
+    """``q`` turned by ``yaw`` about the world's vertical (Hamilton product, xyzw)."""
+    zq = np.array([0.0, 0.0, np.sin(yaw / 2), np.cos(yaw / 2)])
+    x1, y1, z1, w1 = zq
+    x2, y2, z2, w2 = q
+    return (w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2, w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2, w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2)
+
+
+def _key(obj: MeshObject, config: CameraConfig) -> str:
+    h = hashlib.sha256(json.dumps([VIEWS, obj.name, obj.rgba, obj.mass, obj.friction,
+                                   [p.visual for p in obj.poses], repr(config)]).encode())
+    return h.hexdigest()[:20]
+
+
+def views(obj: MeshObject, config: CameraConfig | None = None, cache: Path | None = None,
+          report: Callable[[str], None] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The view vectors [N, F] of ``obj`` and each view's pose [N, 11 + 3 OUTLINE]
+    (prepared pose index, orientation x, y, z, w, body origin x, y, z, where ``_describe``
+    saw the object: centre x, y and long-axis yaw, then its outline points from the body
+    origin); rendered once, then read from the cache (``report`` is told when it is
+    rendered)."""
+    from objects.scene import add_table
+    from robots.sim import Shape, Sim
+
+    config = config or CameraConfig()
+    path = (cache or cache_dir()) / "views" / f"{_key(obj, config)}.npz"
+    if path.is_file():
+        with np.load(path) as f:
+            return f["vectors"], f["poses"]
+    if report:
+        report(f"learning the looks of {obj.name}: its resting poses, then "
+               f"{len(SPOTS) * YAWS} views of each")
+    camera = Camera(config)
+    rng = np.random.default_rng(0)
+    rows, poses = [], []
+    with Sim() as sim:
+        add_table(sim)
+        for k, quat, z in _poses(obj, rng):
+            pose = obj.poses[k]
+            shape = Shape("file", (pose.volume,), rgba=obj.rgba,
+                          files=(pose.visual, pose.collision), centroid=pose.centroid)
+            sim.add_compound("object", (shape,), 0.0)
+            for x, y in SPOTS:
+                for j in range(YAWS):
+                    q = _yawed(quat, 2 * np.pi * j / YAWS)
+                    sim.set_pose("object", (x, y, z), q)
+                    frame = camera.capture(sim)
+                    mask = frame.seg == sim.body_id("object")
+                    if mask.sum() >= MIN_PIXELS:
+                        vec, place, outline = _describe(frame.rgb, config.heights(frame.depth),
+                                                        mask, config)
+                        rows.append(vec)
+                        rel = outline - np.array([x, y, 0.0])
+                        poses.append([k, *q, x, y, z, *place, *rel.ravel()])
+            sim.remove("object")
+    out = np.array(rows), np.array(poses, float)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        part = path.with_suffix(f".{os.getpid()}.part")
+        with part.open("wb") as f:
+            np.savez(f, vectors=out[0], poses=out[1])
+        part.replace(path)  # whole or not there, for a reader in another process
+    except OSError:
+        pass  # an unwritable cache costs the rendering next time, nothing else
+    return out
+
+
+@dataclass(frozen=True)
+class Region:
+    """A region of a frame recognised as a registered object: its pixels, the object's
+    name and category (``NAMELESS``: never the answer), the match's distances and the
+    poses the object may lie in (``Registry.poses``)."""
+
+    mask: np.ndarray
+    name: str
+    category: str
+    shape: float
+    colour: float
+    poses: tuple[tuple[int, np.ndarray, np.ndarray], ...] = ()  # (prepared pose, pos, quat)
+
+
+class Registry:
+    """The registered mesh objects' views, and where they lie in a frame."""
+
+    def __init__(self, objects: Sequence[MeshObject], config: CameraConfig | None = None,
+                 cache: Path | None = None, report: Callable[[str], None] | None = None
+                 ) -> None:
+        """The views of ``objects`` (each rendered the first time, a few seconds, then
+        read from the cache); ``report`` is told of each one rendered."""
+        self.objects = list(objects)
+        per = [views(o, config, cache, report) for o in self.objects]
+        self.views = np.concatenate([v for v, _ in per]) if per else np.zeros((0, N_SHAPE + 1))
+        self.poses = (np.concatenate([p for _, p in per]) if per else
+                      np.zeros((0, 11 + 3 * OUTLINE)))
+        self.owner = np.concatenate([np.full(len(v), i) for i, (v, _) in enumerate(per)]
+                                    ) if per else np.zeros(0, int)
+
+    def __len__(self) -> int:
+        return len(self.objects)
+
+    def recognise(self, frame: Frame) -> list[Region]:
+        """The regions of ``frame`` that are registered objects."""
+        if not self.objects:
+            return []
+        heights = frame.config.heights(frame.depth)
+        found: list[tuple[float, Region]] = []
+        for mask in regions(heights):
+            vec, place, _ = _describe(frame.rgb, heights, mask, frame.config)
+            shape, colour = distances(vec, self.views)
+            ok = (shape <= SHAPE_TOL) & (colour <= COLOUR_TOL)
+            if not ok.any():
+                continue
+            score = np.where(ok, shape / SHAPE_TOL + colour / COLOUR_TOL, np.inf)
+            best = int(np.argmin(score))
+            obj = self.objects[int(self.owner[best])]
+            found.append((float(score[best]), Region(mask, obj.name, obj.category,
+                                                     float(shape[best]), float(colour[best]),
+                                                     _placed(self.poses[best], place, mask,
+                                                             frame.config))))
+        out: list[Region] = []  # best matches first; a region overlapping a better one goes
+        for _, region in sorted(found, key=lambda f: f[0]):
+            if not any((region.mask & r.mask).any() for r in out):
+                out.append(region)
+        return out
+
+
+def _placed(view: np.ndarray, place: np.ndarray, mask: np.ndarray, config: CameraConfig
+            ) -> tuple[tuple[int, np.ndarray, np.ndarray], ...]:
+    """The pose that puts the object of ``view`` where the region ``mask`` is: turned so
+    the view's long axis lies along the region's (``place``: centre x, y and axis yaw),
+    either way round, then by up to ``TURN_SEARCH`` degrees more; the turn under which
+    most of the view's outline points fall on the region wins (ties: the smaller turn)."""
+    k, quat, origin, seen = int(view[0]), view[1:5], view[5:8], view[8:11]
+    outline = view[11:].reshape(-1, 3)
+    camera = Camera(config)
+    h, w = mask.shape
+    best, best_hits = None, -1.0
+    offsets = np.radians(np.arange(-TURN_SEARCH, TURN_SEARCH + 1, TURN_STEP))
+    for flip in (0.0, np.pi):
+        for extra in sorted(offsets, key=abs):
+            turn = (place[2] - seen[2]) + flip + extra
+            rot = np.array([[np.cos(turn), -np.sin(turn)], [np.sin(turn), np.cos(turn)]])
+            pos = np.array([*(place[:2] + rot @ (origin[:2] - seen[:2])), origin[2]])
+            pts = np.column_stack([pos[:2] + outline[:, :2] @ rot.T, outline[:, 2]])
+            uv, _ = camera.world_to_pixel(pts)
+            u, v = uv[:, 0], uv[:, 1]
+            inside = (u >= 0) & (u < w) & (v >= 0) & (v < h)
+            hits = float(mask[v[inside].astype(int), u[inside].astype(int)].sum())
+            if hits > best_hits:
+                best, best_hits = (k, pos, np.array(_yawed(quat, turn))), hits
+    return (best,) if best is not None else ()
+
+
+def verified_grasps(frame: Frame, region: Region, obj: MeshObject) -> list[Grasp]:
+    """The object's verified grasp labels (``objects.labeller``) in the image, in the pose
+    ``region.poses`` found for it, where they land on the region at the height the label
+    expects with room for the fingers beside the object; the most of whose grasped
+    rectangle is the region first (its ``score``), as the oracle ranks ground truth."""
+    from objects.ground_truth import FINGER_CLEARANCE, MAX_TILT_DEG, MIN_OWN_FRACTION, rotate
+    from robots.grasp_pose import rectangle_mask
+
+    config = frame.config
+    camera = Camera(config)
+    heights = config.heights(frame.depth)
+    best: list[Grasp] = []
+    for k, pos, quat in region.poses:
+        out = []
+        for ann in obj.poses[k].grasps:
+            centre = pos + rotate(quat, np.asarray(ann.center, float))
+            closing = rotate(quat, np.array([np.cos(ann.yaw), np.sin(ann.yaw), 0.0]))
+            if abs(closing[2]) > np.sin(np.radians(MAX_TILT_DEG)):
+                continue  # not top-down in this pose
+            (u, v), _ = camera.world_to_pixel(centre)
+            if not (0 <= u < config.width and 0 <= v < config.height):
+                continue
+            if not region.mask[int(v), int(u)] or heights[int(v), int(u)] < centre[2] - 0.01:
+                continue
+            mpp = config.metres_per_pixel(centre[2])
+            theta = camera.world_yaw_to_image_theta(float(np.arctan2(closing[1], closing[0])))
+            between = rectangle_mask(heights.shape, Grasp(float(u), float(v), theta,
+                                                          max(ann.opening / mpp, 1.0),
+                                                          ann.jaw / mpp))
+            own = float(region.mask[between].mean()) if between.any() else 0.0
+            g = Grasp(float(u), float(v), theta, (ann.opening + 2 * FINGER_CLEARANCE) / mpp,
+                      ann.jaw / mpp, score=own)
+            # the label was verified on the object itself: only other objects are in the way
+            if own >= MIN_OWN_FRACTION and _room(np.where(region.mask, 0.0, heights), g,
+                                                 ann.opening, float(centre[2]), mpp):
+                out.append(g)
+        if len(out) > len(best):
+            best = out
+    return sorted(best, key=lambda g: -(g.score or 0.0))
+
+
+def _room(heights: np.ndarray, g: Grasp, width: float, z: float, mpp: float) -> bool:
+    """Whether nothing stands higher than ``z`` less 5 mm where the fingers of ``g`` come
+    down, ``width`` [m] apart."""
+    from objects.labeller import JAW
+    from robots.grasp_pose import rectangle_mask
+
+    t = np.radians(g.theta)
+    axis = np.array([np.cos(t), np.sin(t)])
+    for sign in (-1.0, 1.0):
+        cx, cy = np.array([g.x, g.y]) + sign * (width / 2 + FINGER) / mpp * axis
+        zone = rectangle_mask(heights.shape, Grasp(float(cx), float(cy), g.theta,
+                                                   FINGER / mpp, JAW / mpp))
+        if zone.any() and float(heights[zone].max()) > z - 0.005:
+            return False
+    return True
+
+
+def grasps_on(frame: Frame, mask: np.ndarray, n: int = GRASPS_PER_REGION) -> list[Grasp]:
+    """Up to ``n`` top-down grasps on the region ``mask`` from its height map: the
+    labeller's antipodal candidates, spread out, where nothing else stands where the
+    fingers come down; best antipodal score first."""
+    from objects.ground_truth import FINGER_CLEARANCE
+    from objects.labeller import JAW, candidates, spread
+
+    config = frame.config
+    heights = config.heights(frame.depth)
+    camera = Camera(config)
+    out = []
+    for cand in spread(candidates(heights, mask, camera), 4 * n):
+        mpp = config.metres_per_pixel(cand.z)
+        g = Grasp(cand.u, cand.v, cand.theta, (cand.width + 2 * FINGER_CLEARANCE) / mpp,
+                  JAW / mpp, score=cand.score)
+        if _room(heights, g, cand.width, cand.z, mpp):
+            out.append(g)
+        if len(out) == n:
+            break
+    return out
+
+
+def names(objects: Sequence[MeshObject]) -> list[str]:
+    """The registered objects' names, nameless ones marked (for messages)."""
+    return [o.name + (" (nameless)" if o.category == NAMELESS else "") for o in objects]
