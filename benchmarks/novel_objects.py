@@ -3,12 +3,16 @@ robot hand them over?
 
     python -m benchmarks.novel_objects [--objects-dir benchmarks/novel] [--seeds 6]
         [--checkpoint shipped --checkpoint runs/x/model.pt] [--oracle-seeds 10]
-        [--shape-check T] [--shape-weights FILE ...] [--json FILE]
+        [--shape-check T] [--shape-weights FILE ...] [--registered both|yes|no]
+        [--robot-seeds N] [--picture PNG] [--json FILE]
 
 The held-out objects are ``benchmarks/novel/objects.toml`` (robosuite's bottle, can,
-cereal box and milk carton, pybullet_data's mug; nameless lemon, bread and 20 random
+cereal box and milk carton, pybullet_data's mug; nameless lemon, bread and 8 random
 shapes), none of them in any training set. For every named object and seed, with
-each checkpoint (the same scenes for each):
+each checkpoint (the same scenes for each), once with the directory's objects registered
+(``CGNetDetector.register``, as ``demo.run --object-dir`` registers a user's: their looks
+learned from renders of them, ``objects.views``) and once ``unregistered`` (CGNet alone
+on objects it never saw; ``--registered`` picks one):
 
 - ``alone``: the object alone on the table; ``clutter``: among 4 of the project's
   unseen-instance distractors of other categories and a nameless shape. A command
@@ -21,10 +25,11 @@ each checkpoint (the same scenes for each):
   table: refused when CGNet returns no grasp; ``nameless_answered`` counts top
   grasps that land on a nameless shape for any command (never wanted).
 
-With several ``--shape-weights`` the figures of each are under ``"cgnet (FILE)"``. And
-the robot side with the automatic labels: the oracle picks and hands over each named
-object alone (``--oracle-seeds`` seeds). Prints JSON; the figures are in
-docs/results.md.
+With several ``--shape-weights`` the figures of each are under ``"cgnet (FILE)"``. The
+robot side: whole trials with CGNet and the objects registered, each named object alone
+and in clutter (``--robot-seeds``), and the oracle with the automatic labels, each named
+object alone (``--oracle-seeds``). ``--picture`` draws the clutter scenes of
+``--first-seed`` with both answers. Prints JSON; the figures are in docs/results.md.
 """
 
 from __future__ import annotations
@@ -156,6 +161,51 @@ def robot(named: Sequence[MeshObject], nameless: Sequence[MeshObject], seeds: ra
             "failures": failures}
 
 
+def picture(named: Sequence[MeshObject], nameless: Sequence[MeshObject], seed: int,
+            path: Path, threads: int = 2) -> Path:
+    """One row per named object, its clutter scene of ``seed``: CGNet's top grasps with
+    nothing registered (left), then with the objects registered, the regions it recognised
+    outlined and named (right); written as a PNG at ``path``."""
+    import cv2
+
+    from objects.grasps import draw_grasps
+
+    plain = CGNetDetector(threads=threads)
+    registered = CGNetDetector(threads=threads)
+    registered.register([*named, *nameless], report=None)
+    assert registered.registry is not None
+    rows = []
+    for obj, s, setting, config in scenes(named, nameless, range(seed, seed + 1)):
+        if setting != "clutter":
+            continue
+        text = command(np.random.default_rng([s, 11]), obj.category)
+        with DemoSession(config, s, report=None) as session:
+            frame = session.capture()
+            tiles = []
+            for detector in (plain, registered):
+                img = draw_grasps(frame.rgb, detector.detect(frame, text, session).grasps[:3])
+                if detector is registered:
+                    for region in registered.registry.recognise(frame):
+                        edge = region.mask & ~cv2.erode(region.mask.astype(np.uint8),
+                                                        np.ones((3, 3))).astype(bool)
+                        img[edge] = (0, 200, 255)
+                        v, u = np.argwhere(region.mask).min(0)
+                        cv2.putText(img, region.name, (int(u), max(int(v) - 3, 9)),
+                                    cv2.FONT_HERSHEY_SIMPLEX, 0.32, (0, 0, 0), 1, cv2.LINE_AA)
+                img = cv2.resize(img, (img.shape[1] * 2, img.shape[0] * 2),
+                                 interpolation=cv2.INTER_NEAREST)
+                caption = f"{text!r}, " + ("registered" if detector is registered
+                                           else "nothing registered")
+                cv2.rectangle(img, (0, 0), (img.shape[1], 20), (255, 255, 255), -1)
+                cv2.putText(img, caption[:70], (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.42,
+                            (0, 0, 0), 1, cv2.LINE_AA)
+                tiles.append(img)
+            rows.append(np.concatenate(tiles, axis=1))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    cv2.imwrite(str(path), cv2.cvtColor(np.concatenate(rows, axis=0), cv2.COLOR_RGB2BGR))
+    return path
+
+
 def oracle(named: Sequence[MeshObject], seeds: range) -> dict:
     """The oracle's pick and handover of each named object alone, with its automatic
     labels."""
@@ -200,6 +250,9 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
                    help="whether CGNetDetector knows the objects' looks (registered, as "
                         "--object-dir does in demo.run), does not (unregistered: CGNet alone "
                         "on objects it never saw), or both (default)")
+    p.add_argument("--picture", type=Path, default=None, metavar="PNG",
+                   help="also draw each named object's clutter scene of --first-seed, "
+                        "with CGNet's answer unregistered and registered, here")
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--json", type=Path, default=None, help="also write the figures here")
     return p.parse_args(argv)
@@ -224,6 +277,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                                args.threads, args.shape_check, w, register)
         if w is not None:
             figures.setdefault("shape_weights", []).append(w)
+    if args.picture is not None:
+        figures["picture"] = str(picture(named, nameless, args.first_seed, args.picture,
+                                         args.threads))
     if args.robot_seeds:
         figures["robot"] = robot(named, nameless, range(args.first_seed,
                                                         args.first_seed + args.robot_seeds),

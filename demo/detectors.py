@@ -197,7 +197,7 @@ class CGNetDetector:
         return {**self.model.settings.to_dict(),
                 "shape_check": None if self.shape is None else self.shape.threshold,
                 "shape_weights": self.shape_weights,
-                "registered": [] if self.registry is None else
+                "registered_objects": [] if self.registry is None else
                 [o.name for o in self.registry.objects]}
 
     def check(self, text: str) -> None:

@@ -1,26 +1,31 @@
-"""Registered objects: what each mesh object looks like from the demo's camera, and where
-it lies in a frame.
+"""Registered objects: what each mesh object looks like from the demo's camera, where it
+lies in a frame, and its verified grasps there.
 
 A mesh object (``objects.meshes``) comes with its own geometry and texture, so the
 robot can learn its looks before it is ever asked for it, the way model-based detectors
 (the BOP challenge's "novel objects with a CAD model") render the model they are given.
 ``views`` renders the object alone on the table in every pose it comes to rest in (its
-manifest's resting orientations, settled, and where it settles when dropped in random
-orientations), at five spots of the workspace and eight yaws, and keeps one
-``describe`` vector per view: its height, its length and width on the table (principal
-axes of its points in the world, so the perspective does not change them), how much of
-its outline rectangle it fills, how much of it stands above half its height, and a hue /
-saturation / value histogram of its pixels. Cached per prepared pose.
+manifest's resting orientations, settled, and where it settles when dropped in ``DROPS``
+random orientations), at five spots of the workspace and eight yaws, and keeps for each
+view a ``describe`` vector (``N_SHAPE`` shape numbers: its height, the sides of the
+smallest rectangle round its upper points on the table, in the world so that neither the
+perspective nor the yaw changes them, how much of that rectangle its top faces fill, the
+share of it above half its height, the spread and solidity of its top faces; then a hue /
+saturation / value histogram of its pixels) and where it lay (its pose and ``OUTLINE``
+points).
+Cached per prepared object.
 
-``Registry.recognise`` finds the objects in a frame: the pixels above the table, in
-connected regions, each described the same way and matched to the nearest view; a
-region is a registered object when both its shape (``SHAPE_TOL``: the largest of the
-log ratios of the sizes and the differences of the fractions) and its colours
-(``COLOUR_TOL``: one minus the histograms' Bhattacharyya coefficient) lie within the
-tolerances. Two objects that touch make one region, which matches nothing: the
-registry then says nothing about either. ``grasps_on`` gives top-down grasps on a
-region from its own height map (``objects.labeller.candidates``, the antipodal test
-the labeller uses), with room for both fingers.
+``Registry.recognise`` finds the objects in a frame: the pixels above the table in
+connected regions, and the pieces between steep height steps (two objects of different
+heights touching), each described the same way and matched to the nearest view; a region
+is a registered object when both its shape (``SHAPE_TOL``: the largest difference of the
+logs of the sizes and of the fractions) and its colours (``COLOUR_TOL``: one minus the
+histograms' Bhattacharyya coefficient) lie within the tolerances. Objects that touch
+without a step between them make one region, which matches nothing: the registry then
+says nothing about either. The matched view places the object (``_placed``: its outline
+turned onto the region), and ``verified_grasps`` puts the object's verified labels
+(``objects.labeller``) into the image in that pose; ``grasps_on`` gives antipodal
+grasps from a region's own height map where there are none.
 
 Written here: the detectors on PyPI that take a CAD model at run time (CNOS, SAM-6D,
 FoundationPose) need CUDA and networks of their own, and a region of a depth image
@@ -40,10 +45,10 @@ import cv2
 import numpy as np
 
 from objects.grasps import Grasp
-from objects.meshes import NAMELESS, MeshObject, cache_dir
+from objects.meshes import MeshObject, cache_dir
 from robots.camera import Camera, CameraConfig, Frame
 
-VIEWS = 6  # how views are rendered and described: in the cache key
+VIEWS = 7  # how views are rendered and described: in the cache key
 MIN_HEIGHT = 0.004  # [m] above the table: an object's pixel
 MIN_PIXELS = 20  # smaller regions are noise
 STEP = 0.012  # [m] a height step between neighbouring pixels: where two objects meet
@@ -56,7 +61,11 @@ HUES, SATS, VALS = 12, 3, 3
 N_SHAPE = 7  # top, length, width (log), fill, upper fraction, top face spread (log), solidity
 GRASPS_PER_REGION = 5
 OUTLINE = 64  # points of a view kept to place the object by
-TURN_SEARCH, TURN_STEP = 24, 3  # [deg] turns tried beyond the long axes' own
+TURN_STEP = 3  # [deg] turns tried beyond the long axes' own: all round, or where the
+TURN_SEARCH = 24  # object is ELONGATED, this far either side of its long axis either way
+ELONGATED = 1.25  # length over width
+HEIGHT_TOL = 0.01  # [m] an outline point agrees with the frame this near its height
+NEAR_PX = 3  # a placed label's centre is on the object when this near it
 FINGER = 0.015  # [m] a fingertip along the closing direction: the room it needs
 
 
@@ -84,7 +93,10 @@ def _describe(rgb: np.ndarray, heights: np.ndarray, mask: np.ndarray, config: Ca
     _, axes = np.linalg.eigh(centred.T @ centred / len(centred))
     along = centred @ axes
     ext = np.percentile(along, 99, axis=0) - np.percentile(along, 1, axis=0)
-    length, width = max(float(ext.max()), 1e-3), max(float(ext.min()), 1e-3)
+    # the sides of the smallest rectangle round them: whatever the yaw (a square's
+    # principal axes are any two, and its extent along a diagonal one is 1.4 times the side)
+    (_, _), sides, _ = cv2.minAreaRect((centred * 1000.0).astype(np.float32))
+    length, width = (max(float(v) / 1000.0, 1e-3) for v in (max(sides), min(sides)))
     high = z > 0.7 * top  # the top faces: seen square on wherever the object lies
     area = float(np.sum(((config.eye[2] - z[high]) / config.fx) ** 2))
     fill = min(area / (length * width), 1.5)
@@ -258,7 +270,7 @@ def views(obj: MeshObject, config: CameraConfig | None = None, cache: Path | Non
 @dataclass(frozen=True)
 class Region:
     """A region of a frame recognised as a registered object: its pixels, the object's
-    name and category (``NAMELESS``: never the answer), the match's distances and the
+    name and category ("": a nameless one, never the answer), the match's distances and the
     poses the object may lie in (``Registry.poses``)."""
 
     mask: np.ndarray
@@ -305,8 +317,9 @@ class Registry:
             obj = self.objects[int(self.owner[best])]
             found.append((float(score[best]), Region(mask, obj.name, obj.category,
                                                      float(shape[best]), float(colour[best]),
-                                                     _placed(self.poses[best], place, mask,
-                                                             frame.config))))
+                                                     _placed(self.poses[best],
+                                                             self.views[best], place, mask,
+                                                             heights, frame.config))))
         out: list[Region] = []  # best matches first; a region overlapping a better one goes
         for _, region in sorted(found, key=lambda f: f[0]):
             if not any((region.mask & r.mask).any() for r in out):
@@ -314,38 +327,53 @@ class Registry:
         return out
 
 
-def _placed(view: np.ndarray, place: np.ndarray, mask: np.ndarray, config: CameraConfig
+def _elongation(vec: np.ndarray) -> float:
+    """Length over width of a ``describe`` vector's object."""
+    return float(np.exp(vec[1] - vec[2]))
+
+
+def _placed(view: np.ndarray, view_vec: np.ndarray, place: np.ndarray, mask: np.ndarray,
+            heights: np.ndarray, config: CameraConfig
             ) -> tuple[tuple[int, np.ndarray, np.ndarray], ...]:
-    """The pose that puts the object of ``view`` where the region ``mask`` is: turned so
-    the view's long axis lies along the region's (``place``: centre x, y and axis yaw),
-    either way round, then by up to ``TURN_SEARCH`` degrees more; the turn under which
-    most of the view's outline points fall on the region wins (ties: the smaller turn)."""
+    """The pose that puts the object of ``view`` (its ``describe`` vector ``view_vec``)
+    where the region ``mask`` is: its upper points' centre on the region's (``place``:
+    centre x, y and long-axis yaw), turned by the angle between the two long axes and
+    then, every ``TURN_STEP`` degrees, up to ``TURN_SEARCH`` more either way round where
+    the object is ``ELONGATED``, all round where it is not (a square carton's axis says
+    nothing); the turn under which most of the view's outline points fall on the region
+    at their own height (within ``HEIGHT_TOL``) wins, the smallest first among equals."""
     k, quat, origin, seen = int(view[0]), view[1:5], view[5:8], view[8:11]
     outline = view[11:].reshape(-1, 3)
     camera = Camera(config)
     h, w = mask.shape
     best, best_hits = None, -1.0
-    offsets = np.radians(np.arange(-TURN_SEARCH, TURN_SEARCH + 1, TURN_STEP))
-    for flip in (0.0, np.pi):
-        for extra in sorted(offsets, key=abs):
-            turn = (place[2] - seen[2]) + flip + extra
-            rot = np.array([[np.cos(turn), -np.sin(turn)], [np.sin(turn), np.cos(turn)]])
-            pos = np.array([*(place[:2] + rot @ (origin[:2] - seen[:2])), origin[2]])
-            pts = np.column_stack([pos[:2] + outline[:, :2] @ rot.T, outline[:, 2]])
-            uv, _ = camera.world_to_pixel(pts)
-            u, v = uv[:, 0], uv[:, 1]
-            inside = (u >= 0) & (u < w) & (v >= 0) & (v < h)
-            hits = float(mask[v[inside].astype(int), u[inside].astype(int)].sum())
-            if hits > best_hits:
-                best, best_hits = (k, pos, np.array(_yawed(quat, turn))), hits
+    if _elongation(view_vec) >= ELONGATED:  # the long axis says where it points
+        near = np.arange(0, TURN_SEARCH + 1, TURN_STEP)
+        steps = sorted({*near, *-near, *(180 - near), *(near - 180)} - {-180}, key=abs)
+    else:
+        ring = np.arange(0, 180 + TURN_STEP, TURN_STEP)
+        steps = sorted({*ring, *-ring} - {-180}, key=abs)
+    for extra in np.radians(steps):
+        turn = (place[2] - seen[2]) + extra
+        rot = np.array([[np.cos(turn), -np.sin(turn)], [np.sin(turn), np.cos(turn)]])
+        pos = np.array([*(place[:2] + rot @ (origin[:2] - seen[:2])), origin[2]])
+        pts = np.column_stack([pos[:2] + outline[:, :2] @ rot.T, outline[:, 2]])
+        uv, _ = camera.world_to_pixel(pts)
+        u, v = uv[:, 0].astype(int), uv[:, 1].astype(int)
+        inside = (u >= 0) & (u < w) & (v >= 0) & (v < h)
+        u, v, z = u[inside], v[inside], pts[inside, 2]
+        hits = float((mask[v, u] & (np.abs(heights[v, u] - z) < HEIGHT_TOL)).sum())
+        if hits > best_hits:
+            best, best_hits = (k, pos, np.array(_yawed(quat, turn))), hits
     return (best,) if best is not None else ()
 
 
 def verified_grasps(frame: Frame, region: Region, obj: MeshObject) -> list[Grasp]:
     """The object's verified grasp labels (``objects.labeller``) in the image, in the pose
-    ``region.poses`` found for it, where they land on the region at the height the label
-    expects with room for the fingers beside the object; the most of whose grasped
-    rectangle is the region first (its ``score``), as the oracle ranks ground truth."""
+    ``region.poses`` found for it, where they land on the region (within ``NEAR_PX``) at
+    the height the label expects with room for the fingers beside the object; the most
+    of whose grasped rectangle is the region first (its ``score``), as the oracle ranks
+    ground truth."""
     from objects.ground_truth import FINGER_CLEARANCE, MAX_TILT_DEG, MIN_OWN_FRACTION, rotate
     from robots.grasp_pose import rectangle_mask
 
@@ -363,7 +391,10 @@ def verified_grasps(frame: Frame, region: Region, obj: MeshObject) -> list[Grasp
             (u, v), _ = camera.world_to_pixel(centre)
             if not (0 <= u < config.width and 0 <= v < config.height):
                 continue
-            if not region.mask[int(v), int(u)] or heights[int(v), int(u)] < centre[2] - 0.01:
+            near = (slice(max(int(v) - NEAR_PX, 0), int(v) + NEAR_PX + 1),
+                    slice(max(int(u) - NEAR_PX, 0), int(u) + NEAR_PX + 1))
+            on = region.mask[near]  # a thin handle: the placement may miss it by a pixel
+            if not on.any() or float(heights[near][on].max()) < centre[2] - 0.01:
                 continue
             mpp = config.metres_per_pixel(centre[2])
             theta = camera.world_yaw_to_image_theta(float(np.arctan2(closing[1], closing[0])))
@@ -419,8 +450,3 @@ def grasps_on(frame: Frame, mask: np.ndarray, n: int = GRASPS_PER_REGION) -> lis
         if len(out) == n:
             break
     return out
-
-
-def names(objects: Sequence[MeshObject]) -> list[str]:
-    """The registered objects' names, nameless ones marked (for messages)."""
-    return [o.name + (" (nameless)" if o.category == NAMELESS else "") for o in objects]

@@ -68,18 +68,18 @@ def test_detection_settings_reach_the_network():
     assert shipped.settings == {"test_flips": list(FLIPS), "accept_mass": 0.55,
                                 "score": "target", "view_rois": 32, "precision": "int8",
                                 "shape_check": SHIPPED_SHAPE, "shape_weights": "shipped",
-                                "registered": []}
+                                "registered_objects": []}
     paper = CGNetDetector(test_flips="none", accept_mass="none", shape_check="none",
                           view_rois="none", precision="float32")
     assert paper.settings == {"test_flips": [], "accept_mass": None, "score": "target",
                               "view_rois": None, "precision": "float32", "shape_check": None,
-                              "shape_weights": None, "registered": []}
+                              "shape_weights": None, "registered_objects": []}
     assert paper.model.grasp_head.settings.accept_mass is None  # what the head reads
     tuned = CGNetDetector(test_flips="rot180", accept_mass="0.7")
     assert tuned.settings == {"test_flips": ["rot180"], "accept_mass": 0.7, "score": "target",
                               "view_rois": 32, "precision": "int8",
                               "shape_check": SHIPPED_SHAPE, "shape_weights": "shipped",
-                              "registered": []}
+                              "registered_objects": []}
     assert tuned.model.grasp_head.settings.test_flips == ("rot180",)
 
 

@@ -138,8 +138,37 @@ def test_without_registered_objects_the_stage_does_not_run(objects: dict) -> Non
 
     detector = CGNetDetector(threads=1)
     detector.register([])
-    assert detector.registry is None and detector.settings["registered"] == []
+    assert detector.registry is None and detector.settings["registered_objects"] == []
     with Sim() as sim:
         build_scene(sim, np.random.default_rng(0), SceneConfig("single", target="box"))
         frame = Camera().capture(sim)
     assert "registered" not in [s.name for s in detector.detect(frame, "pass me the box").stages]
+
+
+def test_demo_run_registers_the_users_objects_and_hands_one_over(
+        tmp_path: Path, cache: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture) -> None:
+    import json
+
+    from demo import run
+
+    monkeypatch.setenv("CGNET_CACHE", str(cache))  # prepared and rendered above
+    out = tmp_path / "record.json"
+    code = run.main(["--object-dir", str(DATA), "--text", "pass me the box", "--scene",
+                     "single", "--json", str(out)])
+    record = json.loads(out.read_text())
+    assert code == 0 and record["outcome"] == "handed_over", record.get("detail")
+    assert record["registered"]["found"] == "juice_box"
+    assert "registered objects: found 'juice_box'" in capsys.readouterr().out
+
+
+def test_a_batch_registers_its_mesh_objects(objects: dict, cache: Path, tmp_path: Path,
+                                            monkeypatch: pytest.MonkeyPatch) -> None:
+    from demo.trials import RunOptions, make_detector
+
+    monkeypatch.setenv("CGNET_CACHE", str(cache))
+    detector = make_detector(RunOptions(out=tmp_path, threads=1,
+                                        registered=tuple(objects.values())))
+    assert detector.settings["registered_objects"] == ["juice_box", "spray_can", "blob"]
+    assert make_detector(RunOptions(out=tmp_path, threads=1)).settings[
+        "registered_objects"] == []
