@@ -143,7 +143,7 @@ def regions(heights: np.ndarray) -> list[np.ndarray]:
     steep = np.hypot(gx, gy) > STEP
     if (steep & fg).any():
         pieces = _components(fg & ~cv2.dilate(steep.astype(np.uint8), np.ones((3, 3))).astype(bool))
-        whole = [m for m in out]
+        whole = list(out)
         for piece in pieces:
             if not any(np.array_equal(piece, m) for m in whole):
                 out.append(cv2.dilate(piece.astype(np.uint8), np.ones((5, 5))).astype(bool) & fg)
@@ -161,6 +161,7 @@ def _poses(obj: MeshObject, rng: np.random.Generator
     """(prepared pose index, orientation, height of the body's origin) of every distinct
     pose the object comes to rest in: each prepared pose settled, and the first one
     dropped in ``DROPS`` random orientations."""
+    from objects.ground_truth import rotate
     from objects.scene import add_table, settle
     from robots.sim import Shape, Sim
 
@@ -179,7 +180,8 @@ def _poses(obj: MeshObject, rng: np.random.Generator
                 sim.set_pose("object", pos, quat)
                 settle(sim, ["object"], max_seconds=3.0)
                 p, q = sim.pose("object")
-                up = _rotation(np.asarray(q, float)).T @ np.array([0.0, 0.0, 1.0])
+                x, y, z, w = q  # the world's up in the body frame: which side it lies on
+                up = rotate(np.array([-x, -y, -z, w]), np.array([0.0, 0.0, 1.0]))
                 if all(float(up @ u) < np.cos(np.radians(15.0)) for u in ups):
                     ups.append(up)
                     found.append((k, np.asarray(q, float), float(p[2])))
@@ -190,13 +192,6 @@ def _poses(obj: MeshObject, rng: np.random.Generator
 def _random_quat(rng: np.random.Generator) -> np.ndarray:
     q = rng.normal(size=4)
     return q / np.linalg.norm(q)
-
-
-def _rotation(q: np.ndarray) -> np.ndarray:
-    x, y, z, w = q
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
 
 
 def _yawed(q: np.ndarray, yaw: float) -> tuple[float, float, float, float]:
