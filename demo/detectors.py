@@ -290,7 +290,6 @@ class CGNetDetector:
         from objects.views import grasps_on, verified_grasps
 
         found = self.registry.recognise(frame)
-        objects = {o.name: o for o in self.registry.objects}
         if not found:
             return answers, changed
         aliases = registry_aliases()
@@ -302,14 +301,9 @@ class CGNetDetector:
             wanted = [r for r in found if r.category in named]
             other = [r for r in found if r.category not in named]
 
-            def on(g: Grasp, rs: list) -> bool:
-                v = int(np.clip(g.y, 0, frame.rgb.shape[0] - 1))
-                u = int(np.clip(g.x, 0, frame.rgb.shape[1] - 1))
-                return any(r.mask[v, u] for r in rs)
-
-            kept = [g for g in answers[k] if not on(g, other)]
-            labelled = [g for r in wanted for g in verified_grasps(frame, r, objects[r.name])]
-            first = labelled or [g for g in kept if on(g, wanted)] or [
+            kept = [g for g in answers[k] if not _on(g, other)]
+            labelled = [g for r in wanted for g in verified_grasps(frame, r)]
+            first = labelled or [g for g in kept if _on(g, wanted)] or [
                 g for r in wanted for g in grasps_on(frame, r.mask)]
             out[k] = first or kept
             dropped = len(answers[k]) - len(kept)
@@ -363,6 +357,12 @@ class CGNetDetector:
                    for t, g in zip(texts, self.network(frame, texts), strict=True)]
         kept = self.shape_keep(frame, texts, answers)[0]
         return self.registered_keep(frame, texts, kept)[0]
+
+
+def _on(g: Grasp, regions: Sequence[Any]) -> bool:
+    """Whether the centre of ``g`` lies on one of the ``regions`` (``objects.views.Region``)."""
+    return any(r.mask[int(np.clip(g.y, 0, r.mask.shape[0] - 1)),
+                      int(np.clip(g.x, 0, r.mask.shape[1] - 1))] for r in regions)
 
 
 def check_command(text: str, vocab: Vocabulary) -> None:

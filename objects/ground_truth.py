@@ -79,6 +79,20 @@ def _rect_mask(shape: tuple[int, int], rect: np.ndarray) -> np.ndarray:
     return mask.astype(bool)
 
 
+def annotation_in_image(camera: Camera, pos: np.ndarray, quat: np.ndarray,
+                        ann: GraspAnnotation) -> tuple[Grasp, np.ndarray, np.ndarray]:
+    """The image grasp of an object-frame annotation on the object at ``pos``, ``quat``
+    (w: the opening and ``FINGER_CLEARANCE`` each side), its centre [m] and closing
+    direction in the world."""
+    center = pos + rotate(quat, np.asarray(ann.center, float))
+    closing = rotate(quat, np.array([np.cos(ann.yaw), np.sin(ann.yaw), 0.0]))
+    (u, v), _ = camera.world_to_pixel(center)
+    mpp = camera.config.metres_per_pixel(center[2])
+    theta = camera.world_yaw_to_image_theta(float(np.arctan2(closing[1], closing[0])))
+    return (Grasp(float(u), float(v), theta, float((ann.opening + 2 * FINGER_CLEARANCE) / mpp),
+                  float(ann.jaw / mpp)), center, closing)
+
+
 def project_annotation(camera: Camera, frame: Frame, body_id: int, table_id: int,
                        pos: np.ndarray, quat: np.ndarray, top_z: float,
                        ann: GraspAnnotation, supports: Collection[int] = ()
@@ -90,16 +104,11 @@ def project_annotation(camera: Camera, frame: Frame, body_id: int, table_id: int
     ``supports`` the body ids of the objects it rests on (see ``supports_of``).
     """
     c = camera.config
-    center = pos + rotate(quat, np.asarray(ann.center, float))
-    closing = rotate(quat, np.array([np.cos(ann.yaw), np.sin(ann.yaw), 0.0]))
+    grasp, center, closing = annotation_in_image(camera, pos, quat, ann)
     upright = bool(abs(closing[2]) < np.sin(np.radians(MAX_TILT_DEG)) and 0.0 <= center[2] <= top_z)
     yaw = float(np.arctan2(closing[1], closing[0]))
-    (u, v), _ = camera.world_to_pixel(center)
+    u, v, theta, h_px = grasp.x, grasp.y, grasp.theta, grasp.h
     mpp = c.metres_per_pixel(center[2])
-    theta = camera.world_yaw_to_image_theta(yaw)
-    w_px = (ann.opening + 2 * FINGER_CLEARANCE) / mpp
-    h_px = ann.jaw / mpp
-    grasp = Grasp(float(u), float(v), theta, float(w_px), float(h_px))
     corners = rect_corners(grasp.as_array())
     in_image = bool(np.all(corners >= 0) and np.all(corners[:, 0] < c.width)
                     and np.all(corners[:, 1] < c.height))

@@ -46,6 +46,7 @@ import numpy as np
 
 from objects.grasps import Grasp
 from objects.meshes import MeshObject, cache_dir
+from objects.model import quat_mul, quat_z
 from robots.camera import Camera, CameraConfig, Frame
 
 VIEWS = 7  # how views are rendered and described: in the cache key
@@ -194,15 +195,6 @@ def _random_quat(rng: np.random.Generator) -> np.ndarray:
     return q / np.linalg.norm(q)
 
 
-def _yawed(q: np.ndarray, yaw: float) -> tuple[float, float, float, float]:
-    """``q`` turned by ``yaw`` about the world's vertical (Hamilton product, xyzw)."""
-    zq = np.array([0.0, 0.0, np.sin(yaw / 2), np.cos(yaw / 2)])
-    x1, y1, z1, w1 = zq
-    x2, y2, z2, w2 = q
-    return (w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2, w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2, w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2)
-
-
 def _key(obj: MeshObject, config: CameraConfig) -> str:
     h = hashlib.sha256(json.dumps([VIEWS, obj.name, obj.rgba, obj.mass, obj.friction,
                                    [p.visual for p in obj.poses], repr(config)]).encode())
@@ -239,7 +231,7 @@ def views(obj: MeshObject, config: CameraConfig | None = None, cache: Path | Non
             sim.add_compound("object", (shape,), 0.0)
             for x, y in SPOTS:
                 for j in range(YAWS):
-                    q = _yawed(quat, 2 * np.pi * j / YAWS)
+                    q = quat_mul(quat_z(2 * np.pi * j / YAWS), quat)
                     sim.set_pose("object", (x, y, z), q)
                     frame = camera.capture(sim)
                     mask = frame.seg == sim.body_id("object")
@@ -264,16 +256,24 @@ def views(obj: MeshObject, config: CameraConfig | None = None, cache: Path | Non
 
 @dataclass(frozen=True)
 class Region:
-    """A region of a frame recognised as a registered object: its pixels, the object's
-    name and category ("": a nameless one, never the answer), the match's distances and the
-    poses the object may lie in (``Registry.poses``)."""
+    """A region of a frame recognised as a registered object: its pixels, the object
+    (``category`` "": a nameless one, never the answer), the match's distances and the
+    pose the matched view puts it in (prepared pose index, position, quaternion;
+    ``_placed``)."""
 
     mask: np.ndarray
-    name: str
-    category: str
+    obj: MeshObject
     shape: float
     colour: float
-    poses: tuple[tuple[int, np.ndarray, np.ndarray], ...] = ()  # (prepared pose, pos, quat)
+    pose: tuple[int, np.ndarray, np.ndarray] | None = None
+
+    @property
+    def name(self) -> str:
+        return self.obj.name
+
+    @property
+    def category(self) -> str:
+        return self.obj.category
 
 
 class Registry:
@@ -292,9 +292,6 @@ class Registry:
         self.owner = np.concatenate([np.full(len(v), i) for i, (v, _) in enumerate(per)]
                                     ) if per else np.zeros(0, int)
 
-    def __len__(self) -> int:
-        return len(self.objects)
-
     def recognise(self, frame: Frame) -> list[Region]:
         """The regions of ``frame`` that are registered objects."""
         if not self.objects:
@@ -309,12 +306,10 @@ class Registry:
                 continue
             score = np.where(ok, shape / SHAPE_TOL + colour / COLOUR_TOL, np.inf)
             best = int(np.argmin(score))
-            obj = self.objects[int(self.owner[best])]
-            found.append((float(score[best]), Region(mask, obj.name, obj.category,
-                                                     float(shape[best]), float(colour[best]),
-                                                     _placed(self.poses[best],
-                                                             self.views[best], place, mask,
-                                                             heights, frame.config))))
+            found.append((float(score[best]), Region(
+                mask, self.objects[int(self.owner[best])], float(shape[best]),
+                float(colour[best]), _placed(self.poses[best], self.views[best], place, mask,
+                                             heights, frame.config))))
         out: list[Region] = []  # best matches first; a region overlapping a better one goes
         for _, region in sorted(found, key=lambda f: f[0]):
             if not any((region.mask & r.mask).any() for r in out):
@@ -329,7 +324,7 @@ def _elongation(vec: np.ndarray) -> float:
 
 def _placed(view: np.ndarray, view_vec: np.ndarray, place: np.ndarray, mask: np.ndarray,
             heights: np.ndarray, config: CameraConfig
-            ) -> tuple[tuple[int, np.ndarray, np.ndarray], ...]:
+            ) -> tuple[int, np.ndarray, np.ndarray] | None:
     """The pose that puts the object of ``view`` (its ``describe`` vector ``view_vec``)
     where the region ``mask`` is: its upper points' centre on the region's (``place``:
     centre x, y and long-axis yaw), turned by the angle between the two long axes and
@@ -359,53 +354,46 @@ def _placed(view: np.ndarray, view_vec: np.ndarray, place: np.ndarray, mask: np.
         u, v, z = u[inside], v[inside], pts[inside, 2]
         hits = float((mask[v, u] & (np.abs(heights[v, u] - z) < HEIGHT_TOL)).sum())
         if hits > best_hits:
-            best, best_hits = (k, pos, np.array(_yawed(quat, turn))), hits
-    return (best,) if best is not None else ()
+            best, best_hits = (k, pos, np.array(quat_mul(quat_z(turn), quat))), hits
+    return best
 
 
-def verified_grasps(frame: Frame, region: Region, obj: MeshObject) -> list[Grasp]:
+def verified_grasps(frame: Frame, region: Region) -> list[Grasp]:
     """The object's verified grasp labels (``objects.labeller``) in the image, in the pose
-    ``region.poses`` found for it, where they land on the region (within ``NEAR_PX``) at
+    ``region.pose`` found for it, where they land on the region (within ``NEAR_PX``) at
     the height the label expects with room for the fingers beside the object; the most
     of whose grasped rectangle is the region first (its ``score``), as the oracle ranks
     ground truth."""
-    from objects.ground_truth import FINGER_CLEARANCE, MAX_TILT_DEG, MIN_OWN_FRACTION, rotate
+    from objects.ground_truth import MAX_TILT_DEG, MIN_OWN_FRACTION, annotation_in_image
     from robots.grasp_pose import rectangle_mask
 
+    if region.pose is None:
+        return []
     config = frame.config
     camera = Camera(config)
     heights = config.heights(frame.depth)
-    best: list[Grasp] = []
-    for k, pos, quat in region.poses:
-        out = []
-        for ann in obj.poses[k].grasps:
-            centre = pos + rotate(quat, np.asarray(ann.center, float))
-            closing = rotate(quat, np.array([np.cos(ann.yaw), np.sin(ann.yaw), 0.0]))
-            if abs(closing[2]) > np.sin(np.radians(MAX_TILT_DEG)):
-                continue  # not top-down in this pose
-            (u, v), _ = camera.world_to_pixel(centre)
-            if not (0 <= u < config.width and 0 <= v < config.height):
-                continue
-            near = (slice(max(int(v) - NEAR_PX, 0), int(v) + NEAR_PX + 1),
-                    slice(max(int(u) - NEAR_PX, 0), int(u) + NEAR_PX + 1))
-            on = region.mask[near]  # a thin handle: the placement may miss it by a pixel
-            if not on.any() or float(heights[near][on].max()) < centre[2] - 0.01:
-                continue
-            mpp = config.metres_per_pixel(centre[2])
-            theta = camera.world_yaw_to_image_theta(float(np.arctan2(closing[1], closing[0])))
-            between = rectangle_mask(heights.shape, Grasp(float(u), float(v), theta,
-                                                          max(ann.opening / mpp, 1.0),
-                                                          ann.jaw / mpp))
-            own = float(region.mask[between].mean()) if between.any() else 0.0
-            g = Grasp(float(u), float(v), theta, (ann.opening + 2 * FINGER_CLEARANCE) / mpp,
-                      ann.jaw / mpp, score=own)
-            # the label was verified on the object itself: only other objects are in the way
-            if own >= MIN_OWN_FRACTION and _room(np.where(region.mask, 0.0, heights), g,
-                                                 ann.opening, float(centre[2]), mpp):
-                out.append(g)
-        if len(out) > len(best):
-            best = out
-    return sorted(best, key=lambda g: -(g.score or 0.0))
+    k, pos, quat = region.pose
+    out = []
+    for ann in region.obj.poses[k].grasps:
+        g, centre, closing = annotation_in_image(camera, pos, quat, ann)
+        if abs(closing[2]) > np.sin(np.radians(MAX_TILT_DEG)):
+            continue  # not top-down in this pose
+        if not (0 <= g.x < config.width and 0 <= g.y < config.height):
+            continue
+        near = (slice(max(int(g.y) - NEAR_PX, 0), int(g.y) + NEAR_PX + 1),
+                slice(max(int(g.x) - NEAR_PX, 0), int(g.x) + NEAR_PX + 1))
+        on = region.mask[near]  # a thin handle: the placement may miss it by a pixel
+        if not on.any() or float(heights[near][on].max()) < centre[2] - 0.01:
+            continue
+        mpp = config.metres_per_pixel(centre[2])
+        between = rectangle_mask(heights.shape, Grasp(g.x, g.y, g.theta,
+                                                      max(ann.opening / mpp, 1.0), g.h))
+        own = float(region.mask[between].mean()) if between.any() else 0.0
+        # the label was verified on the object itself: only other objects are in the way
+        if own >= MIN_OWN_FRACTION and _room(np.where(region.mask, 0.0, heights), g,
+                                             ann.opening, float(centre[2]), mpp):
+            out.append(Grasp(g.x, g.y, g.theta, g.w, g.h, score=own))
+    return sorted(out, key=lambda g: -(g.score or 0.0))
 
 
 def _room(heights: np.ndarray, g: Grasp, width: float, z: float, mpp: float) -> bool:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import ctypes.util
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -70,6 +71,23 @@ def overfit(model, items: list[dict], steps: int, lr: float):
 def overfit_trainer():
     """``overfit``, for the tests that train a network on a few scenes."""
     return overfit
+
+
+MESH_DATA = Path(__file__).parent / "data" / "objects"  # the test objects and their manifest
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A mesh cache of the test module's own (prepared objects, registered views)."""
+    return tmp_path_factory.mktemp("mesh-cache")
+
+
+@pytest.fixture(scope="module")
+def objects(cache: Path) -> dict:
+    """``tests/data/objects`` by name, prepared once a module (decomposed and labelled)."""
+    from objects.meshes import load_dir
+
+    return {o.name: o for o in load_dir(MESH_DATA, cache, report=None)}
 
 
 @pytest.fixture

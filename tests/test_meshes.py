@@ -17,17 +17,6 @@ from robots.sim import Shape, Sim
 DATA = Path(__file__).parent / "data" / "objects"
 
 
-@pytest.fixture(scope="module")
-def cache(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    return tmp_path_factory.mktemp("mesh-cache")
-
-
-@pytest.fixture(scope="module")
-def objects(cache: Path) -> dict:
-    """The test directory's objects, prepared once (decomposed and labelled)."""
-    return {o.name: o for o in load_dir(DATA, cache, report=None)}
-
-
 def _manifest(tmp_path: Path, text: str) -> Path:
     shutil.copytree(DATA, tmp_path / "objs")
     (tmp_path / "objs" / "objects.toml").write_text(text)

@@ -8,22 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from objects.meshes import load_dir
 from objects.scene import SceneConfig, build_scene
 from robots.camera import Camera
 from robots.sim import Sim
 
 DATA = Path(__file__).parent / "data" / "objects"
-
-
-@pytest.fixture(scope="module")
-def cache(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    return tmp_path_factory.mktemp("views-cache")
-
-
-@pytest.fixture(scope="module")
-def objects(cache: Path) -> dict:
-    return {o.name: o for o in load_dir(DATA, cache, report=None)}
 
 
 @pytest.fixture(scope="module")
@@ -87,12 +76,12 @@ def test_a_found_object_is_placed_and_its_verified_and_height_map_grasps_hand_it
         scene = build_scene(sim, np.random.default_rng(0), config)
         frame = Camera().capture(sim)
         (region,) = registry.recognise(frame)
-        labelled = verified_grasps(frame, region, objects["juice_box"])
+        labelled = verified_grasps(frame, region)
         shaped = grasps_on(frame, region.mask)
         true_pos, _ = sim.pose(scene.objects[0].name)
         seg = frame.seg == sim.body_id(scene.objects[0].name)
     assert region.name == "juice_box" and region.category == "box"
-    (_, pos, _), = region.poses
+    _, pos, _ = region.pose
     assert np.linalg.norm(pos[:2] - true_pos[:2]) < 0.01
     assert len(labelled) >= 2 and len(shaped) >= 2
     for g in labelled + shaped:
