@@ -318,7 +318,7 @@ def _load_mesh(path: Path, texture: Path | None):  # noqa: ANN202 - a trimesh.Tr
     return mesh
 
 
-def _rotation(rest: Sequence[float]) -> np.ndarray:
+def rest_rotation(rest: Sequence[float]) -> np.ndarray:
     """4x4 rotation of roll, pitch, yaw [deg] (about x, then y, then z)."""
     r, p, y = np.radians(rest)
     cx, sx, cy, sy, cz, sz = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
@@ -334,7 +334,7 @@ def _placement(mesh, scale: Sequence[float], rest: Sequence[float]  # noqa: ANN0
                ) -> np.ndarray:
     """4x4 transform that scales ``mesh`` to metres, turns it to ``rest`` and stands it on
     z = 0 centred over the origin."""
-    T = _rotation(rest)
+    T = rest_rotation(rest)
     T[:3, :3] = T[:3, :3] @ np.diag(np.asarray(scale, float))
     pts = np.asarray(mesh.vertices) @ T[:3, :3].T
     lo, hi = pts.min(axis=0), pts.max(axis=0)

@@ -45,15 +45,18 @@ import cv2
 import numpy as np
 
 from objects.grasps import Grasp
-from objects.meshes import MeshObject, cache_dir
+from objects.meshes import MeshObject, cache_dir, rest_rotation
 from objects.model import quat_mul, quat_z
 from robots.camera import Camera, CameraConfig, Frame
 
-VIEWS = 7  # how views are rendered and described: in the cache key
+VIEWS = 8  # how views are rendered and described: in the cache key
 MIN_HEIGHT = 0.004  # [m] above the table: an object's pixel
 MIN_PIXELS = 20  # smaller regions are noise
 STEP = 0.012  # [m] a height step between neighbouring pixels: where two objects meet
-SPOTS = ((0.5, 0.0), (0.4, 0.12), (0.6, -0.12), (0.4, -0.12), (0.6, 0.12))  # [m] on the table
+# [m] on the table where views are rendered; the workspace's corners too, where the camera
+# sees a tall object from its side
+SPOTS = ((0.5, 0.0), (0.4, 0.12), (0.6, -0.12), (0.4, -0.12), (0.6, 0.12),
+         (0.36, 0.18), (0.64, -0.18), (0.36, -0.18), (0.64, 0.18))
 YAWS = 8
 DROPS = 4  # random orientations each object is dropped in, for the poses it settles in
 SHAPE_TOL = 0.12
@@ -160,32 +163,36 @@ def _components(mask: np.ndarray) -> list[np.ndarray]:
 def _poses(obj: MeshObject, rng: np.random.Generator
            ) -> list[tuple[int, np.ndarray, float]]:
     """(prepared pose index, orientation, height of the body's origin) of every distinct
-    pose the object comes to rest in: each prepared pose settled, and the first one
+    pose the object comes to rest in: each prepared pose settled (first, so that a side
+    it rests on keeps that pose's labels, verified top-down there), then the first one
     dropped in ``DROPS`` random orientations."""
     from objects.ground_truth import rotate
     from objects.scene import add_table, settle
     from robots.sim import Shape, Sim
 
+    first = obj.poses[0]
+    starts = [(k, (0.5, 0.0, 0.0005), (0.0, 0.0, 0.0, 1.0)) for k in range(len(obj.poses))] + [
+        (0, (0.5, 0.0, 0.05 + max(first.extents)), tuple(_random_quat(rng)))
+        for _ in range(DROPS)]
     found: list[tuple[int, np.ndarray, float]] = []
     ups: list[np.ndarray] = []
     with Sim() as sim:
         add_table(sim)
-        for k, pose in enumerate(obj.poses):
+        for k, pos, quat in starts:
+            pose = obj.poses[k]
             shape = Shape("file", (pose.volume,), rgba=obj.rgba,
                           files=(pose.visual, pose.collision), centroid=pose.centroid)
             sim.add_compound("object", (shape,), obj.mass, friction=obj.friction)
-            starts = [((0.5, 0.0, 0.0005), (0.0, 0.0, 0.0, 1.0))] + [
-                ((0.5, 0.0, 0.05 + max(pose.extents)), tuple(_random_quat(rng)))
-                for _ in range(DROPS if k == 0 else 0)]
-            for pos, quat in starts:
-                sim.set_pose("object", pos, quat)
-                settle(sim, ["object"], max_seconds=3.0)
-                p, q = sim.pose("object")
-                x, y, z, w = q  # the world's up in the body frame: which side it lies on
-                up = rotate(np.array([-x, -y, -z, w]), np.array([0.0, 0.0, 1.0]))
-                if all(float(up @ u) < np.cos(np.radians(15.0)) for u in ups):
-                    ups.append(up)
-                    found.append((k, np.asarray(q, float), float(p[2])))
+            sim.set_pose("object", pos, quat)
+            settle(sim, ["object"], max_seconds=3.0)
+            p, q = sim.pose("object")
+            x, y, z, w = q  # the world's up in the source mesh's frame (each prepared pose
+            # is the source turned by its rest): which side it lies on
+            up = rest_rotation(pose.rest)[:3, :3].T @ rotate(np.array([-x, -y, -z, w]),
+                                                             np.array([0.0, 0.0, 1.0]))
+            if all(float(up @ u) < np.cos(np.radians(15.0)) for u in ups):
+                ups.append(up)
+                found.append((k, np.asarray(q, float), float(p[2])))
             sim.remove("object")
     return found
 

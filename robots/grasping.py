@@ -108,6 +108,10 @@ class PickConfig:
     min_pre_grasp_z: float = 0.15  # ... and at least this high
     lift_height: float = 0.2  # TCP rise after closing...
     carry_z: float = 0.4  # ... to at least this height, above the receiver's rim
+    # [m] the lowest point of what is held stays this high until the handover pose: above
+    # the receiver's rim (0.31), though the object hangs below the TCP by up to the grasp's
+    # height above the table (a bottle held near its neck hung into the tray's wall)
+    carry_clearance: float = 0.35
     descent_speed: float = 0.08
     lift_speed: float = 0.15
     place_speed: float = 0.1  # lowering into the receiver, and backing out of it
@@ -219,7 +223,8 @@ def _pick(pose: GraspPose, motion: Motion, sense: Sense, config: PickConfig,
     pre = grasp_at.copy()
     pre[2] = max(grasp_at[2] + config.pre_grasp_height, config.min_pre_grasp_z)
     lift = grasp_at.copy()
-    lift[2] = max(grasp_at[2] + config.lift_height, config.carry_z)
+    lift[2] = max(grasp_at[2] + config.lift_height, config.carry_z,
+                  grasp_at[2] + config.carry_clearance)
     try:
         yaw = motion.best_yaw(grasp_at, pose.yaw)
         motion.open_gripper(pose.opening)
@@ -289,7 +294,11 @@ def pick_and_handover(pose: GraspPose, motion: Motion, sense: Sense,
         return result("dropped", f"lost during the {config.hold_s:.0f} s hold", yaw)
     try:
         hand_yaw = motion.best_yaw(handover.position, handover.yaw)
-        motion.move_to(handover.position, hand_yaw)
+        over = np.array(handover.position, float)  # in over the rim, then down to the pose
+        over[2] = max(over[2], float(pose.position[2]) + config.carry_clearance)
+        motion.move_to(over, hand_yaw)
+        if over[2] > handover.position[2]:
+            motion.move_line(handover.position, hand_yaw, config.place_speed)
     except (Unreachable, TrajectoryError) as e:
         _retreat(motion)
         return result("unreachable", f"handover pose: {e}", yaw)

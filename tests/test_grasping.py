@@ -653,6 +653,18 @@ def test_a_tall_carton_held_near_its_top_is_handed_over() -> None:
         assert panda.CARRY_FORCE > panda.GRIP_FORCE
 
 
+def test_an_object_taller_than_the_receivers_rim_is_carried_over_it() -> None:
+    # 22 cm tall, held 2.5 cm below its top: it hangs 19.5 cm below the TCP, so at the
+    # usual carry height (0.4 m) its bottom would sweep the tray's wall (rim at 0.31 m);
+    # it is lifted and brought in over the rim, then lowered to the handover pose
+    with table_and_box((0.022, 0.022, 0.11), 0.25, 0.2) as (sim, panda, zone):
+        grasp = box_grasp(sim, 0.054, half_z=0.11, mpp_z=0.22)
+        pose = grasp_to_pose(grasp, CAM.capture(sim).depth, CAM)
+        res = pick_and_handover(pose, sim_motion(sim, panda), sim_sense(sim, panda, "box", zone),
+                                HandoverPose())
+        assert res.outcome == "handed_over", res.detail
+
+
 def test_box_is_picked_held_and_handed_over(box_world: tuple[Sim, Panda, ReceiverZone]) -> None:
     sim, panda, zone = box_world
     frame = CAM.capture(sim)

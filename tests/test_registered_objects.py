@@ -161,3 +161,36 @@ def test_a_batch_registers_its_mesh_objects(objects: dict, cache: Path, tmp_path
     assert detector.settings["registered_objects"] == ["juice_box", "spray_can", "blob"]
     assert make_detector(RunOptions(out=tmp_path, threads=1)).settings[
         "registered_objects"] == []
+
+
+def test_an_object_is_found_in_each_of_its_resting_orientations(cache: Path,
+                                                                tmp_path: Path) -> None:
+    """The juice box declared lying on its long side and standing (which no random drop
+    settles in): its views hold both, so it is found (its centre placed within 1 cm)
+    whichever one a scene draws."""
+    from objects.ground_truth import rotate
+    from objects.meshes import load_dir
+    from objects.views import Registry
+
+    box = DATA / "juice_box" / "textured.obj"
+    (tmp_path / "objects.toml").write_text(
+        f'[[object]]\nname = "juice_box"\ncategory = "box"\nmesh = "{box}"\n'
+        'scale = 0.001\nmass = 0.25\nrest = [[90, 0, 0], [0, 0, 0]]\n')
+    (obj,) = load_dir(tmp_path, cache, report=None)
+    registry = Registry([obj], cache=cache)
+    rests = set()
+    for seed in range(6):
+        with Sim() as sim:
+            scene = build_scene(sim, np.random.default_rng(seed),
+                                SceneConfig("single", meshes=(obj,)))
+            frame = Camera().capture(sim)
+            pos, quat = sim.pose(scene.objects[0].name)
+            (region,) = registry.recognise(frame)
+        k = int(scene.objects[0].instance.params["rest"])
+        rests.add(k)
+        centre = np.asarray(pos) + rotate(np.asarray(quat), np.asarray(obj.poses[k].centroid))
+        j, pos, quat = region.pose  # the same point of the mesh in the pose it was taken for
+        placed = pos + rotate(quat, np.asarray(obj.poses[j].centroid))
+        assert region.name == "juice_box", seed
+        assert np.linalg.norm(placed - centre) < 0.01, (seed, k, j)
+    assert rests == {0, 1}
