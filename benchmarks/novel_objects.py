@@ -29,7 +29,9 @@ With several ``--shape-weights`` the figures of each are under ``"cgnet (FILE)"`
 robot side: whole trials with CGNet and the objects registered, each named object alone
 and in clutter (``--robot-seeds``), and the oracle with the automatic labels, each named
 object alone (``--oracle-seeds``). ``--picture`` draws the clutter scenes of
-``--first-seed`` with both answers. Prints JSON; the figures are in docs/results.md.
+``--first-seed`` with both answers. An object that cannot be prepared (the hand held it
+by too few grasps, say) is left out and named, with why, under ``"skipped"``; a broken
+manifest stops the run before any work. Prints JSON; the figures are in docs/results.md.
 """
 
 from __future__ import annotations
@@ -48,7 +50,7 @@ from cgnet.commands import registry_aliases, sample_absent, sample_command
 from demo.detectors import CGNetDetector
 from demo.oracle import run_trial
 from demo.session import DemoSession
-from objects.meshes import MeshObject, load_dir
+from objects.meshes import MeshError, MeshObject, prepare, read_manifest
 from objects.scene import SceneConfig
 
 DEFAULT_DIR = Path(__file__).parent / "novel"
@@ -260,13 +262,22 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = parse_args(argv)
-    objs = load_dir(args.objects_dir, report=lambda m: print(m, file=sys.stderr))
+    def say(message: str) -> None:
+        print(message, file=sys.stderr)
+
+    objs, skipped = [], {}
+    for entry in read_manifest(args.objects_dir):  # a broken manifest stops here, before work
+        try:
+            objs.append(prepare(entry, report=say))
+        except MeshError as e:  # one object the hand cannot hold does not stop the rest
+            skipped[entry.name] = str(e)
+            say(f"skipped: {e}")
     named = [o for o in objs if o.category]
     nameless = [o for o in objs if not o.category]
     seeds = range(args.first_seed, args.first_seed + args.seeds)
     figures = {"objects": [o.name for o in named], "nameless": len(nameless),
                "seeds": [seeds.start, seeds.stop],
-               "shape_check": args.shape_check or "shipped"}
+               "shape_check": args.shape_check or "shipped", "skipped": skipped}
     weights = args.shape_weights or [None]
     modes = {"both": (True, False), "yes": (True,), "no": (False,)}[args.registered]
     for w in weights:

@@ -4,9 +4,10 @@ lies in a frame, and its verified grasps there.
 A mesh object (``objects.meshes``) comes with its own geometry and texture, so the
 robot can learn its looks before it is ever asked for it, the way model-based detectors
 (the BOP challenge's "novel objects with a CAD model") render the model they are given.
-``views`` renders the object alone on the table in every pose it comes to rest in (its
-manifest's resting orientations, settled, and where it settles when dropped in ``DROPS``
-random orientations), at five spots of the workspace and eight yaws, and keeps for each
+``views`` renders the object alone on the table in every pose it comes to rest in (each
+of its manifest's resting orientations, settled, and where it settles when dropped in
+``DROPS`` random orientations), at nine spots of the workspace (its corners among them)
+and eight yaws, and keeps for each
 view a ``describe`` vector (``N_SHAPE`` shape numbers: its height, the sides of the
 smallest rectangle round its upper points on the table, in the world so that neither the
 perspective nor the yaw changes them, how much of that rectangle its top faces fill, the
@@ -49,7 +50,7 @@ from objects.meshes import MeshObject, cache_dir, rest_rotation
 from objects.model import quat_mul, quat_z
 from robots.camera import Camera, CameraConfig, Frame
 
-VIEWS = 8  # how views are rendered and described: in the cache key
+VIEWS = 9  # how views are rendered and described: in the cache key
 MIN_HEIGHT = 0.004  # [m] above the table: an object's pixel
 MIN_PIXELS = 20  # smaller regions are noise
 STEP = 0.012  # [m] a height step between neighbouring pixels: where two objects meet
@@ -241,10 +242,14 @@ def views(obj: MeshObject, config: CameraConfig | None = None, cache: Path | Non
                     q = quat_mul(quat_z(2 * np.pi * j / YAWS), quat)
                     sim.set_pose("object", (x, y, z), q)
                     frame = camera.capture(sim)
-                    mask = frame.seg == sim.body_id("object")
-                    if mask.sum() >= MIN_PIXELS:
-                        vec, place, outline = _describe(frame.rgb, config.heights(frame.depth),
-                                                        mask, config)
+                    heights = config.heights(frame.depth)
+                    # what a frame's region of it is: its largest connected part above the
+                    # table (a sprayer's head, say, apart from its bottle seen from above)
+                    parts = _components((frame.seg == sim.body_id("object"))
+                                        & (heights > MIN_HEIGHT))
+                    if parts:
+                        mask = max(parts, key=np.count_nonzero)
+                        vec, place, outline = _describe(frame.rgb, heights, mask, config)
                         rows.append(vec)
                         rel = outline - np.array([x, y, 0.0])
                         poses.append([k, *q, x, y, z, *place, *rel.ravel()])

@@ -219,6 +219,28 @@ def test_the_novel_objects_benchmark_scores_every_setting(
     assert set(trials["per_object"]["juice_box"]) == {"alone", "clutter"}
 
 
+def test_the_novel_objects_benchmark_leaves_out_an_object_the_hand_cannot_hold(
+        objects: dict, cache: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture) -> None:
+    from benchmarks.novel_objects import main
+
+    monkeypatch.setenv("CGNET_CACHE", str(cache))
+    box = DATA / "juice_box" / "textured.obj"
+    (tmp_path / "objects.toml").write_text(
+        f'[[object]]\nname = "juice_box"\ncategory = "box"\nmesh = "{box}"\n'
+        'scale = 0.001\nmass = 0.25\n\n'  # as tests/data has it, and three times as large:
+        f'[[object]]\nname = "crate"\ncategory = "box"\nmesh = "{box}"\n'
+        'scale = 0.003\nmass = 0.5\n')
+    assert main(["--objects-dir", str(tmp_path), "--seeds", "1", "--oracle-seeds", "0",
+                 "--registered", "yes", "--threads", "1", "--json",
+                 str(tmp_path / "out.json")]) == 0
+    figures = json.loads((tmp_path / "out.json").read_text())
+    assert figures["objects"] == ["juice_box"]
+    assert "held it by fewer than" in figures["skipped"]["crate"]
+    assert figures["cgnet"]["shipped"]["per_object"]["juice_box"]["alone"] == "1/1"
+    assert "skipped:" in capsys.readouterr().err
+
+
 def test_the_gallery_draws_a_mesh_object_with_its_labels(objects: dict) -> None:
     from objects.gallery import TILE, category_tile
     from robots.camera import Camera
