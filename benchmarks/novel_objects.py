@@ -262,6 +262,7 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = parse_args(argv)
+
     def say(message: str) -> None:
         print(message, file=sys.stderr)
 

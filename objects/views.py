@@ -6,15 +6,14 @@ robot can learn its looks before it is ever asked for it, the way model-based de
 (the BOP challenge's "novel objects with a CAD model") render the model they are given.
 ``views`` renders the object alone on the table in every pose it comes to rest in (each
 of its manifest's resting orientations, settled, and where it settles when dropped in
-``DROPS`` random orientations), at nine spots of the workspace (its corners among them)
-and eight yaws, and keeps for each
-view a ``describe`` vector (``N_SHAPE`` shape numbers: its height, the sides of the
-smallest rectangle round its upper points on the table, in the world so that neither the
-perspective nor the yaw changes them, how much of that rectangle its top faces fill, the
-share of it above half its height, the spread and solidity of its top faces; then a hue /
-saturation / value histogram of its pixels) and where it lay (its pose and ``OUTLINE``
-points).
-Cached per prepared object.
+``DROPS`` random orientations), at 14 spots of the workspace (under the camera and out to
+its corners) and eight yaws, and keeps for each view, of the object's largest connected part above
+the table (what a frame's region of it is), a ``describe`` vector (``N_SHAPE`` shape
+numbers: its height, the sides of the smallest rectangle round its upper points on the
+table, in the world so that neither the perspective nor the yaw changes them, how much of
+that rectangle its top faces fill, the share of it above half its height, the spread and
+solidity of its top faces; then a hue / saturation / value histogram of its pixels) and
+where it lay (its pose and ``OUTLINE`` points). Cached per prepared object.
 
 ``Registry.recognise`` finds the objects in a frame: the pixels above the table in
 connected regions, and the pieces between steep height steps (two objects of different
@@ -50,13 +49,15 @@ from objects.meshes import MeshObject, cache_dir, rest_rotation
 from objects.model import quat_mul, quat_z
 from robots.camera import Camera, CameraConfig, Frame
 
-VIEWS = 9  # how views are rendered and described: in the cache key
+VIEWS = 10  # how views are rendered and described: in the cache key
 MIN_HEIGHT = 0.004  # [m] above the table: an object's pixel
 MIN_PIXELS = 20  # smaller regions are noise
 STEP = 0.012  # [m] a height step between neighbouring pixels: where two objects meet
-# [m] on the table where views are rendered; the workspace's corners too, where the camera
-# sees a tall object from its side
-SPOTS = ((0.5, 0.0), (0.4, 0.12), (0.6, -0.12), (0.4, -0.12), (0.6, 0.12),
+# [m] on the table where views are rendered: under the camera (it looks down on (0.5, 0))
+# and out from there every 2.5 cm to 12.5 cm, then 16 and 23 cm (the workspace's corners),
+# on rays of several directions: a tall object's side comes into view as it moves out
+SPOTS = ((0.5, 0.0), (0.525, 0.0), (0.5, -0.05), (0.425, 0.0), (0.5, 0.1), (0.588, 0.088),
+         (0.4, 0.12), (0.6, -0.12), (0.4, -0.12), (0.6, 0.12),
          (0.36, 0.18), (0.64, -0.18), (0.36, -0.18), (0.64, 0.18))
 YAWS = 8
 DROPS = 4  # random orientations each object is dropped in, for the poses it settles in
