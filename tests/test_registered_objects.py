@@ -194,3 +194,31 @@ def test_an_object_is_found_in_each_of_its_resting_orientations(cache: Path,
         assert region.name == "juice_box", seed
         assert np.linalg.norm(placed - centre) < 0.01, (seed, k, j)
     assert rests == {0, 1}
+
+
+def test_an_object_seen_as_two_regions_is_found_by_its_larger_part(cache: Path,
+                                                                   tmp_path: Path) -> None:
+    """Two blocks joined at the table by a bar lower than an object's pixel (as a sprayer's
+    head and its bottle are two regions seen from above): the views describe the larger
+    block, as a frame's regions do, so it is found."""
+    import trimesh
+
+    from objects.meshes import load_dir
+    from objects.views import Registry
+
+    parts = [trimesh.creation.box((0.04, 0.04, 0.035)), trimesh.creation.box((0.03, 0.03, 0.02)),
+             trimesh.creation.box((0.03, 0.01, 0.002))]
+    for part, x, z in zip(parts, (-0.035, 0.03, 0.0), (0.0175, 0.01, 0.001), strict=True):
+        part.apply_translation((x, 0.0, z))
+    trimesh.util.concatenate(parts).export(tmp_path / "pair.obj")
+    (tmp_path / "objects.toml").write_text(
+        '[[object]]\nname = "pair"\ncategory = "box"\nmesh = "pair.obj"\n'
+        'color = [0.2, 0.5, 0.8]\nmass = 0.2\n')
+    (obj,) = load_dir(tmp_path, cache, report=None)
+    registry = Registry([obj], cache=cache)
+    for seed in range(3):
+        with Sim() as sim:
+            build_scene(sim, np.random.default_rng(seed), SceneConfig("single", meshes=(obj,)))
+            frame = Camera().capture(sim)
+        found = registry.recognise(frame)
+        assert [r.name for r in found] == ["pair"], seed
