@@ -38,7 +38,7 @@ import hashlib
 import json
 import os
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import cv2
@@ -53,12 +53,12 @@ VIEWS = 10  # how views are rendered and described: in the cache key
 MIN_HEIGHT = 0.004  # [m] above the table: an object's pixel
 MIN_PIXELS = 20  # smaller regions are noise
 STEP = 0.012  # [m] a height step between neighbouring pixels: where two objects meet
-# [m] on the table where views are rendered: under the camera (it looks down on (0.5, 0))
-# and out from there every 2.5 cm to 12.5 cm, then 16 and 23 cm (the workspace's corners),
-# on rays of several directions: a tall object's side comes into view as it moves out
-SPOTS = ((0.5, 0.0), (0.525, 0.0), (0.5, -0.05), (0.425, 0.0), (0.5, 0.1), (0.588, 0.088),
-         (0.4, 0.12), (0.6, -0.12), (0.4, -0.12), (0.6, 0.12),
-         (0.36, 0.18), (0.64, -0.18), (0.36, -0.18), (0.64, 0.18))
+# [m] from the point the camera looks down on, where views are rendered: under it, then
+# out every 2.5 cm to 12.5 cm, then 16 and 23 cm (the workspace's corners), on rays of
+# several directions: a tall object's side comes into view as it moves out
+SPOTS = ((0.0, 0.0), (0.025, 0.0), (0.0, -0.05), (-0.075, 0.0), (0.0, 0.1), (0.088, 0.088),
+         (-0.1, 0.12), (0.1, -0.12), (-0.1, -0.12), (0.1, 0.12),
+         (-0.14, 0.18), (0.14, -0.18), (-0.14, -0.18), (0.14, 0.18))
 YAWS = 8
 DROPS = 4  # random orientations each object is dropped in, for the poses it settles in
 SHAPE_TOL = 0.12
@@ -75,16 +75,10 @@ NEAR_PX = 3  # a placed label's centre is on the object when this near it
 FINGER = 0.015  # [m] a fingertip along the closing direction: the room it needs
 
 
-def describe(rgb: np.ndarray, heights: np.ndarray, mask: np.ndarray,
-             config: CameraConfig) -> np.ndarray:
-    """The view vector of the pixels ``mask`` [H, W]: ``N_SHAPE`` shape numbers, then the
-    colour histogram (sums to 1)."""
-    return _describe(rgb, heights, mask, config)[0]
-
-
-def _describe(rgb: np.ndarray, heights: np.ndarray, mask: np.ndarray, config: CameraConfig
-              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``describe``'s vector; where the object lies: the centre of its upper points
+def describe(rgb: np.ndarray, heights: np.ndarray, mask: np.ndarray, config: CameraConfig
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The view vector of the pixels ``mask`` [H, W] (``N_SHAPE`` shape numbers, then the
+    colour histogram, which sums to 1); where the object lies: the centre of its upper points
     (world x, y [m]) and the direction of their long axis (world yaw [rad], pointing to
     the side the points spread further, the handle of a mug); and ``OUTLINE`` of its
     points (world x, y, z [m]), spread over it."""
@@ -213,7 +207,7 @@ def _key(obj: MeshObject, config: CameraConfig) -> str:
 def views(obj: MeshObject, config: CameraConfig | None = None, cache: Path | None = None,
           report: Callable[[str], None] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The view vectors [N, F] of ``obj`` and each view's pose [N, 11 + 3 OUTLINE]
-    (prepared pose index, orientation x, y, z, w, body origin x, y, z, where ``_describe``
+    (prepared pose index, orientation x, y, z, w, body origin x, y, z, where ``describe``
     saw the object: centre x, y and long-axis yaw, then its outline points from the body
     origin); rendered once, then read from the cache (``report`` is told when it is
     rendered)."""
@@ -238,7 +232,8 @@ def views(obj: MeshObject, config: CameraConfig | None = None, cache: Path | Non
             shape = Shape("file", (pose.volume,), rgba=obj.rgba,
                           files=(pose.visual, pose.collision), centroid=pose.centroid)
             sim.add_compound("object", (shape,), 0.0)
-            for x, y in SPOTS:
+            for dx, dy in SPOTS:
+                x, y = config.target[0] + dx, config.target[1] + dy
                 for j in range(YAWS):
                     q = quat_mul(quat_z(2 * np.pi * j / YAWS), quat)
                     sim.set_pose("object", (x, y, z), q)
@@ -250,7 +245,7 @@ def views(obj: MeshObject, config: CameraConfig | None = None, cache: Path | Non
                                         & (heights > MIN_HEIGHT))
                     if parts:
                         mask = max(parts, key=np.count_nonzero)
-                        vec, place, outline = _describe(frame.rgb, heights, mask, config)
+                        vec, place, outline = describe(frame.rgb, heights, mask, config)
                         rows.append(vec)
                         rel = outline - np.array([x, y, 0.0])
                         poses.append([k, *q, x, y, z, *place, *rel.ravel()])
@@ -312,21 +307,22 @@ class Registry:
         heights = frame.config.heights(frame.depth)
         found: list[tuple[float, Region]] = []
         for mask in regions(heights):
-            vec, place, _ = _describe(frame.rgb, heights, mask, frame.config)
+            vec, place, _ = describe(frame.rgb, heights, mask, frame.config)
             shape, colour = distances(vec, self.views)
             ok = (shape <= SHAPE_TOL) & (colour <= COLOUR_TOL)
             if not ok.any():
                 continue
             score = np.where(ok, shape / SHAPE_TOL + colour / COLOUR_TOL, np.inf)
             best = int(np.argmin(score))
-            found.append((float(score[best]), Region(
+            found.append((float(score[best]), best, place, Region(
                 mask, self.objects[int(self.owner[best])], float(shape[best]),
-                float(colour[best]), _placed(self.poses[best], self.views[best], place, mask,
-                                             heights, frame.config))))
+                float(colour[best]))))
         out: list[Region] = []  # best matches first; a region overlapping a better one goes
-        for _, region in sorted(found, key=lambda f: f[0]):
-            if not any((region.mask & r.mask).any() for r in out):
-                out.append(region)
+        for _, best, place, region in sorted(found, key=lambda f: f[0]):
+            if not any((region.mask & r.mask).any() for r in out):  # placed once kept
+                out.append(replace(region, pose=_placed(self.poses[best], self.views[best],
+                                                        place, region.mask, heights,
+                                                        frame.config)))
         return out
 
 
