@@ -12,7 +12,8 @@ A directory of objects holds ``objects.toml``, one ``[[object]]`` table per obje
     texture = "002_can/texture.png"   # optional: where the OBJ's material has none
     color = [0.8, 0.1, 0.1]           # optional plain colour (an untextured mesh)
     scale = 1.0                       # mesh units to metres (0.001 for millimetres)
-    mass = 0.35                       # [kg] (a URDF's own inertial mass if left out)
+    mass = 0.35                       # [kg]; if left out, a URDF's own inertial mass,
+                                      # else 250 kg/m^3 of its bounding box (0.02-1 kg)
     rest = [[0, 0, 0], [90, 0, 0]]    # resting orientation(s): roll, pitch, yaw [deg]
                                       # applied to the mesh as modelled; default upright
     friction = 0.9                    # optional
@@ -61,6 +62,11 @@ MESH_SUFFIXES = (".obj", ".stl")
 MAX_EXTENT = 0.30  # [m] longest side an object may have on this table
 MIN_EXTENT = 0.004  # [m] ... and shortest
 MIN_GRASPS = 2  # verified grasps an object that can be asked for needs
+# A mass left out of the manifest: this density [kg/m^3] of the mesh's bounding box
+# (household objects are mostly hollow or light and fill part of their box: a cup, a
+# bottle, a banana; a solid would be far heavier) within these bounds [kg].
+BOX_DENSITY = 250.0
+MASS_RANGE = (0.02, 1.0)
 KEYS = {"name", "category", "mesh", "urdf", "texture", "color", "scale", "mass", "rest",
         "friction"}
 NAMELESS = ""  # the category of a shape nobody asks for
@@ -256,6 +262,11 @@ def _read_urdf(path: Path) -> _Urdf:
         raise MeshError(f"{path}: only a URDF of one link can be an object here "
                         f"(it has {len(links)} links and {len(root.findall('joint'))} joints)")
     link = links[0]
+    for tag in ("visual", "collision"):
+        if len(link.findall(tag)) > 1:
+            raise MeshError(f"{path}: its link has {len(link.findall(tag))} {tag} elements; "
+                            f"only one {tag} mesh can be read here (join the parts into one "
+                            "mesh file)")
 
     def mesh_of(tag: str) -> tuple[Path | None, tuple[float, float, float]]:
         m = link.find(f"{tag}/geometry/mesh")
@@ -298,11 +309,31 @@ def _digest(*parts: object, base: hashlib._Hash | None = None) -> hashlib._Hash:
     return h
 
 
+def materials(path: Path) -> list[Path]:
+    """The material libraries an OBJ names (``mtllib``) and the images they map
+    (``map_Kd``), as paths relative to the file naming each; an STL has none."""
+    if path.suffix.lower() != ".obj":
+        return []
+    out: list[Path] = []
+    with open(path, errors="replace") as f:
+        libs = [path.parent / line.split(None, 1)[1].strip() for line in f
+                if line.startswith("mtllib ") and len(line.split()) > 1]
+    for lib in libs:
+        out.append(lib)
+        if lib.is_file():
+            out += [lib.parent / line.split()[-1] for line in lib.read_text(errors="replace")
+                    .splitlines() if line.strip().startswith("map_Kd ")]
+    return out
+
+
 def _load_mesh(path: Path, texture: Path | None):  # noqa: ANN202 - a trimesh.Trimesh
     import trimesh  # imported here: only preparing a mesh needs it
 
     try:
-        mesh = trimesh.load(path, force="mesh")
+        # images beside the mesh or elsewhere (robosuite's ../../textures, GSO's
+        # ../materials/textures): trimesh 5 reads only those under the mesh's directory
+        resolver = trimesh.resolvers.FilePathResolver(str(path), allow_anywhere=True)
+        mesh = trimesh.load(path, force="mesh", resolver=resolver)
     except Exception as e:  # noqa: BLE001 - trimesh raises many kinds for a bad file
         raise MeshError(f"{path}: could not be read as a mesh ({type(e).__name__}: {e})"
                         ) from None
@@ -342,6 +373,13 @@ def _placement(mesh, scale: Sequence[float], rest: Sequence[float]  # noqa: ANN0
     return T
 
 
+def box_mass(source: Path, scale: Sequence[float]) -> float:
+    """The mass [kg] of an object whose manifest gives none: ``BOX_DENSITY`` of its
+    bounding box at ``scale``, within ``MASS_RANGE``."""
+    volume = float(np.prod(_load_mesh(source, None).extents * np.asarray(scale, float)))
+    return float(np.clip(BOX_DENSITY * volume, *MASS_RANGE))
+
+
 def prepare(entry: Entry, cache: Path | None = None,
             report: Callable[[str], None] | None = print) -> MeshObject:
     """The object of one manifest entry, from the cache or prepared now (then cached)."""
@@ -353,12 +391,19 @@ def prepare(entry: Entry, cache: Path | None = None,
     mass = entry.mass or (urdf.mass if urdf else None)
     where = f"{entry.name} ({source.name})"
     if mass is None:
-        raise MeshError(f"{where}: give its mass in kg (mass = 0.2)")
+        mass = box_mass(source, scale)
+        if report:
+            report(f"{where}: no mass given; {mass:.3f} kg from its bounding box "
+                   f"({BOX_DENSITY:.0f} kg/m^3)")
     color = entry.color or (urdf.color if urdf else None)
+    if entry.texture is None and color is None:  # else the object would turn white
+        missing = [m for m in materials(source) if not m.is_file()]
+        if missing:
+            raise MeshError(f"{where}: its material names {missing[0]}, which is not there; "
+                            "put it back, or give texture = \"IMAGE\" or color = [r, g, b] "
+                            "in the manifest")
     files = [source] + [f for f in (entry.texture, urdf.collision if urdf else None) if f]
-    mtl = source.with_suffix(".mtl")
-    if mtl.is_file():
-        files.append(mtl)
+    files += [m for m in materials(source) if m.is_file()]
     poses = []
     files_hash = _digest(PREPARED, *files)  # the files read once, whatever the poses
     for rest in entry.rests:

@@ -111,6 +111,63 @@ def test_manifest_errors_are_clear_messages(tmp_path: Path, text: str, message: 
         read_manifest(_manifest(tmp_path, text))
 
 
+def test_a_mesh_without_a_mass_weighs_what_its_bounding_box_holds() -> None:
+    from objects.meshes import BOX_DENSITY, box_mass
+
+    # the juice box's mesh is in millimetres: 44 x 28 x 90 mm at scale 0.001
+    mass = box_mass(DATA / "juice_box" / "textured.obj", (0.001,) * 3)
+    assert mass == pytest.approx(BOX_DENSITY * 0.044 * 0.028 * 0.09, rel=0.05)
+    assert box_mass(DATA / "juice_box" / "textured.obj", (1.0,) * 3) == 1.0  # capped
+
+
+def _gso_layout(root: Path) -> Path:
+    """The juice box laid out as Google Scanned Objects ship theirs: meshes/model.obj whose
+    material maps ../materials/textures/texture.png."""
+    (root / "meshes").mkdir(parents=True)
+    (root / "materials" / "textures").mkdir(parents=True)
+    obj = (DATA / "juice_box" / "textured.obj").read_text()
+    (root / "meshes" / "model.obj").write_text(obj.replace("textured.mtl", "model.mtl"))
+    (root / "meshes" / "model.mtl").write_text(
+        "newmtl label\nKd 1 1 1\nmap_Kd ../materials/textures/texture.png\n")
+    shutil.copy(DATA / "juice_box" / "texture.png", root / "materials" / "textures")
+    return root / "meshes" / "model.obj"
+
+
+def test_a_texture_outside_the_meshs_directory_is_read(tmp_path: Path) -> None:
+    from objects.meshes import _load_mesh, materials
+
+    mesh = _gso_layout(tmp_path / "juice")
+    assert [m.name for m in materials(mesh)] == ["model.mtl", "texture.png"]
+    assert _load_mesh(mesh, None).visual.material.image is not None  # not a white box
+
+
+def test_a_material_whose_image_is_gone_is_a_clear_message(tmp_path: Path) -> None:
+    _gso_layout(tmp_path / "objs" / "juice")
+    (tmp_path / "objs" / "juice" / "materials" / "textures" / "texture.png").unlink()
+    (tmp_path / "objs" / "objects.toml").write_text(
+        '[[object]]\ncategory = "box"\nmesh = "juice/meshes/model.obj"\nscale = 0.001\n')
+    with pytest.raises(MeshError, match="texture.png, which is not there"):
+        load_dir(tmp_path / "objs", tmp_path / "cache", report=None)
+
+
+_VISUAL = '<visual><geometry><mesh filename="{}"/></geometry></visual>'
+
+
+@pytest.mark.parametrize(("links", "message"), [
+    ('<link name="a">{v}</link><link name="b">{v}</link>', "only a URDF of one link"),
+    ('<link name="a">{v}{v}</link>', "2 visual elements"),
+    ('<link name="a"><visual><geometry><box size="0.1 0.1 0.1"/></geometry></visual></link>',
+     "no visual mesh"),
+    ('<link name="a">' + _VISUAL.format("package://x/can.stl") + '</link>', "package://"),
+])
+def test_urdf_errors_are_clear_messages(tmp_path: Path, links: str, message: str) -> None:
+    d = _manifest(tmp_path, '[[object]]\nurdf = "spray_can/x.urdf"\nmass = 0.1\n')
+    (d / "spray_can" / "x.urdf").write_text(
+        f'<robot name="x">{links.format(v=_VISUAL.format("can.stl"))}</robot>')
+    with pytest.raises(MeshError, match=message):
+        load_dir(d, tmp_path / "cache", report=None)
+
+
 def test_a_directory_without_a_manifest_says_how_to_write_one(tmp_path: Path) -> None:
     with pytest.raises(MeshError, match="objects.toml"):
         read_manifest(tmp_path)
