@@ -60,6 +60,8 @@ SPOTS = ((0.0, 0.0), (0.025, 0.0), (0.0, -0.05), (-0.075, 0.0), (0.0, 0.1), (0.0
          (-0.1, 0.12), (0.1, -0.12), (-0.1, -0.12), (0.1, 0.12),
          (-0.14, 0.18), (0.14, -0.18), (-0.14, -0.18), (0.14, 0.18))
 YAWS = 8
+MARGIN = 0.01  # [m] round an object's copies, beyond half its extents' diagonal
+AWAY = 50.0  # [m] where copies that a frame does not show are put
 DROPS = 4  # random orientations each object is dropped in, for the poses it settles in
 SHAPE_TOL = 0.12
 COLOUR_TOL = 0.08
@@ -231,25 +233,47 @@ def views(obj: MeshObject, config: CameraConfig | None = None, cache: Path | Non
             pose = obj.poses[k]
             shape = Shape("file", (pose.volume,), rgba=obj.rgba,
                           files=(pose.visual, pose.collision), centroid=pose.centroid)
-            sim.add_compound("object", (shape,), 0.0)
-            for dx, dy in SPOTS:
-                x, y = config.target[0] + dx, config.target[1] + dy
-                for j in range(YAWS):
-                    q = quat_mul(quat_z(2 * np.pi * j / YAWS), quat)
-                    sim.set_pose("object", (x, y, z), q)
+            spots = [(config.target[0] + dx, config.target[1] + dy) for dx, dy in SPOTS]
+            groups = _groups(spots, 0.5 * float(np.linalg.norm(pose.extents)) + MARGIN)
+            copies = [f"object{c}" for c in range(max(len(g) for g in groups))]
+            for name in copies:
+                sim.add_compound(name, (shape,), 0.0)
+            seen: dict[tuple[int, int], tuple[np.ndarray, np.ndarray, np.ndarray] | None] = {}
+            for j in range(YAWS):
+                q = quat_mul(quat_z(2 * np.pi * j / YAWS), quat)
+                todo = list(groups)
+                while todo:
+                    group = todo.pop(0)
+                    for c, name in enumerate(copies):  # the group's spots, the rest away
+                        at = spots[group[c]] if c < len(group) else (AWAY, AWAY)
+                        sim.set_pose(name, (*at, z), q)
                     frame = camera.capture(sim)
                     heights = config.heights(frame.depth)
-                    # what a frame's region of it is: its largest connected part above the
-                    # table (a sprayer's head, say, apart from its bottle seen from above)
-                    parts = _components((frame.seg == sim.body_id("object"))
-                                        & (heights > MIN_HEIGHT))
-                    if parts:
-                        mask = max(parts, key=np.count_nonzero)
-                        vec, place, outline = describe(frame.rgb, heights, mask, config)
+                    ids = [sim.body_id(name) for name in copies[:len(group)]]
+                    for c, i in enumerate(group):
+                        mine = frame.seg == ids[c]
+                        others = np.isin(frame.seg, [b for b in ids if b != ids[c]])
+                        if others.any() and (mine & cv2.dilate(others.astype(np.uint8),
+                                                                np.ones((3, 3)))).any():
+                            todo.append([i])  # touching in this frame: rendered alone
+                            continue
+                        # what a frame's region of it is: its largest connected part above
+                        # the table (a sprayer's head, say, apart from its bottle from above)
+                        parts = _components(mine & (heights > MIN_HEIGHT))
+                        seen[i, j] = None
+                        if parts:
+                            mask = max(parts, key=np.count_nonzero)
+                            seen[i, j] = (*describe(frame.rgb, heights, mask, config),)
+            for i, (x, y) in enumerate(spots):  # in the order of the spots, then yaws
+                for j in range(YAWS):
+                    if seen[i, j] is not None:
+                        vec, place, outline = seen[i, j]
                         rows.append(vec)
                         rel = outline - np.array([x, y, 0.0])
+                        q = quat_mul(quat_z(2 * np.pi * j / YAWS), quat)
                         poses.append([k, *q, x, y, z, *place, *rel.ravel()])
-            sim.remove("object")
+            for name in copies:
+                sim.remove(name)
     out = np.array(rows), np.array(poses, float)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -260,6 +284,21 @@ def views(obj: MeshObject, config: CameraConfig | None = None, cache: Path | Non
     except OSError:
         pass  # an unwritable cache costs the rendering next time, nothing else
     return out
+
+
+def _groups(spots: Sequence[tuple[float, float]], radius: float) -> list[list[int]]:
+    """The spots (indices) in groups whose members lie more than twice ``radius`` [m]
+    apart: an object's copies at the spots of one group rendered in one frame. A copy
+    that touches another in the frame is rendered alone all the same (``views``)."""
+    groups: list[list[int]] = []
+    for i, (x, y) in enumerate(spots):
+        for g in groups:
+            if all(np.hypot(x - spots[o][0], y - spots[o][1]) > 2 * radius for o in g):
+                g.append(i)
+                break
+        else:
+            groups.append([i])
+    return groups
 
 
 @dataclass(frozen=True)

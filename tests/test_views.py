@@ -7,6 +7,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from objects.scene import SceneConfig, build_scene
 from robots.camera import Camera
@@ -74,3 +75,25 @@ def test_an_object_seen_as_two_regions_is_found_by_its_larger_part(cache: Path,
             frame = Camera().capture(sim)
         found = registry.recognise(frame)
         assert [r.name for r in found] == ["pair"], seed
+
+
+def test_views_rendered_together_are_those_rendered_alone(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Copies of an object at several spots share a frame (where they cannot touch): the
+    views are the same, to the bit, as those of one copy a frame."""
+    import objects.views as views_module
+    from objects.meshes import load_dir
+
+    (tmp_path / "objects.toml").write_text(
+        f'[[object]]\nname = "blob"\nmesh = "{DATA / "blob" / "blob.obj"}"\n'
+        'color = [0.55, 0.5, 0.45]\nmass = 0.1\n')
+    (obj,) = load_dir(tmp_path, tmp_path / "cache", report=None)
+    together = views_module.views(obj, cache=tmp_path / "together")
+    radius = 0.5 * float(np.linalg.norm(obj.poses[0].extents)) + views_module.MARGIN
+    assert len(views_module._groups(views_module.SPOTS, radius)) < len(views_module.SPOTS) / 2
+    monkeypatch.setattr(views_module, "_groups", lambda spots, radius: [[i] for i in
+                                                                        range(len(spots))])
+    alone = views_module.views(obj, cache=tmp_path / "alone")
+    assert together[0].shape == alone[0].shape and len(alone[0]) > 0
+    np.testing.assert_array_equal(together[0], alone[0])
+    np.testing.assert_array_equal(together[1], alone[1])
