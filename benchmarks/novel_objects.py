@@ -4,7 +4,7 @@ robot hand them over?
     python -m benchmarks.novel_objects [--objects-dir benchmarks/novel] [--seeds 6]
         [--checkpoint shipped --checkpoint runs/x/model.pt] [--oracle-seeds 10]
         [--shape-check T] [--shape-weights FILE ...] [--registered both|yes|no]
-        [--robot-seeds N] [--picture PNG] [--json FILE]
+        [--robot-seeds N] [--on-top] [--picture PNG] [--json FILE]
 
 The held-out objects are ``benchmarks/novel/objects.toml`` (robosuite's bottle, can,
 cereal box and milk carton, pybullet_data's mug; nameless lemon, bread and 8 random
@@ -21,6 +21,9 @@ on objects it never saw; ``--registered`` picks one):
 - ``own``: the same seed and distractors with the project's own unseen instance of
   that category instead of the mesh (its place on the table is drawn anew): the
   figure the mesh's is compared with.
+- ``on_top`` (with ``--on-top``): the object lying on another among 4 distractors (the
+  ``on_top`` arrangement, as the paper's multi-object experiment puts a target), and
+  ``own_on_top`` the project's own instance so.
 - ``absent``: the clutter scene, commanded to pass a category that is not on the
   table: refused when CGNet returns no grasp; ``nameless_answered`` counts top
   grasps that land on a nameless shape for any command (never wanted).
@@ -72,8 +75,11 @@ def top_on(session: DemoSession, detector: CGNetDetector, text: str
     return session.body_under(frame, grasps[0]), len(grasps)
 
 
-def scenes(named: Sequence[MeshObject], nameless: Sequence[MeshObject], seeds: range):
-    """(object, seed, setting, config) of every scene, the same for every checkpoint."""
+def scenes(named: Sequence[MeshObject], nameless: Sequence[MeshObject], seeds: range,
+           on_top: bool = False):
+    """(object, seed, setting, config) of every scene, the same for every checkpoint;
+    ``on_top``: also each object lying on another among 4 distractors, and the project's
+    own instance so."""
     for obj in named:
         for seed in seeds:
             rng = np.random.default_rng([seed, 7])
@@ -85,16 +91,24 @@ def scenes(named: Sequence[MeshObject], nameless: Sequence[MeshObject], seeds: r
                                                     split="unseen")
             yield obj, seed, "own", SceneConfig("clutter", n_objects=n, target=obj.category,
                                                 meshes=extra, split="unseen")
+            if on_top:
+                yield obj, seed, "on_top", SceneConfig("multi", target=obj.category,
+                                                       arrangement="on_top", meshes=(obj,),
+                                                       split="unseen")
+                yield obj, seed, "own_on_top", SceneConfig("multi", target=obj.category,
+                                                           arrangement="on_top",
+                                                           split="unseen")
 
 
 def run(named: Sequence[MeshObject], nameless: Sequence[MeshObject], checkpoints: Sequence[str],
         seeds: range, threads: int = 2, shape_check: str | None = None,
-        shape_weights: str | None = None, register: bool = True) -> dict:
+        shape_weights: str | None = None, register: bool = True, on_top: bool = False
+        ) -> dict:
     """The CGNet figures for each checkpoint (see the module docstring); ``shape_check``
     and ``shape_weights``: as ``CGNetDetector``'s (None: the shipped check, "none": the
     network alone); ``register``: the objects are registered (``CGNetDetector.register``)
     as ``demo.run --object-dir`` registers a user's, else CGNet sees them unannounced."""
-    jobs = list(scenes(named, nameless, seeds))
+    jobs = list(scenes(named, nameless, seeds, on_top))
     out: dict = {}
     for ckpt in checkpoints:
         detector = CGNetDetector(None if ckpt == "shipped" else ckpt, threads=threads,
@@ -109,8 +123,9 @@ def run(named: Sequence[MeshObject], nameless: Sequence[MeshObject], checkpoints
             rng = np.random.default_rng([seed, 11])
             with DemoSession(config, seed, report=None) as session:
                 bodies = {o.name: o for o in session.scene.objects}
-                mine = next(o.name for o in session.scene.objects
-                            if o.category == obj.category)
+                mine = next((o.name for o in session.scene.objects if o.mesh == obj.name),
+                            None) if not setting.startswith("own") else next(
+                    o.name for o in session.scene.objects if o.category == obj.category)
                 body, _ = top_on(session, detector, command(rng, obj.category))
                 per.setdefault(obj.name, {}).setdefault(setting, []).append(body == mine)
                 if body is not None and not bodies[body].category:
@@ -124,7 +139,8 @@ def run(named: Sequence[MeshObject], nameless: Sequence[MeshObject], checkpoints
                     if body is not None and not bodies[body].category:
                         answered_nameless += 1
         totals = {s: [v for o in per.values() for v in o.get(s, [])]
-                  for s in ("alone", "clutter", "own")}
+                  for s in ("alone", "clutter", "own", "on_top", "own_on_top")}
+        totals = {s: v for s, v in totals.items() if v}
         out[ckpt] = {
             "top_on_object": {s: round(100 * float(np.mean(v)), 1) for s, v in totals.items()},
             "mesh_top_on_object": round(100 * float(np.mean(totals["alone"] + totals["clutter"])),
@@ -138,15 +154,15 @@ def run(named: Sequence[MeshObject], nameless: Sequence[MeshObject], checkpoints
 
 
 def robot(named: Sequence[MeshObject], nameless: Sequence[MeshObject], seeds: range,
-          threads: int = 2) -> dict:
+          threads: int = 2, on_top: bool = False) -> dict:
     """Whole trials with CGNet, the objects registered: each named object alone and in
-    clutter (the scenes of ``scenes``), asked for by its category, picked and handed
-    over."""
+    clutter (and on top of another, with ``on_top``; the scenes of ``scenes``), asked for
+    by its category, picked and handed over."""
     detector = CGNetDetector(threads=threads)
     detector.register([*named, *nameless], report=None)
     per: dict[str, dict[str, list[bool]]] = {}
     failures: list[dict] = []
-    jobs = [j for j in scenes(named, nameless, seeds) if j[2] != "own"]
+    jobs = [j for j in scenes(named, nameless, seeds, on_top) if not j[2].startswith("own")]
     for obj, seed, setting, config in tqdm(jobs, desc="robot (cgnet, registered)",
                                            unit="trial"):
         rng = np.random.default_rng([seed, 11])
@@ -248,6 +264,10 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     p.add_argument("--shape-weights", action="append", default=None, metavar="FILE",
                    help="shape-check weights (default: the shipped ones; repeatable: the "
                         "figures of each on the same scenes)")
+    p.add_argument("--on-top", action="store_true",
+                   help="also each named object lying on another among 4 distractors "
+                        "(setting on_top; the robot's trials too), and the project's own "
+                        "instance so (own_on_top)")
     p.add_argument("--registered", choices=("both", "yes", "no"), default="both",
                    help="whether CGNetDetector knows the objects' looks (registered, as "
                         "--object-dir does in demo.run), does not (unregistered: CGNet alone "
@@ -286,7 +306,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             key = "cgnet" if len(weights) == 1 else f"cgnet ({w or 'shipped'})"
             key += "" if register else " unregistered"
             figures[key] = run(named, nameless, args.checkpoint or ["shipped"], seeds,
-                               args.threads, args.shape_check, w, register)
+                               args.threads, args.shape_check, w, register, args.on_top)
         if w is not None:
             figures.setdefault("shape_weights", []).append(w)
     if args.picture is not None:
@@ -295,7 +315,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.robot_seeds:
         figures["robot"] = robot(named, nameless, range(args.first_seed,
                                                         args.first_seed + args.robot_seeds),
-                                 args.threads)
+                                 args.threads, args.on_top)
     if args.oracle_seeds:
         figures["oracle"] = oracle(named, range(args.oracle_seeds))
     text = json.dumps(figures, indent=1)

@@ -276,6 +276,22 @@ def test_the_novel_objects_benchmark_scores_every_setting(
     assert set(trials["per_object"]["juice_box"]) == {"alone", "clutter"}
 
 
+def test_the_novel_objects_benchmarks_on_top_scenes_put_the_mesh_on_another_object(
+        objects: dict) -> None:
+    from benchmarks.novel_objects import scenes
+
+    jobs = [j for j in scenes([objects["juice_box"]], [objects["blob"]], range(2), on_top=True)
+            if j[2] in ("on_top", "own_on_top")]
+    assert [j[2] for j in jobs] == ["on_top", "own_on_top"] * 2
+    for _, seed, setting, config in jobs:
+        with Sim() as sim:
+            scene = build_scene(sim, np.random.default_rng(seed), config)
+            (box,) = [o for o in scene.objects if o.category == "box"]
+            assert (box.mesh == "juice_box") == (setting == "on_top")
+            below = [o for o in scene.objects if o is not box and sim.contacts(box.name, o.name)]
+            assert below, f"{setting} seed {seed}: the box touches no other object"
+
+
 def test_the_novel_objects_benchmark_leaves_out_an_object_the_hand_cannot_hold(
         objects: dict, cache: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
         capsys: pytest.CaptureFixture) -> None:
