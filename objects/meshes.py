@@ -388,13 +388,9 @@ def prepare(entry: Entry, cache: Path | None = None,
     source = entry.mesh if urdf is None else urdf.visual
     assert source is not None
     scale = tuple(entry.scale * s for s in (urdf.scale if urdf else (1.0, 1.0, 1.0)))
-    mass = entry.mass or (urdf.mass if urdf else None)
+    given = entry.mass or (urdf.mass if urdf else None)  # None: from its bounding box
+    mass = given
     where = f"{entry.name} ({source.name})"
-    if mass is None:
-        mass = box_mass(source, scale)
-        if report:
-            report(f"{where}: no mass given; {mass:.3f} kg from its bounding box "
-                   f"({BOX_DENSITY:.0f} kg/m^3)")
     color = entry.color or (urdf.color if urdf else None)
     if entry.texture is None and color is None:  # else the object would turn white
         missing = [m for m in materials(source) if not m.is_file()]
@@ -408,13 +404,19 @@ def prepare(entry: Entry, cache: Path | None = None,
     files_hash = _digest(PREPARED, *files)  # the files read once, whatever the poses
     for rest in entry.rests:
         # the labels depend on the mass and friction the Panda felt: in the key too
-        key = _digest(scale, rest, color is None, mass, entry.friction,
+        key = _digest(scale, rest, color is None, given, entry.friction,
                       base=files_hash).hexdigest()[:20]
         out = cache / key
         meta = out / "pose.json"
         if not meta.is_file():
+            if mass is None:  # the mesh read for it only when a pose is prepared
+                mass = box_mass(source, scale)
+                if report:
+                    report(f"{where}: no mass given; {mass:.3f} kg from its bounding box "
+                           f"({BOX_DENSITY:.0f} kg/m^3)")
             _prepare_pose(entry, source, urdf, scale, mass, rest, color, out, report)
         data = json.loads(meta.read_text())
+        mass = data["mass"] if mass is None else mass
         grasps = tuple(GraspAnnotation(tuple(g["center"]), g["yaw"], g["opening"], g["jaw"],
                                        g["part"]) for g in data["grasps"])
         poses.append(MeshPose(tuple(rest), str(out / "visual.obj"), str(out / "collision.obj"),
@@ -482,7 +484,7 @@ def _prepare_pose(entry: Entry, source: Path, urdf: _Urdf | None, scale: Sequenc
             report(f"  {len(labels.grasps)} of {labels.tried} tried grasps held "
                    f"({labels.candidates} candidates)")
         data = {"name": entry.name, "source": str(source), "rest": list(rest),
-                "scale": list(scale),
+                "scale": list(scale), "mass": mass,
                 "volume": max(volume, 1e-7), "centroid": [float(c) for c in centroid],
                 "extents": [float(e) for e in ext], "parts": parts,
                 "candidates": labels.candidates, "tried": labels.tried,

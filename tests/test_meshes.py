@@ -120,6 +120,18 @@ def test_a_mesh_without_a_mass_weighs_what_its_bounding_box_holds() -> None:
     assert box_mass(DATA / "juice_box" / "textured.obj", (1.0,) * 3) == 1.0  # capped
 
 
+def test_an_object_without_a_mass_gets_it_once_and_keeps_it_in_the_cache(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import objects.meshes as meshes
+
+    d = _manifest(tmp_path, '[[object]]\nmesh = "blob/blob.obj"\ncolor = [0.5, 0.5, 0.5]\n')
+    (blob,) = load_dir(d, tmp_path / "cache", report=None)
+    assert blob.mass == pytest.approx(meshes.box_mass(d / "blob" / "blob.obj", (1.0,) * 3))
+    monkeypatch.setattr(meshes, "box_mass", lambda *a: pytest.fail("the mesh read again"))
+    (again,) = load_dir(d, tmp_path / "cache", report=None)
+    assert again.mass == blob.mass
+
+
 def _gso_layout(root: Path) -> Path:
     """The juice box laid out as Google Scanned Objects ship theirs: meshes/model.obj whose
     material maps ../materials/textures/texture.png."""
