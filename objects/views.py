@@ -263,7 +263,7 @@ def views(obj: MeshObject, config: CameraConfig | None = None, cache: Path | Non
                         seen[i, j] = None
                         if parts:
                             mask = max(parts, key=np.count_nonzero)
-                            seen[i, j] = (*describe(frame.rgb, heights, mask, config),)
+                            seen[i, j] = describe(frame.rgb, heights, mask, config)
             for i, (x, y) in enumerate(spots):  # in the order of the spots, then yaws
                 for j in range(YAWS):
                     if seen[i, j] is not None:

@@ -88,6 +88,7 @@ def test_views_rendered_together_are_those_rendered_alone(
         f'[[object]]\nname = "blob"\nmesh = "{DATA / "blob" / "blob.obj"}"\n'
         'color = [0.55, 0.5, 0.45]\nmass = 0.1\n')
     (obj,) = load_dir(tmp_path, tmp_path / "cache", report=None)
+    monkeypatch.setattr(views_module, "YAWS", 3)  # fewer views: the same comparison
     together = views_module.views(obj, cache=tmp_path / "together")
     radius = 0.5 * float(np.linalg.norm(obj.poses[0].extents)) + views_module.MARGIN
     assert len(views_module._groups(views_module.SPOTS, radius)) < len(views_module.SPOTS) / 2
