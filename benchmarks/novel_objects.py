@@ -123,9 +123,9 @@ def run(named: Sequence[MeshObject], nameless: Sequence[MeshObject], checkpoints
             rng = np.random.default_rng([seed, 11])
             with DemoSession(config, seed, report=None) as session:
                 bodies = {o.name: o for o in session.scene.objects}
-                mine = next((o.name for o in session.scene.objects if o.mesh == obj.name),
-                            None) if not setting.startswith("own") else next(
-                    o.name for o in session.scene.objects if o.category == obj.category)
+                own = setting.startswith("own")  # the project's instance, else the mesh
+                mine = next(o.name for o in session.scene.objects
+                            if (o.category == obj.category if own else o.mesh == obj.name))
                 body, _ = top_on(session, detector, command(rng, obj.category))
                 per.setdefault(obj.name, {}).setdefault(setting, []).append(body == mine)
                 if body is not None and not bodies[body].category:

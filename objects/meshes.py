@@ -392,14 +392,15 @@ def prepare(entry: Entry, cache: Path | None = None,
     mass = given
     where = f"{entry.name} ({source.name})"
     color = entry.color or (urdf.color if urdf else None)
+    named = materials(source)
     if entry.texture is None and color is None:  # else the object would turn white
-        missing = [m for m in materials(source) if not m.is_file()]
+        missing = [m for m in named if not m.is_file()]
         if missing:
             raise MeshError(f"{where}: its material names {missing[0]}, which is not there; "
                             "put it back, or give texture = \"IMAGE\" or color = [r, g, b] "
                             "in the manifest")
     files = [source] + [f for f in (entry.texture, urdf.collision if urdf else None) if f]
-    files += [m for m in materials(source) if m.is_file()]
+    files += [m for m in named if m.is_file()]
     poses = []
     files_hash = _digest(PREPARED, *files)  # the files read once, whatever the poses
     for rest in entry.rests:

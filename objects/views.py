@@ -238,9 +238,9 @@ def views(obj: MeshObject, config: CameraConfig | None = None, cache: Path | Non
             copies = [f"object{c}" for c in range(max(len(g) for g in groups))]
             for name in copies:
                 sim.add_compound(name, (shape,), 0.0)
+            turned = [quat_mul(quat_z(2 * np.pi * j / YAWS), quat) for j in range(YAWS)]
             seen: dict[tuple[int, int], tuple[np.ndarray, np.ndarray, np.ndarray] | None] = {}
-            for j in range(YAWS):
-                q = quat_mul(quat_z(2 * np.pi * j / YAWS), quat)
+            for j, q in enumerate(turned):
                 todo = list(groups)
                 while todo:
                     group = todo.pop(0)
@@ -265,12 +265,11 @@ def views(obj: MeshObject, config: CameraConfig | None = None, cache: Path | Non
                             mask = max(parts, key=np.count_nonzero)
                             seen[i, j] = describe(frame.rgb, heights, mask, config)
             for i, (x, y) in enumerate(spots):  # in the order of the spots, then yaws
-                for j in range(YAWS):
+                for j, q in enumerate(turned):
                     if seen[i, j] is not None:
                         vec, place, outline = seen[i, j]
                         rows.append(vec)
                         rel = outline - np.array([x, y, 0.0])
-                        q = quat_mul(quat_z(2 * np.pi * j / YAWS), quat)
                         poses.append([k, *q, x, y, z, *place, *rel.ravel()])
             for name in copies:
                 sim.remove(name)
@@ -344,7 +343,7 @@ class Registry:
         if not self.objects:
             return []
         heights = frame.config.heights(frame.depth)
-        found: list[tuple[float, Region]] = []
+        found: list[tuple[float, int, np.ndarray, Region]] = []  # score, view, place
         for mask in regions(heights):
             vec, place, _ = describe(frame.rgb, heights, mask, frame.config)
             shape, colour = distances(vec, self.views)
